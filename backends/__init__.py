@@ -1,0 +1,1 @@
+"""saypaint's back ends: each module registers one target (simulated canvas, arm, …)."""

@@ -1,0 +1,6 @@
+"""saypaint's passes: front ends, vectorisers, palette, ordering, timing.
+
+Importing this package registers every pass with the pass manager and the job-file channels the
+passes' results appear on.
+"""
+from . import image_input, log_topics, prompt_input, svg_input  # noqa: F401

@@ -1,0 +1,251 @@
+"""The ``saypaint`` command line.
+
+Every user mistake surfaces as one line on stderr (``error: problem — fix``) and exit status 2;
+``--debug`` shows the traceback instead. Outputs are written atomically, so a failed command leaves
+no file behind.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from .errors import SaypaintError
+
+EXIT_USER_ERROR = 2
+
+
+def _fail(message: str) -> None:
+    click.echo(f"error: {message}", err=True)
+    sys.exit(EXIT_USER_ERROR)
+
+
+def friendly(fn):
+    """Map SaypaintError to one line + exit 2 (traceback with --debug)."""
+    @functools.wraps(fn)
+    def wrapper(*args, debug: bool = False, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except SaypaintError as exc:
+            if debug:
+                raise
+            _fail(exc.one_line())
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+    return click.option("--debug", is_flag=True, help="Show tracebacks for errors.")(wrapper)
+
+
+def check_output_path(path: Path) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise SaypaintError(f"output {path} is a folder", "give a file name, e.g. -o job.mcap")
+    if not folder.is_dir():
+        raise SaypaintError(f"cannot write {path}: folder {folder} does not exist",
+                            "create the folder or choose another output path")
+    if not os.access(folder, os.W_OK):
+        raise SaypaintError(f"cannot write {path}: folder {folder} is not writable",
+                            "choose an output folder you can write to")
+
+
+def _input_file(path: str) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise SaypaintError(f"input file not found: {p}", "check the path")
+    if not p.is_file():
+        raise SaypaintError(f"input {p} is not a file", "give a file, not a folder")
+    return p
+
+
+class FriendlyGroup(click.Group):
+    """Click's own usage errors, too, become one line and exit status 2."""
+
+    def main(self, *args, **kwargs):
+        kwargs["standalone_mode"] = False
+        try:
+            return super().main(*args, **kwargs)
+        except click.exceptions.NoArgsIsHelpError as exc:
+            click.echo(exc.ctx.get_help() if exc.ctx else "", err=False)
+            sys.exit(0)
+        except click.UsageError as exc:
+            cmd = exc.ctx.command_path if exc.ctx else "saypaint"
+            _fail(f"{exc.format_message()} — see '{cmd} --help'")
+        except click.exceptions.Exit as exc:
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("aborted", err=True)
+            sys.exit(1)
+        except click.ClickException as exc:
+            _fail(exc.format_message())
+
+
+device_option = click.option("--device", type=click.Choice(["auto", "cpu", "cuda"]), default="auto",
+                             show_default=True, help="Where tensor work runs; auto uses CUDA when present.")
+seed_option = click.option("--seed", type=int, default=None,
+                           help="Random seed (compile: default 0; run: the job's seed).")
+set_option = click.option("--set", "assignments", multiple=True, metavar="KEY=VALUE",
+                          help="Set a step option; repeatable. compile takes STEP.KEY=VALUE.")
+check_option = click.option("--check", is_flag=True, help="Check IR invariants after every step.")
+progress_option = click.option("--progress/--no-progress", default=None,
+                               help="Show progress bars (default: when stderr is a terminal).")
+
+
+def _progress(flag: bool | None) -> bool:
+    return sys.stderr.isatty() if flag is None else flag
+
+
+def _write_outputs(job, out: Path, files: dict[str, bytes]) -> None:
+    from .mcapio import Attachment, write_job
+    atts = [Attachment(name, "text/plain" if name.endswith((".script", ".csv", ".gcode", ".txt"))
+                       else "application/octet-stream" if not name.endswith(".json") else "application/json",
+                       data) for name, data in sorted(files.items())]
+    write_job(job, out, atts)
+
+
+@click.group(cls=FriendlyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="saypaint")
+def main():
+    """saypaint: compile a sentence, a picture or an SVG into a spray-painting robot job."""
+
+
+@main.command("compile")
+@click.argument("input_path", metavar="INPUT")
+@click.option("-o", "--output", "output", required=True, type=click.Path(), help="Job file to write (.mcap).")
+@seed_option
+@device_option
+@set_option
+@click.option("--stop-after", default=None, metavar="STEP", help="Stop the pipeline after this step.")
+@check_option
+@progress_option
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
+@friendly
+def compile_cmd(input_path, output, seed, device, assignments, stop_after, check, progress, quiet):
+    """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
+
+    Runs the default pipeline for the input's kind: every step that exists, in order.
+    """
+    from .options import parse_assignments
+    from .pipelines import pipeline_for, run_pipeline, split_options
+
+    path = _input_file(input_path)
+    out = Path(output)
+    check_output_path(out)
+    steps = pipeline_for(path, stop_after)
+    options = split_options(parse_assignments(assignments), steps)
+
+    def report(i, n, spec, wall):
+        if quiet:
+            return
+        if wall is None:
+            click.echo(f"[{i + 1}/{n}] {spec.name} …", err=True)
+        else:
+            click.echo(f"[{i + 1}/{n}] {spec.name} done in {wall:.2f} s", err=True)
+
+    job, files = run_pipeline(path, steps, options, seed=0 if seed is None else seed, device=device,
+                              check=check, show_progress=_progress(progress) and not quiet, on_step=report)
+    _write_outputs(job, out, files)
+    if not quiet:
+        click.echo(f"wrote {out} ({len(job.strokes)} strokes)", err=True)
+
+
+@main.command("run")
+@click.argument("step_name", metavar="PASS")
+@click.argument("input_path", metavar="IN")
+@click.option("-o", "--output", "output", required=True, type=click.Path(), help="Job file to write (.mcap).")
+@seed_option
+@device_option
+@set_option
+@check_option
+@progress_option
+@friendly
+def run_cmd(step_name, input_path, output, seed, device, assignments, check, progress):
+    """Run one PASS (or back end) on the job file IN and write the result to OUT."""
+    from .mcapio import read_job
+    from .options import parse_assignments
+    from .passes import get_step, run_step
+
+    spec = get_step(step_name)
+    options = parse_assignments(assignments)
+    out = Path(output)
+    check_output_path(out)
+    if spec.kind == "frontend":
+        raise SaypaintError(f"'{step_name}' is a front end and reads an input file, not a job",
+                            f"use 'saypaint compile {input_path} --stop-after {step_name} -o {output}'")
+    job = read_job(_input_file(input_path))
+    new, files = run_step(spec, job, options, seed=seed, device=device, check=check,
+                          show_progress=_progress(progress))
+    _write_outputs(new, out, files)
+
+
+@main.command("passes")
+@click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
+@friendly
+def passes_cmd(as_json):
+    """List every front end, pass and back end with its options."""
+    from .options import describe_options
+    from .passes import registry
+
+    steps = sorted(registry().values(), key=lambda s: (("frontend", "pass", "backend").index(s.kind), s.name))
+    rows = [{"name": s.name, "kind": s.kind, "doc": s.doc, "requires": list(s.requires),
+             "provides": list(s.provides), "suffixes": list(s.suffixes),
+             "options": [{"name": n, "type": t, "default": d, "help": h} for n, t, d, h in describe_options(s.config)]}
+            for s in steps]
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        return
+    for r in rows:
+        extra = f" ({', '.join(r['suffixes'])})" if r["suffixes"] else ""
+        needs = f"  needs: {', '.join(r['requires'])}" if r["requires"] else ""
+        click.echo(f"{r['name']} [{r['kind']}]{extra}: {r['doc']}{needs}")
+        for o in r["options"]:
+            click.echo(f"    {o['name']}={o['default']}  <{o['type']}>  {o['help']}")
+
+
+@main.command("inspect")
+@click.argument("job_path", metavar="JOB")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON (stable keys).")
+@friendly
+def inspect_cmd(job_path, as_json):
+    """Summarise a job file: canvas, strokes, paints, passes and trajectory figures."""
+    from .mcapio import read_job
+    from .summary import format_summary, job_summary
+
+    summary = job_summary(read_job(_input_file(job_path)))
+    click.echo(json.dumps(summary, indent=2, sort_keys=True) if as_json else format_summary(summary))
+
+
+@main.command("render")
+@click.argument("job_path", metavar="JOB")
+@click.option("-o", "--output", "output", required=True, type=click.Path(), help="PNG file to write.")
+@click.option("--scale", type=click.FloatRange(0.05, 16), default=1.0, show_default=True,
+              help="Multiple of the canvas raster resolution.")
+@click.option("--profile", type=click.Choice(["brush", "spray"]), default="spray", show_default=True,
+              help="Stroke cross-section: hard brush edge or spray-cone falloff.")
+@device_option
+@friendly
+def render_cmd(job_path, output, scale, profile, device):
+    """Render a job's strokes (in painting order) to a PNG."""
+    from saypaint.compiler.log_topics import png_bytes
+    from saypaint.compiler.renderer import render_strokes
+
+    from .mcapio import atomic_write, read_job
+    from .passes import resolve_device
+
+    out = Path(output)
+    check_output_path(out)
+    job = read_job(_input_file(job_path))
+    if not job.strokes:
+        raise SaypaintError(f"{job_path} has no strokes to render",
+                            "compile it further (an SVG, or a picture once vectorised)")
+    order = job.plan.order if job.plan is not None else None
+    img = render_strokes(job.strokes, job.canvas, order=order, profile=profile, scale=scale,
+                         device=resolve_device(device))
+    atomic_write(out, png_bytes(img))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

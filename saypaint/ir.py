@@ -1,0 +1,372 @@
+"""The job: saypaint's one intermediate representation.
+
+Plain frozen dataclasses over read-only numpy arrays, so a pass cannot mutate the job it was given
+and must build a new one (``dataclasses.replace``). Every class validates itself on construction, so
+a job loaded from a file is checked the same way as one built in memory; an error names the field.
+
+Units are SI throughout: metres, seconds, radians. Colours are sRGB in [0, 1].
+
+Canvas frame: origin at the canvas's bottom-left corner, x to the right, y up, z out of the painted
+surface towards the robot (right-handed). A nozzle at standoff d is at z = d. Rasters are stored
+top row first, so pixel row 0 is the canvas's top edge (y = height).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import SaypaintError
+
+SCHEMA_VERSION = 1
+MAX_RASTER_SIDE = 8192
+STROKE_KINDS = ("bezier", "polyline")
+
+
+def _invalid(where: str, problem: str) -> SaypaintError:
+    return SaypaintError(f"invalid job: {where} {problem}",
+                         "rebuild the job with 'saypaint compile' or fix that field")
+
+
+def frozen_array(where: str, value: Any, dtype: Any, shape: tuple, finite: bool = True) -> np.ndarray:
+    """Copy ``value`` into a read-only array of ``dtype`` and check its shape (``None`` = any size)."""
+    try:
+        arr = np.array(value, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise _invalid(where, f"is not an array of {np.dtype(dtype).name}: {exc}") from None
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        want = "×".join("N" if s is None else str(s) for s in shape) or "scalar"
+        raise _invalid(where, f"has shape {arr.shape}, expected {want}")
+    if finite and arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        raise _invalid(where, "contains NaN or infinite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def _color(where: str, value: Any) -> tuple[float, float, float]:
+    arr = frozen_array(where, value, np.float64, (3,))
+    if np.any(arr < 0) or np.any(arr > 1):
+        raise _invalid(where, f"must be sRGB in [0, 1], got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
+def _positive(where: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise _invalid(where, f"must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise _invalid(where, f"must be a positive finite number, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Canvas:
+    """The surface being painted: its size, background and the raster resolution passes work at."""
+
+    width_m: float
+    height_m: float
+    background: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    raster_width: int = 256
+    raster_height: int = 256
+    pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    """4×4 rigid transform of the canvas frame in the robot's base frame."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "width_m", _positive("canvas.width_m", self.width_m))
+        object.__setattr__(self, "height_m", _positive("canvas.height_m", self.height_m))
+        object.__setattr__(self, "background", _color("canvas.background", self.background))
+        for name in ("raster_width", "raster_height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= MAX_RASTER_SIDE:
+                raise _invalid(f"canvas.{name}", f"must be an integer in [1, {MAX_RASTER_SIDE}], got {v!r}")
+            object.__setattr__(self, name, int(v))
+        pose = frozen_array("canvas.pose", self.pose, np.float64, (4, 4))
+        rot = pose[:3, :3]
+        if (not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0
+                or not np.allclose(pose[3], [0, 0, 0, 1])):
+            raise _invalid("canvas.pose", "must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+        object.__setattr__(self, "pose", pose)
+
+    @property
+    def pixels_per_m(self) -> float:
+        return self.raster_width / self.width_m
+
+    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        """Canvas metres (y up) → raster pixel coordinates (x right, y down, pixel centres at +0.5)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        sx = self.raster_width / self.width_m
+        sy = self.raster_height / self.height_m
+        return np.stack([xy[..., 0] * sx, (self.height_m - xy[..., 1]) * sy], axis=-1)
+
+    def from_pixels(self, px: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`to_pixels`."""
+        px = np.asarray(px, dtype=np.float64)
+        sx = self.raster_width / self.width_m
+        sy = self.raster_height / self.height_m
+        return np.stack([px[..., 0] / sx, self.height_m - px[..., 1] / sy], axis=-1)
+
+
+@dataclass(frozen=True)
+class Paint:
+    """One spray can: a name and its colour."""
+
+    name: str
+    rgb: tuple[float, float, float]
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise _invalid("paint.name", "must be a non-empty string")
+        object.__setattr__(self, "rgb", _color(f"paint '{self.name}'.rgb", self.rgb))
+
+
+@dataclass(frozen=True)
+class Palette:
+    """The cans a job may use; stroke ``paint`` indices point into ``paints``."""
+
+    paints: tuple[Paint, ...]
+    name: str = "custom"
+
+    def __post_init__(self):
+        paints = tuple(self.paints)
+        if not paints:
+            raise _invalid("palette.paints", "is empty")
+        names = [p.name for p in paints]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise _invalid("palette.paints", f"repeats the name(s) {', '.join(dup)}")
+        object.__setattr__(self, "paints", paints)
+
+    def rgb_array(self) -> np.ndarray:
+        return np.array([p.rgb for p in self.paints], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """One stroke in canvas metres.
+
+    ``kind='bezier'``: ``points`` are the control points of a chain of cubic Bézier segments
+    (3·k + 1 points for k segments, consecutive segments share an end point). ``kind='polyline'``:
+    ``points`` are vertices joined by straight lines (one point is a dot). ``widths`` is the painted
+    width at each point (m). ``color`` is the continuous sRGB colour the fit wants; ``paint`` is the
+    palette index once quantised (then ``color`` equals that can's colour).
+    """
+
+    points: np.ndarray
+    widths: np.ndarray
+    color: tuple[float, float, float]
+    kind: str = "bezier"
+    opacity: float = 1.0
+    paint: int | None = None
+
+    def __post_init__(self):
+        if self.kind not in STROKE_KINDS:
+            raise _invalid("stroke.kind", f"must be one of {STROKE_KINDS}, got {self.kind!r}")
+        pts = frozen_array("stroke.points", self.points, np.float64, (None, 2))
+        n = len(pts)
+        if self.kind == "bezier" and (n < 4 or (n - 1) % 3):
+            raise _invalid("stroke.points", f"of a Bézier stroke must number 3·k+1 (k ≥ 1), got {n}")
+        if n < 1:
+            raise _invalid("stroke.points", "is empty")
+        widths = frozen_array("stroke.widths", self.widths, np.float64, (n,))
+        if np.any(widths <= 0):
+            raise _invalid("stroke.widths", "must all be positive")
+        op = float(self.opacity)
+        if not 0 < op <= 1:
+            raise _invalid("stroke.opacity", f"must be in (0, 1], got {self.opacity!r}")
+        if self.paint is not None:
+            if isinstance(self.paint, bool) or not isinstance(self.paint, (int, np.integer)) or self.paint < 0:
+                raise _invalid("stroke.paint", f"must be a non-negative palette index, got {self.paint!r}")
+            object.__setattr__(self, "paint", int(self.paint))
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "widths", widths)
+        object.__setattr__(self, "color", _color("stroke.color", self.color))
+        object.__setattr__(self, "opacity", op)
+
+    def bezier_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Control points and widths as a cubic Bézier chain (straight lines become exact cubics)."""
+        if self.kind == "bezier":
+            return self.points, self.widths
+        pts, w = self.points, self.widths
+        if len(pts) == 1:
+            return np.repeat(pts, 4, axis=0), np.repeat(w, 4)
+        a, b = pts[:-1], pts[1:]
+        wa, wb = w[:-1], w[1:]
+        thirds = np.array([0.0, 1 / 3, 2 / 3])
+        ctrl = a[:, None, :] + thirds[None, :, None] * (b - a)[:, None, :]
+        cw = wa[:, None] + thirds[None, :] * (wb - wa)[:, None]
+        ctrl = np.concatenate([ctrl.reshape(-1, 2), pts[-1:]], axis=0)
+        cw = np.concatenate([cw.reshape(-1), w[-1:]])
+        return ctrl, cw
+
+    def sample(self, per_segment: int = 16) -> np.ndarray:
+        """Points along the stroke's centreline (polylines: the vertices themselves)."""
+        if self.kind == "polyline":
+            return self.points
+        t = np.linspace(0.0, 1.0, per_segment + 1)
+        basis = np.stack([(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t ** 2 * (1 - t), t ** 3], axis=1)
+        k = (len(self.points) - 1) // 3
+        segs = np.stack([self.points[3 * i:3 * i + 4] for i in range(k)])  # (k, 4, 2)
+        pts = np.einsum("sj,kjd->ksd", basis, segs)
+        return np.concatenate([pts[:, :-1].reshape(-1, 2), pts[-1, -1:]], axis=0)
+
+    def length_m(self) -> float:
+        pts = self.sample()
+        return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The painting order: ``order[i]`` is the index of the i-th stroke painted; ``reverse[i]`` says
+    whether it is painted from its last point to its first."""
+
+    order: np.ndarray
+    reverse: np.ndarray
+
+    def __post_init__(self):
+        order = frozen_array("plan.order", self.order, np.int64, (None,))
+        reverse = frozen_array("plan.reverse", self.reverse, np.bool_, (len(order),))
+        object.__setattr__(self, "order", order)
+        object.__setattr__(self, "reverse", reverse)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Time-stamped nozzle states sampled at the control rate.
+
+    ``position[:, :2]`` is the nozzle's (x, y) on the canvas, ``position[:, 2]`` its standoff z (m);
+    ``paint`` is the loaded can's palette index (-1 before the first can).
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    spray: np.ndarray
+    paint: np.ndarray
+    rate_hz: float
+
+    def __post_init__(self):
+        t = frozen_array("trajectory.t", self.t, np.float64, (None,))
+        n = len(t)
+        if n and np.any(np.diff(t) <= 0):
+            raise _invalid("trajectory.t", "must be strictly increasing")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "position", frozen_array("trajectory.position", self.position, np.float64, (n, 3)))
+        object.__setattr__(self, "spray", frozen_array("trajectory.spray", self.spray, np.bool_, (n,)))
+        object.__setattr__(self, "paint", frozen_array("trajectory.paint", self.paint, np.int64, (n,)))
+        object.__setattr__(self, "rate_hz", _positive("trajectory.rate_hz", self.rate_hz))
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Joint-space motion of an arm: positions (rad or m), velocities and accelerations per sample."""
+
+    robot: str
+    joint_names: tuple[str, ...]
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    urdf: str = ""
+
+    def __post_init__(self):
+        names = tuple(str(n) for n in self.joint_names)
+        if not names:
+            raise _invalid("joint_trajectory.joint_names", "is empty")
+        t = frozen_array("joint_trajectory.t", self.t, np.float64, (None,))
+        if len(t) and np.any(np.diff(t) <= 0):
+            raise _invalid("joint_trajectory.t", "must be strictly increasing")
+        shape = (len(t), len(names))
+        object.__setattr__(self, "joint_names", names)
+        object.__setattr__(self, "t", t)
+        for name in ("q", "qd", "qdd"):
+            object.__setattr__(self, name, frozen_array(f"joint_trajectory.{name}", getattr(self, name),
+                                                        np.float64, shape))
+
+
+@dataclass(frozen=True)
+class PassRecord:
+    """What one pass did: its name, full configuration, wall time and the messages it logged."""
+
+    name: str
+    config: Mapping[str, Any]
+    wall_s: float = 0.0
+    messages: tuple[tuple[str, str], ...] = ()
+    """(level, text) pairs; levels are debug, info, warning, error."""
+
+
+@dataclass(frozen=True)
+class InputRecord:
+    path: str
+    sha256: str
+    kind: str
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a job came from: inputs, seed, every pass that ran and the package versions used."""
+
+    inputs: tuple[InputRecord, ...] = ()
+    seed: int = 0
+    passes: tuple[PassRecord, ...] = ()
+    versions: Mapping[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Job:
+    """Everything known about one painting job; passes add to it stage by stage."""
+
+    canvas: Canvas
+    strokes: tuple[Stroke, ...] = ()
+    palette: Palette | None = None
+    plan: Plan | None = None
+    trajectory: Trajectory | None = None
+    joint_trajectory: JointTrajectory | None = None
+    target: np.ndarray | None = None
+    """Target raster, uint8 H×W×3 at the canvas's raster resolution."""
+    prompt: str | None = None
+    provenance: Provenance = field(default_factory=Provenance)
+    schema_version: int = SCHEMA_VERSION
+
+    def __post_init__(self):
+        if self.schema_version != SCHEMA_VERSION:
+            raise SaypaintError(f"job schema version {self.schema_version} is not supported "
+                                f"(this saypaint reads version {SCHEMA_VERSION})",
+                                "re-create the job with this version of saypaint")
+        object.__setattr__(self, "strokes", tuple(self.strokes))
+        if self.target is not None:
+            shape = (self.canvas.raster_height, self.canvas.raster_width, 3)
+            object.__setattr__(self, "target", frozen_array("target", self.target, np.uint8, shape))
+        if self.prompt is not None and not self.prompt.strip():
+            raise _invalid("prompt", "is empty")
+        if self.palette is not None:
+            n = len(self.palette.paints)
+            for i, s in enumerate(self.strokes):
+                if s.paint is not None and s.paint >= n:
+                    raise _invalid(f"strokes[{i}].paint", f"is {s.paint} but the palette has {n} paints")
+        elif any(s.paint is not None for s in self.strokes):
+            raise _invalid("strokes", "have paint indices but the job has no palette")
+        if self.plan is not None:
+            n = len(self.strokes)
+            if sorted(self.plan.order.tolist()) != list(range(n)):
+                raise _invalid("plan.order", f"is not a permutation of the job's {n} strokes")
+
+    def facets(self) -> frozenset[str]:
+        """Names of what this job holds; passes declare the facets they require and provide."""
+        have = {"canvas"}
+        if self.strokes:
+            have.add("strokes")
+            if all(s.paint is not None for s in self.strokes):
+                have.add("paints")
+        for name in ("palette", "plan", "trajectory", "joint_trajectory", "target", "prompt"):
+            if getattr(self, name) is not None:
+                have.add(name)
+        return frozenset(have)
+
+    def replace(self, **changes: Any) -> "Job":
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,193 @@
+"""The job file: one MCAP per job, Foxglove-viewable, from which any pass can resume.
+
+Contents: the job itself as the attachment ``job.json`` (lossless), provenance as metadata, and
+JSON-encoded Foxglove channels built from the job by topic providers (target and preview images,
+strokes in 3-D, pass logs, frames, and whatever back ends add). Channels that are not trajectories
+are logged at time 0; trajectory topics use the robot's execution clock. Zstd chunks with CRCs.
+Writing goes to a temporary file renamed into place; reading validates every CRC.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from . import foxglove, jobjson
+from .errors import SaypaintError
+from .ir import Job
+
+JOB_ATTACHMENT = "job.json"
+PROFILE = "saypaint"
+LIBRARY = "saypaint"
+CANVAS_FRAME = "canvas"
+BASE_FRAME = "base"
+
+
+@dataclass
+class Topic:
+    """Messages for one channel: (log time ns, JSON-ready message) pairs under a Foxglove schema."""
+
+    name: str
+    schema: str
+    messages: list[tuple[int, dict]] = field(default_factory=list)
+
+
+@dataclass
+class Attachment:
+    name: str
+    media_type: str
+    data: bytes
+
+
+TopicProvider = Callable[[Job], Iterable[Topic]]
+_PROVIDERS: list[tuple[str, TopicProvider]] = []
+
+
+def register_topics(name: str):
+    """Register ``fn(job) -> [Topic]``; every provider contributes to every job file written."""
+    def deco(fn: TopicProvider) -> TopicProvider:
+        _PROVIDERS.append((name, fn))
+        return fn
+    return deco
+
+
+@register_topics("log")
+def _log_topic(job: Job) -> list[Topic]:
+    topic = Topic("/saypaint/log", "foxglove.Log")
+    for rec in job.provenance.passes:
+        for level, text in rec.messages:
+            topic.messages.append((0, foxglove.log(text, level, rec.name, 0)))
+    # Distinct, increasing log times keep the messages in pass order.
+    topic.messages = [(i, {**m, "timestamp": foxglove.stamp(i)}) for i, (_, m) in enumerate(topic.messages)]
+    return [topic] if topic.messages else []
+
+
+@register_topics("frames")
+def _frame_topic(job: Job) -> list[Topic]:
+    tf = foxglove.frame_transform(BASE_FRAME, CANVAS_FRAME, job.canvas.pose)
+    return [Topic("/tf", "foxglove.FrameTransforms", [(0, foxglove.frame_transforms([tf]))])]
+
+
+def job_topics(job: Job) -> list[Topic]:
+    from . import passes
+    passes.registry()  # make sure compiler and back-end providers are registered
+    topics: list[Topic] = []
+    for _, provider in _PROVIDERS:
+        topics.extend(provider(job))
+    return topics
+
+
+def _encode(msg: dict) -> bytes:
+    return json.dumps(msg, separators=(",", ":"), sort_keys=True, allow_nan=False).encode("utf-8")
+
+
+def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()) -> None:
+    """Write the job file atomically: a temporary file in the same folder, renamed into place."""
+    path = Path(path)
+    buf = io.BytesIO()
+    writer = Writer(buf, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
+    writer.start(profile=PROFILE, library=LIBRARY)
+    schema_ids: dict[str, int] = {}
+    for topic in sorted(job_topics(job), key=lambda t: t.name):
+        if topic.schema not in schema_ids:
+            schema = foxglove.SCHEMAS[topic.schema]
+            schema_ids[topic.schema] = writer.register_schema(topic.schema, "jsonschema", _encode(schema))
+        channel = writer.register_channel(topic.name, "json", schema_ids[topic.schema])
+        for seq, (t_ns, msg) in enumerate(topic.messages):
+            writer.add_message(channel, log_time=t_ns, data=_encode(msg), publish_time=t_ns, sequence=seq)
+    writer.add_attachment(create_time=0, log_time=0, name=JOB_ATTACHMENT, media_type="application/json",
+                          data=jobjson.dumps(job))
+    for att in attachments:
+        writer.add_attachment(create_time=0, log_time=0, name=att.name, media_type=att.media_type, data=att.data)
+    prov = jobjson.job_to_dict(job)["provenance"]
+    writer.add_metadata("saypaint", {"schema_version": str(job.schema_version),
+                                     "provenance": json.dumps(prov, sort_keys=True)})
+    writer.finish()
+    atomic_write(path, buf.getvalue())
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write bytes to ``path`` via a temporary file and rename; nothing partial is ever left."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise SaypaintError(f"cannot write {path}: folder {folder} does not exist",
+                            "create the folder or choose another output path")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise SaypaintError(f"cannot write {path}: {exc.strerror}",
+                            "choose an output folder you can write to") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise SaypaintError(f"cannot write {path}: {exc.strerror}",
+                            "choose an output path you can write to") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _corrupt(path: Path, why: str) -> SaypaintError:
+    return SaypaintError(f"{path} is not a readable saypaint job file ({why})",
+                         "it is truncated or corrupt: re-create it with 'saypaint compile'")
+
+
+@dataclass
+class JobFile:
+    """A job file read back: the job, its attachments and its messages by topic (decoded JSON)."""
+
+    job: Job
+    attachments: dict[str, bytes]
+    topics: dict[str, list[tuple[int, dict]]]
+    schemas: dict[str, tuple[str, dict]]
+    """topic → (schema name, JSON schema)."""
+    metadata: dict[str, dict[str, str]]
+
+
+def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
+    """Read and CRC-validate a job file; every record is read, so corruption anywhere is caught."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise SaypaintError(f"job file not found: {path}", "check the path") from None
+    except OSError as exc:
+        raise SaypaintError(f"cannot read {path}: {exc.strerror}", "check the file's permissions") from None
+    try:
+        reader = make_reader(io.BytesIO(data), validate_crcs=True)
+        header = reader.get_header()
+        attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        topics: dict[str, list[tuple[int, dict]]] = {}
+        schemas: dict[str, tuple[str, dict]] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            msgs = topics.setdefault(channel.topic, [])
+            if schema is not None and channel.topic not in schemas:
+                schemas[channel.topic] = (schema.name, json.loads(schema.data))
+            if messages:
+                msgs.append((message.log_time, json.loads(message.data)))
+    except SaypaintError:
+        raise
+    except Exception as exc:  # the mcap reader raises many types on damaged input
+        raise _corrupt(path, f"{type(exc).__name__}: {exc}".strip(": ")) from None
+    if header.profile != PROFILE or JOB_ATTACHMENT not in attachments:
+        raise _corrupt(path, "it holds no saypaint job")
+    return JobFile(jobjson.loads(attachments[JOB_ATTACHMENT]), attachments, topics, schemas, metadata)
+
+
+def read_job(path: str | Path) -> Job:
+    return read_job_file(path, messages=False).job

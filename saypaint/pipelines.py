@@ -1,0 +1,74 @@
+"""Default pipelines per input kind, and the runner that executes a sequence of steps.
+
+Each list names steps in order; a step that is not registered (not built yet, or an optional
+extra not installed) is skipped, so ``compile`` runs every stage that exists.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import SaypaintError
+from .ir import Job
+from .passes import StepSpec, frontend_for, registry, run_step
+
+DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
+    "svg": ("svg", "palette", "order", "time", "sim", "arm"),
+    "image": ("image", "vectorize", "palette", "order", "time", "sim", "arm"),
+    "prompt": ("prompt", "draw", "palette", "order", "time", "sim", "arm"),
+}
+
+
+def pipeline_for(path: Path, stop_after: str | None = None) -> list[StepSpec]:
+    front = frontend_for(path)
+    steps = registry()
+    names = [n for n in DEFAULT_PIPELINES[front.name] if n in steps]
+    if stop_after is not None:
+        if stop_after not in names:
+            raise SaypaintError(f"'{stop_after}' is not a step of the {front.name} pipeline",
+                                f"choose one of: {', '.join(names)}")
+        names = names[:names.index(stop_after) + 1]
+    return [steps[n] for n in names]
+
+
+def split_options(assignments: dict[str, str], steps: list[StepSpec]) -> dict[str, dict[str, str]]:
+    """``{"svg.margin": "0.1"}`` → ``{"svg": {"margin": "0.1"}}``, each step checked to be in the pipeline."""
+    names = [s.name for s in steps]
+    out: dict[str, dict[str, str]] = {n: {} for n in names}
+    for key, value in assignments.items():
+        step, dot, opt = key.partition(".")
+        if not dot or not opt:
+            raise SaypaintError(f"--set {key}=… does not name a step",
+                                f"write --set STEP.{key}=VALUE with STEP one of {', '.join(names)}")
+        if step not in out:
+            raise SaypaintError(f"--set {key}: step '{step}' is not in this pipeline",
+                                f"steps are: {', '.join(names)}")
+        out[step][opt] = value
+    return out
+
+
+@dataclass
+class StepReport:
+    name: str
+    wall_s: float
+
+
+def run_pipeline(path: Path, steps: list[StepSpec], options: dict[str, dict[str, Any]], *, seed: int,
+                 device: str, check: bool, show_progress: bool,
+                 on_step: Callable[[int, int, StepSpec, float | None], None] | None = None
+                 ) -> tuple[Job, dict[str, bytes]]:
+    """Run the front end on ``path`` then every step; returns the job and all back-end files."""
+    subject: Any = path
+    files: dict[str, bytes] = {}
+    for i, spec in enumerate(steps):
+        if on_step:
+            on_step(i, len(steps), spec, None)
+        start = time.perf_counter()
+        subject, produced = run_step(spec, subject, options.get(spec.name, {}), seed=seed, device=device,
+                                     show_progress=show_progress, check=check)
+        files.update(produced)
+        if on_step:
+            on_step(i, len(steps), spec, time.perf_counter() - start)
+    return subject, files

@@ -1,0 +1,63 @@
+"""The figures ``saypaint inspect`` prints. Keys are stable; a figure not yet computable is null."""
+from __future__ import annotations
+
+from typing import Any
+
+from .ir import Job
+
+SUMMARY_KEYS = ("schema_version", "canvas", "inputs", "seed", "strokes", "paints", "passes", "facets",
+                "paint_length_m", "travel_length_m", "duration_s", "paint_changes")
+_FIGURES: list = []
+
+
+def register_figures(fn):
+    """Register ``fn(job) -> dict`` adding figures (only keys in SUMMARY_KEYS or new documented ones)."""
+    _FIGURES.append(fn)
+    return fn
+
+
+def job_summary(job: Job) -> dict[str, Any]:
+    c = job.canvas
+    out: dict[str, Any] = {
+        "schema_version": job.schema_version,
+        "canvas": {"width_m": c.width_m, "height_m": c.height_m, "raster_width": c.raster_width,
+                   "raster_height": c.raster_height, "background": list(c.background)},
+        "inputs": [{"path": i.path, "kind": i.kind, "sha256": i.sha256} for i in job.provenance.inputs],
+        "seed": job.provenance.seed,
+        "strokes": len(job.strokes),
+        "paints": len(job.palette.paints) if job.palette else 0,
+        "passes": [{"name": r.name, "wall_s": r.wall_s} for r in job.provenance.passes],
+        "facets": sorted(job.facets()),
+        "paint_length_m": sum(s.length_m() for s in job.strokes),
+        "travel_length_m": None,
+        "duration_s": job.trajectory.duration_s if job.trajectory is not None else None,
+        "paint_changes": None,
+    }
+    for fn in _FIGURES:
+        out.update(fn(job))
+    return out
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    c = s["canvas"]
+    lines = [
+        f"canvas          {c['width_m']:.3f} × {c['height_m']:.3f} m, raster {c['raster_width']}×{c['raster_height']} px, "
+        f"background {tuple(round(v, 3) for v in c['background'])}",
+        "inputs          " + (", ".join(f"{i['path']} ({i['kind']})" for i in s["inputs"]) or "-"),
+        f"seed            {s['seed']}",
+        f"strokes         {s['strokes']}",
+        f"paints          {s['paints']}",
+        f"has             {', '.join(s['facets'])}",
+    ]
+    for key, unit in (("paint_length_m", "m"), ("travel_length_m", "m"), ("duration_s", "s"),
+                      ("paint_changes", "")):
+        v = s[key]
+        shown = "-" if v is None else (f"{v:.3f} {unit}".strip() if isinstance(v, float) else f"{v} {unit}".strip())
+        lines.append(f"{key:<16}{shown}")
+    extra = [k for k in s if k not in SUMMARY_KEYS]
+    for key in extra:
+        lines.append(f"{key:<16}{s[key]}")
+    lines.append("passes")
+    for p in s["passes"]:
+        lines.append(f"  {p['name']:<14}{p['wall_s']:.3f} s")
+    return "\n".join(lines)

@@ -12,11 +12,14 @@ import io
 import json
 import os
 import tempfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
-from mcap.reader import make_reader
+from mcap.records import Attachment as Attachment_
+from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from . import foxglove, jobjson
@@ -141,6 +144,19 @@ def atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
+_MAGIC_LEN = 8
+_FOOTER_CRC_END = _MAGIC_LEN + 4  # the summary CRC and the closing magic follow the covered bytes
+
+
+def _check_summary_crc(data: bytes, footer: Footer) -> None:
+    """The stream reader skips the summary section's CRC; check it as the MCAP spec defines it."""
+    if footer.summary_crc == 0:
+        return
+    start = footer.summary_start or (len(data) - _MAGIC_LEN - 29)
+    if zlib.crc32(data[start:len(data) - _FOOTER_CRC_END]) != footer.summary_crc:
+        raise ValueError("crc validation failed in the summary section")
+
+
 def _corrupt(path: Path, why: str) -> SaypaintError:
     return SaypaintError(f"{path} is not a readable saypaint job file ({why})",
                          "it is truncated or corrupt: re-create it with 'saypaint compile'")
@@ -167,23 +183,42 @@ def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
         raise SaypaintError(f"job file not found: {path}", "check the path") from None
     except OSError as exc:
         raise SaypaintError(f"cannot read {path}: {exc.strerror}", "check the file's permissions") from None
+    header = None
+    attachments: dict[str, bytes] = {}
+    metadata: dict[str, dict[str, str]] = {}
+    topics: dict[str, list[tuple[int, dict]]] = {}
+    schemas: dict[str, tuple[str, dict]] = {}
+    seen_schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    complete = False
     try:
-        reader = make_reader(io.BytesIO(data), validate_crcs=True)
-        header = reader.get_header()
-        attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        topics: dict[str, list[tuple[int, dict]]] = {}
-        schemas: dict[str, tuple[str, dict]] = {}
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            msgs = topics.setdefault(channel.topic, [])
-            if schema is not None and channel.topic not in schemas:
-                schemas[channel.topic] = (schema.name, json.loads(schema.data))
-            if messages:
-                msgs.append((message.log_time, json.loads(message.data)))
-    except SaypaintError:
-        raise
+        # The stream reader checks the data-section CRC (which covers attachments and metadata) and
+        # every chunk's CRC as it goes; the seeking reader checks chunks only.
+        for record in StreamReader(io.BytesIO(data), validate_crcs=True).records:
+            if isinstance(record, Header):
+                header = record
+            elif isinstance(record, Schema):
+                seen_schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+                schema = seen_schemas.get(record.schema_id)
+                if schema is not None and record.topic not in schemas:
+                    schemas[record.topic] = (schema.name, json.loads(schema.data))
+                topics.setdefault(record.topic, [])
+            elif isinstance(record, Message):
+                if messages:
+                    topics[channels[record.channel_id].topic].append((record.log_time, json.loads(record.data)))
+            elif isinstance(record, Attachment_):
+                attachments[record.name] = bytes(record.data)
+            elif isinstance(record, Metadata):
+                metadata[record.name] = dict(record.metadata)
+            elif isinstance(record, Footer):
+                complete = True
+                _check_summary_crc(data, record)
     except Exception as exc:  # the mcap reader raises many types on damaged input
         raise _corrupt(path, f"{type(exc).__name__}: {exc}".strip(": ")) from None
+    if not complete or header is None:
+        raise _corrupt(path, "it ends before its footer")
     if header.profile != PROFILE or JOB_ATTACHMENT not in attachments:
         raise _corrupt(path, "it holds no saypaint job")
     return JobFile(jobjson.loads(attachments[JOB_ATTACHMENT]), attachments, topics, schemas, metadata)

@@ -135,7 +135,8 @@ def check_requires(spec: StepSpec, job: Job) -> None:
     missing = [r for r in spec.requires if r not in job.facets()]
     if not missing:
         return
-    providers = sorted({s.name for s in registry().values() for m in missing if m in s.provides})
+    providers = sorted({s.name for s in registry().values() for m in missing
+                        if m in s.provides and m not in s.requires})
     hint = (f"run {' or '.join(repr(p) for p in providers)} first" if providers
             else "this job cannot provide it yet")
     raise SaypaintError(f"pass '{spec.name}' needs {', '.join(missing)}, which this job lacks", hint)

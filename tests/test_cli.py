@@ -1,0 +1,136 @@
+import json
+import os
+
+import pytest
+
+from saypaint import jobjson
+from saypaint.mcapio import read_job, read_job_file
+from saypaint.summary import SUMMARY_KEYS
+
+
+def test_compile_inspect_render(cli, tmp_path, examples):
+    job_path, png = tmp_path / "job.mcap", tmp_path / "p.png"
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", job_path, "--set", "svg.width_m=0.8", "--check")
+    assert r.exit_code == 0, r.stderr
+    assert "[1/" in r.stderr and "wrote" in r.stderr
+    r = cli("inspect", job_path, "--json")
+    assert r.exit_code == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert set(SUMMARY_KEYS) <= set(summary)
+    assert summary["canvas"]["width_m"] == 0.8 and summary["strokes"] == len(read_job(job_path).strokes) > 20
+    assert summary["passes"][0]["name"] == "svg" and summary["paint_length_m"] > 1.0
+    assert "strokes" in cli("inspect", job_path).stdout
+    r = cli("render", job_path, "-o", png, "--scale", "0.5")
+    assert r.exit_code == 0, r.stderr
+    from PIL import Image
+    img = Image.open(png)
+    assert img.size == (128, 96)
+
+
+def test_stop_after_and_prompt(cli, tmp_path, examples):
+    out = tmp_path / "p.mcap"
+    r = cli("compile", examples / "prompt.txt", "-o", out, "--stop-after", "prompt", "-q")
+    assert r.exit_code == 0, r.stderr
+    assert read_job(out).prompt == "A small girl on the grass play"
+
+
+def _one_line_error(r, *words):
+    assert r.exit_code == 2, (r.exit_code, r.stdout, r.stderr)
+    # Progress lines ("[1/3] svg …") may precede it; the error itself is exactly one line.
+    lines = [ln for ln in r.stderr.strip().splitlines() if not ln.startswith("[")]
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("error: ") and "Traceback" not in r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    assert " — " in lines[0] or "see '" in lines[0], "the message names no fix"
+
+
+def _bad_inputs(tmp_path, examples):
+    corrupt_png = tmp_path / "broken.png"
+    corrupt_png.write_bytes((examples / "astronaut.png").read_bytes()[:400])
+    no_paths = tmp_path / "empty.svg"
+    no_paths.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"></svg>')
+    empty_prompt = tmp_path / "empty.txt"
+    empty_prompt.write_text("   \n")
+    latin1 = tmp_path / "latin1.txt"
+    latin1.write_bytes("café".encode("latin-1"))
+    notes = tmp_path / "notes.docx"
+    notes.write_text("x")
+    good_job = tmp_path / "good.mcap"
+    from saypaint.cli import main  # noqa: F401  (ensure registry import works)
+    from click.testing import CliRunner
+    from saypaint.cli import main as entry
+    CliRunner().invoke(entry, ["compile", str(examples / "girl_on_grass.svg"), "-o", str(good_job), "-q"])
+    truncated = tmp_path / "trunc.mcap"
+    truncated.write_bytes(good_job.read_bytes()[:-100])
+    flipped = tmp_path / "flip.mcap"
+    data = bytearray(good_job.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    flipped.write_bytes(bytes(data))
+    svg = str(examples / "girl_on_grass.svg")
+    return [
+        (["compile", tmp_path / "missing.svg"], ["not found"]),
+        (["compile", notes], ["unsupported input type '.docx'"]),
+        (["compile", corrupt_png], ["not a readable image"]),
+        (["compile", no_paths], ["no drawable paths"]),
+        (["compile", empty_prompt], ["is empty"]),
+        (["compile", latin1], ["not UTF-8"]),
+        (["compile", svg, "--set", "svg.nope=1"], ["no option 'nope'"]),
+        (["compile", svg, "--set", "svg.width_m=wide"], ["width_m", "must be a number"]),
+        (["compile", svg, "--set", "svg.width_m=-1"], ["width_m"]),
+        (["compile", svg, "--set", "width_m=1"], ["does not name a step"]),
+        (["compile", svg, "--stop-after", "nope"], ["not a step"]),
+        (["run", "nope", good_job], ["unknown step 'nope'"]),
+        (["run", "svg", good_job], ["front end"]),
+        (["inspect", truncated], ["truncated or corrupt"]),
+        (["inspect", flipped], ["truncated or corrupt"]),
+        (["render", truncated], ["truncated or corrupt"]),
+        (["compile", svg, "--device", "tpu"], ["tpu"]),
+    ]
+
+
+def test_every_bad_input_is_one_line_exit_2_and_leaves_no_file(cli, tmp_path, examples):
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    for args, words in _bad_inputs(tmp_path, examples):
+        out = out_dir / "result.mcap"
+        full = [*args] if args[0] == "inspect" else [*args, "-o", out]
+        r = cli(*full)
+        _one_line_error(r, *words)
+        assert list(out_dir.iterdir()) == [], f"{args} left {list(out_dir.iterdir())}"
+
+
+def test_unwritable_output(cli, tmp_path, examples):
+    svg = examples / "girl_on_grass.svg"
+    _one_line_error(cli("compile", svg, "-o", tmp_path / "no" / "such" / "dir.mcap"), "does not exist")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):  # root ignores permission bits; use a path under a file instead
+            target = tmp_path / "file"
+            target.write_text("x")
+            _one_line_error(cli("compile", svg, "-o", target / "job.mcap"), "does not exist")
+        else:
+            _one_line_error(cli("compile", svg, "-o", locked / "job.mcap"), "not writable")
+    finally:
+        locked.chmod(0o700)
+    _one_line_error(cli("compile", svg, "-o", tmp_path), "is a folder")
+
+
+def test_debug_shows_the_traceback(cli, tmp_path):
+    r = cli("compile", tmp_path / "missing.svg", "-o", tmp_path / "x.mcap", "--debug")
+    assert r.exit_code != 0 and r.exception is not None
+    assert type(r.exception).__name__ == "SaypaintError"
+
+
+def test_click_usage_errors_are_one_line(cli, tmp_path, examples):
+    _one_line_error(cli("compile", examples / "girl_on_grass.svg"), "-o")
+    _one_line_error(cli("frobnicate"), "frobnicate")
+
+
+def test_run_resumes_from_a_job_file(cli, tmp_path, examples, monkeypatch):
+    src = tmp_path / "a.mcap"
+    assert cli("compile", examples / "girl_on_grass.svg", "-o", src, "-q").exit_code == 0
+    job = read_job_file(src).job
+    assert jobjson.dumps(read_job(src)) == jobjson.dumps(job)

@@ -1,0 +1,21 @@
+import subprocess
+import sys
+
+from saypaint import jobjson
+from saypaint.mcapio import read_job_file
+
+
+def _compile(tmp_path, name, src):
+    out = tmp_path / name
+    subprocess.run([sys.executable, "-m", "saypaint.cli", "compile", str(src), "-o", str(out), "-q", "--seed", "7"],
+                   check=True)
+    return read_job_file(out)
+
+
+def test_same_input_and_seed_give_identical_job_content(tmp_path, examples):
+    a = _compile(tmp_path, "a.mcap", examples / "girl_on_grass.svg")
+    b = _compile(tmp_path, "b.mcap", examples / "girl_on_grass.svg")
+    # Wall-clock figures live only in provenance timings; everything else must match byte for byte.
+    assert jobjson.dumps(a.job, timings=False) == jobjson.dumps(b.job, timings=False)
+    assert a.topics == b.topics
+    assert a.job.provenance.seed == 7

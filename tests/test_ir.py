@@ -1,0 +1,88 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from saypaint import jobjson
+from saypaint.errors import SaypaintError
+from saypaint.ir import Canvas, Job, Plan, Stroke
+
+from conftest import random_job
+
+
+def test_json_round_trip_is_exact():
+    job = random_job(3)
+    data = jobjson.dumps(job)
+    back = jobjson.loads(data)
+    assert jobjson.dumps(back) == data
+    for a, b in zip(job.strokes, back.strokes):
+        assert a.points.tobytes() == b.points.tobytes()  # bit-for-bit floats
+        assert a.color == b.color
+    assert back.trajectory.t.tobytes() == job.trajectory.t.tobytes()
+    assert np.array_equal(back.target, job.target)
+    assert back.canvas.height_m == job.canvas.height_m
+    assert back.prompt == "ünïcode prompt"
+
+
+def test_arrays_are_read_only_and_dataclasses_frozen():
+    job = random_job()
+    with pytest.raises(ValueError):
+        job.strokes[0].points[0, 0] = 5.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        job.prompt = "x"
+
+
+@pytest.mark.parametrize("build, field", [
+    (lambda: Stroke(points=np.zeros((3, 2)), widths=np.ones(3), color=(0, 0, 0)), "stroke.points"),
+    (lambda: Stroke(points=np.zeros((4, 2)), widths=-np.ones(4), color=(0, 0, 0)), "stroke.widths"),
+    (lambda: Stroke(points=np.full((4, 2), np.nan), widths=np.ones(4), color=(0, 0, 0)), "stroke.points"),
+    (lambda: Stroke(points=np.zeros((4, 2)), widths=np.ones(4), color=(0, 2, 0)), "stroke.color"),
+    (lambda: Stroke(points=np.zeros((4, 2)), widths=np.ones(4), color=(0, 0, 0), opacity=0), "stroke.opacity"),
+    (lambda: Canvas(width_m=-1, height_m=1), "canvas.width_m"),
+    (lambda: Canvas(width_m=1, height_m=1, raster_width=0), "canvas.raster_width"),
+    (lambda: Canvas(width_m=1, height_m=1, pose=np.ones((4, 4))), "canvas.pose"),
+    (lambda: Plan(order=[0, 1], reverse=[True]), "plan.reverse"),
+])
+def test_validation_names_the_field(build, field):
+    with pytest.raises(SaypaintError) as err:
+        build()
+    assert field in str(err.value)
+
+
+def test_job_cross_checks():
+    c = Canvas(width_m=1, height_m=1)
+    s = Stroke(points=np.zeros((4, 2)), widths=np.ones(4), color=(0, 0, 0), paint=0)
+    with pytest.raises(SaypaintError, match="no palette"):
+        Job(canvas=c, strokes=(s,))
+    s2 = dataclasses.replace(s, paint=None)
+    with pytest.raises(SaypaintError, match="plan.order"):
+        Job(canvas=c, strokes=(s2, s2), plan=Plan(order=[0, 0], reverse=[False, False]))
+    with pytest.raises(SaypaintError, match="target"):
+        Job(canvas=c, target=np.zeros((3, 3, 3), dtype=np.uint8))
+
+
+def test_loading_validates_like_construction():
+    doc = jobjson.job_to_dict(random_job())
+    doc["strokes"][0]["widths"][0] = 0.0
+    with pytest.raises(SaypaintError, match="stroke.widths"):
+        jobjson.job_from_dict(doc)
+    doc = jobjson.job_to_dict(random_job())
+    del doc["canvas"]
+    with pytest.raises(SaypaintError, match="canvas"):
+        jobjson.job_from_dict(doc)
+    doc = jobjson.job_to_dict(random_job())
+    doc["schema_version"] = 99
+    with pytest.raises(SaypaintError, match="schema version 99"):
+        jobjson.job_from_dict(doc)
+
+
+def test_polyline_to_bezier_is_exact_and_canvas_pixels_flip_y():
+    s = Stroke(points=np.array([[0.0, 0.0], [0.3, 0.6], [0.9, 0.6]]), widths=np.array([1.0, 2.0, 3.0]),
+               color=(0, 0, 0), kind="polyline")
+    ctrl, w = s.bezier_points()
+    assert ctrl.shape == (7, 2) and np.allclose(ctrl[3], [0.3, 0.6]) and np.allclose(ctrl[1], [0.1, 0.2])
+    assert np.allclose(w, [1, 4 / 3, 5 / 3, 2, 7 / 3, 8 / 3, 3])
+    assert s.length_m() == pytest.approx(np.hypot(0.3, 0.6) + 0.6)
+    c = Canvas(width_m=2.0, height_m=1.0, raster_width=200, raster_height=100)
+    assert np.allclose(c.to_pixels([[0.0, 1.0], [2.0, 0.0]]), [[0, 0], [200, 100]])
+    assert np.allclose(c.from_pixels(c.to_pixels([[0.3, 0.7]])), [[0.3, 0.7]])

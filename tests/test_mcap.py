@@ -1,0 +1,80 @@
+import jsonschema
+import numpy as np
+import pytest
+
+import saypaint
+from saypaint import jobjson
+from saypaint.errors import SaypaintError
+from saypaint.foxglove import SCHEMAS, rotation_to_quaternion
+from saypaint.mcapio import read_job_file, write_job
+
+from conftest import random_job
+
+
+def _foxglove_messages_match_schemas(jf):
+    count = 0
+    for topic, msgs in jf.topics.items():
+        name, schema = jf.schemas[topic]
+        assert name.startswith("foxglove.") and name in SCHEMAS
+        assert schema == SCHEMAS[name]
+        for _, msg in msgs:
+            jsonschema.validate(msg, schema)
+            count += 1
+    return count
+
+
+def test_job_file_round_trip_and_channels(tmp_path, examples):
+    job = saypaint.load_input(examples / "girl_on_grass.svg")
+    path = tmp_path / "job.mcap"
+    write_job(job, path)
+    jf = read_job_file(path)
+    assert jobjson.dumps(jf.job) == jobjson.dumps(job)
+    assert {"/saypaint/preview", "/saypaint/strokes", "/saypaint/log", "/tf"} <= set(jf.topics)
+    assert _foxglove_messages_match_schemas(jf) >= 4
+    scene = jf.topics["/saypaint/strokes"][0][1]
+    strokes = [e for e in scene["entities"] if e["id"] == "strokes"][0]
+    assert len(strokes["lines"]) == len(job.strokes)
+    assert jf.metadata["saypaint"]["schema_version"] == "1"
+    assert list(tmp_path.iterdir()) == [path]  # no temporary file left
+
+
+def test_full_job_file_with_target_validates(tmp_path):
+    job = random_job()
+    write_job(job, tmp_path / "j.mcap")
+    jf = read_job_file(tmp_path / "j.mcap")
+    assert "/saypaint/target" in jf.topics
+    _foxglove_messages_match_schemas(jf)
+    assert jobjson.dumps(jf.job) == jobjson.dumps(job)
+
+
+def test_the_mcap_library_reads_it_with_crc_validation(tmp_path, examples):
+    from mcap.reader import make_reader
+    write_job(saypaint.load_input(examples / "girl_on_grass.svg"), tmp_path / "j.mcap")
+    with open(tmp_path / "j.mcap", "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        topics = {c.topic for _, c, _ in reader.iter_messages()}
+    assert "/saypaint/strokes" in topics
+
+
+def test_every_damaged_byte_is_detected(tmp_path, simple_svg):
+    write_job(saypaint.load_input(simple_svg), tmp_path / "j.mcap")
+    data = (tmp_path / "j.mcap").read_bytes()
+    bad = tmp_path / "bad.mcap"
+    for offset in range(0, len(data), max(1, len(data) // 300)):
+        damaged = bytearray(data)
+        damaged[offset] ^= 0x41
+        bad.write_bytes(bytes(damaged))
+        with pytest.raises(SaypaintError, match="truncated or corrupt"):
+            read_job_file(bad)
+    for cut in (10, len(data) // 2, len(data) - 1):
+        bad.write_bytes(data[:cut])
+        with pytest.raises(SaypaintError, match="truncated or corrupt"):
+            read_job_file(bad)
+
+
+def test_quaternion_from_rotation():
+    for angle in (0.0, 0.3, np.pi - 1e-3, -2.0):
+        c, s = np.cos(angle), np.sin(angle)
+        r = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+        q = rotation_to_quaternion(r)
+        assert np.allclose(q, [np.sin(angle / 2), 0, 0, np.cos(angle / 2)], atol=1e-9)

@@ -1,0 +1,102 @@
+import dataclasses
+import json
+from dataclasses import dataclass
+from typing import Literal, Optional
+
+import pytest
+
+import saypaint
+from saypaint import passes
+from saypaint.errors import SaypaintError
+from saypaint.options import build_config, option, parse_assignments, parse_value
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    factor: float = option(2.0, "scale factor")
+    count: int = option(3, "how many")
+    mode: Literal["a", "b"] = option("a", "which mode")
+    flag: bool = option(False, "a switch")
+    pair: tuple[float, float] = option((1.0, 2.0), "two numbers")
+    maybe: Optional[int] = option(None, "optional")
+
+
+@pytest.fixture
+def demo_pass(monkeypatch):
+    """A temporary pass that scales stroke widths; it needs strokes and is removed afterwards."""
+    registry = dict(passes._REGISTRY)
+    monkeypatch.setattr(passes, "_REGISTRY", registry)
+
+    @passes.register_pass("demo_scale", DemoConfig, requires=("strokes",), provides=("strokes",))
+    def demo_scale(job, cfg, ctx):
+        """Scale every stroke's width."""
+        ctx.log(f"scaling by {cfg.factor}")
+        return job.replace(strokes=tuple(dataclasses.replace(s, widths=s.widths * cfg.factor) for s in job.strokes))
+    return "demo_scale"
+
+
+def test_option_parsing_is_typed():
+    cfg = build_config(DemoConfig, {"factor": "0.5", "count": "7", "mode": "b", "flag": "yes",
+                                    "pair": "3,4", "maybe": "none"}, "demo")
+    assert cfg == DemoConfig(0.5, 7, "b", True, (3.0, 4.0), None)
+    assert build_config(DemoConfig, {"factor": 1, "maybe": 5}, "demo").maybe == 5
+    for key, value, words in [("factor", "abc", "number"), ("count", "1.5", "integer"), ("mode", "c", "one of a, b"),
+                              ("flag", "maybe", "true or false"), ("pair", "1", "2 comma-separated")]:
+        with pytest.raises(SaypaintError) as err:
+            build_config(DemoConfig, {key: value}, "demo")
+        assert key in str(err.value) and words in str(err.value)
+    with pytest.raises(SaypaintError, match="no option 'nope'.*factor"):
+        build_config(DemoConfig, {"nope": "1"}, "demo")
+    with pytest.raises(SaypaintError, match="key=value"):
+        parse_assignments(["novalue"])
+    assert parse_value(float, " 1e-3 ") == 1e-3
+
+
+def test_run_pass_records_provenance_and_checks_requirements(demo_pass, simple_svg):
+    job = saypaint.load_input(simple_svg)
+    out = saypaint.run_pass(demo_pass, job, factor=3.0)
+    assert out.strokes[0].widths[0] == pytest.approx(3 * job.strokes[0].widths[0])
+    rec = out.provenance.passes[-1]
+    assert rec.name == demo_pass and rec.config["factor"] == 3.0 and rec.wall_s >= 0
+    assert rec.messages == (("info", "scaling by 3.0"),)
+    assert job.strokes[0].widths[0] != out.strokes[0].widths[0]  # the input job is untouched
+    empty = job.replace(strokes=())
+    with pytest.raises(SaypaintError, match="needs strokes.*run 'svg'"):
+        saypaint.run_pass(demo_pass, empty)
+    with pytest.raises(SaypaintError, match="unknown step 'nope'"):
+        saypaint.run_pass("nope", job)
+
+
+def test_every_registered_step_is_listed_by_the_cli_with_its_options(cli):
+    result = cli("passes", "--json")
+    assert result.exit_code == 0, result.stderr
+    listed = {row["name"]: row for row in json.loads(result.stdout)}
+    reg = saypaint.registry()
+    assert set(listed) == set(reg)
+    for name, spec in reg.items():
+        fields = [f.name for f in dataclasses.fields(spec.config)]
+        assert [o["name"] for o in listed[name]["options"]] == fields
+        assert listed[name]["kind"] == spec.kind and listed[name]["doc"], name
+        assert all(o["help"] for o in listed[name]["options"]), f"{name} has an undocumented option"
+        # Every default, written the way the listing shows it, parses back to itself.
+        defaults = {o["name"]: o["default"] for o in listed[name]["options"]}
+        rebuilt = build_config(spec.config, {k: v for k, v in defaults.items()}, name)
+        assert rebuilt == spec.config()
+    text = cli("passes")
+    assert text.exit_code == 0 and "svg [frontend]" in text.stdout
+
+
+def test_readme_documents_every_step_and_option():
+    from conftest import ROOT
+    readme = (ROOT / "README.md").read_text()
+    for name, spec in saypaint.registry().items():
+        assert f"`{name}`" in readme, f"README does not document step {name}"
+        for f in dataclasses.fields(spec.config):
+            assert f"`{f.name}`" in readme, f"README does not document option {name}.{f.name}"
+
+
+def test_device_resolution():
+    assert passes.resolve_device("cpu") == "cpu"
+    assert passes.resolve_device("auto") in ("cpu", "cuda")
+    with pytest.raises(SaypaintError, match="device"):
+        passes.resolve_device("tpu")

@@ -98,15 +98,47 @@ def sample_pieces(points: torch.Tensor, widths: torch.Tensor, n_segments: torch.
     return Pieces(a, b, wa, wb, stroke)
 
 
-def _segment_distance(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Distance from points p (Q, T, 2) to segments a→b (Q, 2), and the clamped parameter."""
-    ab = b - a
-    ap = p - a[:, None, :]
-    denom = (ab * ab).sum(-1, keepdim=True) + 1e-12
-    t = ((ap * ab[:, None, :]).sum(-1) / denom).clamp(0.0, 1.0)
-    diff = ap - t[..., None] * ab[:, None, :]
-    dist = (diff * diff).sum(-1).clamp(min=1e-12).sqrt()
-    return dist, t
+def _distance_xy(px, py, ax, ay, bx, by):
+    """Distance from pixels (px, py) to segments a→b, all broadcastable; and the clamped parameter."""
+    abx, aby = bx - ax, by - ay
+    apx, apy = px - ax, py - ay
+    t = ((apx * abx + apy * aby) / (abx * abx + aby * aby + 1e-12)).clamp(0.0, 1.0)
+    dx, dy = apx - t * abx, apy - t * aby
+    return (dx * dx + dy * dy).clamp(min=1e-12).sqrt(), t
+
+
+_DENSE_KEYS = 1 << 24
+
+
+@torch.no_grad()
+def _rows(tile_id: torch.Tensor, stroke: torch.Tensor, n: int, n_tiles: int):
+    """Unique (tile, stroke) pairs sorted tile-major then by painting order, and each pair's row."""
+    key = tile_id * n + stroke
+    if n * n_tiles <= _DENSE_KEYS:  # a mark-and-count pass beats sorting when the key range is small
+        mark = torch.zeros(n * n_tiles, dtype=torch.bool, device=key.device)
+        mark[key] = True
+        rank = torch.cumsum(mark, 0) - 1
+        return torch.nonzero(mark).squeeze(1), rank[key]
+    return torch.unique(key, sorted=True, return_inverse=True)
+
+
+@torch.no_grad()
+def _best_pieces(pieces: Pieces, piece, tx, ty, inverse, n_rows, local_x, local_y, tile, profile):
+    """For each (row, tile pixel), the index of the stroke's piece that covers it most."""
+    a, b = pieces.a[piece], pieces.b[piece]
+    px = (tx * tile).to(local_x.dtype)[:, None] + local_x[None, :]
+    py = (ty * tile).to(local_y.dtype)[:, None] + local_y[None, :]
+    dist, t = _distance_xy(px, py, a[:, :1], a[:, 1:], b[:, :1], b[:, 1:])
+    wa, wb = pieces.wa[piece][:, None], pieces.wb[piece][:, None]
+    cov = coverage(profile, dist, t.mul_(wb - wa).add_(wa))
+    tt = cov.shape[1]
+    index = inverse[:, None].expand(-1, tt)
+    row_max = torch.zeros(n_rows, tt, dtype=cov.dtype, device=cov.device).scatter_reduce_(
+        0, index, cov, reduce="amax", include_self=True)
+    cand = torch.where(cov >= row_max[inverse], piece[:, None], torch.full_like(piece[:, None], -1))
+    best = torch.full((n_rows, tt), -1, dtype=torch.long, device=cov.device).scatter_reduce_(
+        0, index, cand, reduce="amax", include_self=True)
+    return best
 
 
 @torch.no_grad()
@@ -130,8 +162,9 @@ def _piece_tiles(pieces: Pieces, radius: torch.Tensor, height: int, width: int, 
     ty = ty0[piece] + off // nx[piece]
     # Drop tiles whose centre is farther from the piece than its reach plus half the tile diagonal.
     centre = torch.stack([(tx.to(a.dtype) + 0.5) * tile, (ty.to(a.dtype) + 0.5) * tile], -1)
-    d, _ = _segment_distance(centre[:, None, :], a[piece], b[piece])
-    keep = d[:, 0] <= radius[piece] + tile * 0.7072
+    ap, bp = a[piece], b[piece]
+    d, _ = _distance_xy(centre[:, 0], centre[:, 1], ap[:, 0], ap[:, 1], bp[:, 0], bp[:, 1])
+    keep = d <= radius[piece] + tile * 0.7072
     return piece[keep], tx[keep], ty[keep], ntx, nty
 
 
@@ -155,23 +188,22 @@ def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opa
     piece, tx, ty, ntx, nty = _piece_tiles(pieces, reach, height, width, tile)
     if len(piece) == 0:
         return bg.expand(height, width, 3).clone()
-    tile_id = ty * ntx + tx
-    key = tile_id * n + pieces.stroke[piece]
-    rows, inverse = torch.unique(key, sorted=True, return_inverse=True)
-    row_tile, row_stroke = rows // n, rows % n
-
-    # Coverage of each piece on its tile's pixels.
-    ly, lx = torch.meshgrid(torch.arange(tile, device=device), torch.arange(tile, device=device), indexing="ij")
-    local = torch.stack([lx.reshape(-1), ly.reshape(-1)], -1).to(dtype) + 0.5
-    origin = torch.stack([tx, ty], -1).to(dtype) * tile
-    pix = origin[:, None, :] + local[None, :, :]
-    dist, t = _segment_distance(pix, pieces.a[piece], pieces.b[piece])
-    wa, wb = pieces.wa[piece][:, None], pieces.wb[piece][:, None]
-    cov = coverage(profile, dist, wa + t * (wb - wa))
-    # One coverage per (stroke, tile pixel): the union (max) of that stroke's pieces.
     tt = tile * tile
-    row_cov = torch.zeros(len(rows), tt, dtype=dtype, device=device).scatter_reduce(
-        0, inverse[:, None].expand(-1, tt), cov, reduce="amax", include_self=True)
+    rows, inverse = _rows(ty * ntx + tx, pieces.stroke[piece], n, ntx * nty)
+    row_tile, row_stroke = rows // n, rows % n
+    ly, lx = torch.meshgrid(torch.arange(tile, device=device), torch.arange(tile, device=device), indexing="ij")
+    local_x = lx.reshape(-1).to(dtype) + 0.5
+    local_y = ly.reshape(-1).to(dtype) + 0.5
+    best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile)
+
+    # Differentiable coverage, evaluated once per (stroke, tile pixel) with the piece that covers
+    # that pixel most: the union of a stroke's pieces is their max, whose gradient is the winner's.
+    px = (row_tile % ntx).to(dtype)[:, None] * tile + local_x[None, :]
+    py = (row_tile // ntx).to(dtype)[:, None] * tile + local_y[None, :]
+    a, b = pieces.a[best], pieces.b[best]
+    dist, t = _distance_xy(px, py, a[..., 0], a[..., 1], b[..., 0], b[..., 1])
+    wa, wb = pieces.wa[best], pieces.wb[best]
+    row_cov = coverage(profile, dist, wa + t * (wb - wa))
     alpha = opacity[row_stroke][:, None] * row_cov
 
     # Over-compositing per pixel: each row is dimmed by the transmittance of the rows after it on

@@ -1,12 +1,13 @@
 """``vectorize`` pass: the job's target raster → strokes that reproduce it.
 
 Method ``bezier`` (report Stage II-B): N cubic-Bézier strokes fitted by Adam through the
-differentiable renderer. Strokes come out in metres, in painting order.
+differentiable renderer. Method ``gaussian`` (report Stage II-A): SLIC regions, each painted by a
+trajectory of Gaussians (see gaussian_fit). Strokes come out in metres, in painting order.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Optional
 
 import numpy as np
 import torch
@@ -16,7 +17,11 @@ from saypaint.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_pass
 
+from PIL import Image
+
 from . import diffvg_adapter
+from .gaussian_regions import fit_gaussian_regions, gaussian_strokes
+from .gaussian_fit import GaussianSettings
 from .raster_fit import FitSettings, final_mse, fit_strokes
 from .renderer import render
 from .stroke_init import default_length_px, image_strokes, random_strokes
@@ -25,9 +30,11 @@ from .stroke_params import StrokeParams, to_ir_strokes
 
 @dataclass(frozen=True)
 class VectorizeConfig:
-    method: Literal["bezier"] = option("bezier", "bezier: Bézier strokes fitted through the renderer")
-    strokes: int = option(256, "number of strokes to fit")
-    iterations: int = option(150, "optimisation steps")
+    method: Literal["bezier", "gaussian"] = option(
+        "bezier", "bezier: Bézier strokes fitted through the renderer; gaussian: the report's SLIC regions + "
+        "Gaussian trajectories")
+    strokes: int = option(256, "bezier: number of strokes to fit")
+    iterations: Optional[int] = option(None, "optimisation steps (default: 150 for bezier, 80 for gaussian)")
     segments: int = option(2, "cubic segments per stroke (random init: up to this many)")
     init: Literal["image", "random"] = option("image", "image: placed where the error is largest, along "
                                               "image structure; random: diffvg painterly style")
@@ -42,14 +49,35 @@ class VectorizeConfig:
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")
     renderer: Literal["saypaint", "diffvg"] = option("saypaint", "differentiable renderer (diffvg needs pydiffvg)")
+    regions: int = option(50, "gaussian: SLIC regions K (the report suggests 20–70)")
+    points: int = option(8, "gaussian: Gaussians per region trajectory N")
+    adaptive_points: bool = option(False, "gaussian: N per region from its area and boundary raggedness")
+    min_points: int = option(4, "gaussian: fewest points per region with adaptive_points")
+    max_points: int = option(32, "gaussian: most points per region with adaptive_points")
+    circle_radius_px: float = option(10.0, "gaussian: radius r of the initial circle (fit pixels)")
+    sigma_c: float = option(2.0, "gaussian: c in the initial σ_i = c + i/N (fit pixels)")
+    alpha: float = option(10.0, "gaussian: weight α of the region-mask term")
+    beta: float = option(0.05, "gaussian: weight β of the trajectory-length term")
+    lr_xy: float = option(100.0, "gaussian: SGD learning rate for the Gaussians' means")
+    lr_sigma: float = option(0.004, "gaussian: SGD learning rate for σ")
+    fit_resolution: int = option(128, "gaussian: width in pixels the regions are fitted at")
+    compactness: float = option(10.0, "gaussian: SLIC compactness (higher: squarer regions)")
+    skip_background: bool = option(True, "gaussian: paint no stroke for regions of the canvas colour")
 
     def __post_init__(self):
         check_range("strokes", self.strokes, 1, 100_000)
-        check_range("iterations", self.iterations, 0, 1_000_000)
+        if self.iterations is not None:
+            check_range("iterations", self.iterations, 0, 1_000_000)
         check_range("segments", self.segments, 1, 16)
         check_range("samples", self.samples, 2, 128)
         check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
         check_range("edge_weight", self.edge_weight, 0, None)
+        check_range("regions", self.regions, 1, 10_000)
+        check_range("points", self.points, 2, 1024)
+        check_range("fit_resolution", self.fit_resolution, 8, 4096)
+        if self.min_points > self.max_points or self.min_points < 2:
+            raise SaypaintError(f"min_points ({self.min_points}) must be ≥ 2 and ≤ max_points ({self.max_points})",
+                                "set 2 ≤ min_points ≤ max_points")
         if self.max_width_m < self.min_width_m:
             raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
                                 "set max_width_m ≥ min_width_m")
@@ -70,7 +98,40 @@ def initial_strokes(cfg: VectorizeConfig, target: torch.Tensor, background: torc
 
 @register_pass("vectorize", VectorizeConfig, requires=("target",), provides=("strokes",))
 def vectorize(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
-    """Target raster → strokes fitted by gradient descent through the differentiable renderer."""
+    """Target raster → strokes: Bézier strokes fitted through the renderer, or the report's Gaussian regions."""
+    if cfg.method == "gaussian":
+        return vectorize_gaussian(job, cfg, ctx)
+    return vectorize_bezier(job, cfg, ctx)
+
+
+def gaussian_settings(cfg: VectorizeConfig) -> GaussianSettings:
+    return GaussianSettings(regions=cfg.regions, points=cfg.points, adaptive_points=cfg.adaptive_points,
+                            min_points=cfg.min_points, max_points=cfg.max_points, radius_px=cfg.circle_radius_px,
+                            sigma_c=cfg.sigma_c, alpha=cfg.alpha, beta=cfg.beta, lr_xy=cfg.lr_xy,
+                            lr_sigma=cfg.lr_sigma, iterations=80 if cfg.iterations is None else cfg.iterations,
+                            compactness=cfg.compactness)
+
+
+def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
+    canvas = job.canvas
+    fit_w = cfg.fit_resolution
+    fit_h = max(1, round(fit_w * canvas.raster_height / canvas.raster_width))
+    image = np.asarray(Image.fromarray(job.target).resize((fit_w, fit_h), Image.Resampling.LANCZOS),
+                       dtype=np.float64) / 255.0
+    result = fit_gaussian_regions(image, gaussian_settings(cfg), canvas.background, ctx.device,
+                                  progress=lambda it: ctx.progress(it, total=cfg.iterations or 80, desc="gaussian"))
+    strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background)
+    ctx.log(f"{result.regions.colors.shape[0]} SLIC regions, {int(result.valid.sum())} Gaussians: masked MSE "
+            f"{result.mse:.5f}; {len(strokes)} strokes (regions of the canvas colour left unpainted)"
+            if cfg.skip_background else
+            f"{result.regions.colors.shape[0]} SLIC regions: masked MSE {result.mse:.5f}; {len(strokes)} strokes")
+    if not strokes:
+        raise SaypaintError("the picture has nothing to paint: every region has the canvas colour",
+                            "use another background colour (image.background) or skip_background=false")
+    return job.replace(strokes=strokes, plan=None, trajectory=None, joint_trajectory=None)
+
+
+def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     renderer = render
     if cfg.renderer == "diffvg":
         renderer = diffvg_adapter.render_diffvg
@@ -81,7 +142,8 @@ def vectorize(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     target = target_tensor(job, ctx.device)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=ctx.device)
     ppm = canvas.pixels_per_m
-    settings = FitSettings(iterations=cfg.iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
+    iterations = 150 if cfg.iterations is None else cfg.iterations
+    settings = FitSettings(iterations=iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
                            lr_colors=cfg.lr_colors, min_width_px=cfg.min_width_m * ppm,
                            max_width_px=cfg.max_width_m * ppm, learn_opacity=cfg.learn_opacity,
                            profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight)
@@ -94,7 +156,7 @@ def vectorize(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
         params.opacity = torch.ones_like(params.opacity)
     start_mse = final_mse(params, target, background, settings, renderer)
     params, _ = fit_strokes(params, target, background, settings, renderer,
-                            progress=lambda it: ctx.progress(it, total=cfg.iterations, desc="vectorize"))
+                            progress=lambda it: ctx.progress(it, total=iterations, desc="vectorize"))
     mse = final_mse(params, target, background, settings, renderer)
-    ctx.log(f"fitted {params.count} strokes in {cfg.iterations} iterations: MSE {start_mse:.5f} → {mse:.5f}")
+    ctx.log(f"fitted {params.count} strokes in {iterations} iterations: MSE {start_mse:.5f} → {mse:.5f}")
     return job.replace(strokes=to_ir_strokes(params, canvas), plan=None, trajectory=None, joint_trajectory=None)

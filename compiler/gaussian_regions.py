@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from saypaint.ir import Canvas, Stroke
+from saypaint.ir import Canvas, Palette, Stroke
 
+from .palette_math import assign, delta_e, lab
 from .gaussian_fit import GaussianSettings, Regions, fit_regions, masked_composite, region_stats, segment
 
 BACKGROUND_TOLERANCE = 0.02  # max |Δ| per sRGB channel for a region to count as the canvas colour
@@ -51,12 +52,18 @@ def painted_diameter(sigma: np.ndarray, fit_width: int) -> np.ndarray:
 
 
 def gaussian_strokes(result: GaussianResult, canvas: Canvas, fit_w: int, fit_h: int,
-                     skip_background: bool) -> tuple[Stroke, ...]:
+                     skip_background: bool, palette: Palette | None = None) -> tuple[Stroke, ...]:
+    """One polyline stroke per region; with a palette, each region takes its nearest can (ΔE2000) —
+    the fit's geometry depends on the region masks only, so this is the constrained result."""
     means = result.means.double().cpu().numpy()
     sigma = result.sigma.double().cpu().numpy()
     valid = result.valid.cpu().numpy()
     colors = result.regions.colors.double().cpu().numpy().clip(0, 1)
     bg = np.array(canvas.background)
+    paint = None
+    if palette is not None:
+        cans = palette.rgb_array()
+        paint = assign(delta_e(lab(colors), lab(cans)))
     sx, sy = canvas.width_m / fit_w, canvas.height_m / fit_h
     strokes = []
     for k in range(len(means)):
@@ -65,5 +72,7 @@ def gaussian_strokes(result: GaussianResult, canvas: Canvas, fit_w: int, fit_h: 
         n = int(valid[k].sum())
         xy = np.column_stack([means[k, :n, 0] * sx, canvas.height_m - means[k, :n, 1] * sy])
         xy = np.clip(xy, [0, 0], [canvas.width_m, canvas.height_m])
-        strokes.append(Stroke(points=xy, widths=painted_diameter(sigma[k, :n], fit_w) * sx, color=tuple(colors[k]), kind="polyline"))
+        color = tuple(colors[k]) if paint is None else tuple(cans[paint[k]])
+        strokes.append(Stroke(points=xy, widths=painted_diameter(sigma[k, :n], fit_w) * sx, color=color,
+                              kind="polyline", paint=None if paint is None else int(paint[k])))
     return tuple(strokes)

@@ -170,24 +170,30 @@ def _piece_tiles(pieces: Pieces, radius: torch.Tensor, height: int, width: int, 
 
 def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opacity: torch.Tensor,
            n_segments: torch.Tensor, height: int, width: int, background: Sequence[float] | torch.Tensor,
-           profile: str = "brush", samples: int = 16, tile: int = 8) -> torch.Tensor:
+           profile: str = "brush", samples: int = 16, tile: int = 8,
+           visibility: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """Render strokes to an (height, width, 3) image.
 
     points (N, 3K+1, 2) pixel coordinates (x right, y down; pixel centres at +0.5), widths (N, 3K+1)
     pixels, colors (N, 3), opacity (N,), n_segments (N,) — how many of the K segment slots each
     stroke uses (shorter strokes are padded). Strokes are painted in index order.
+    With ``visibility=True`` also returns, per stroke, Σ_p w_p and Σ_p w_p² (N,) where w_p is its
+    alpha times the transmittance of everything painted after it: its visible area in pixels, and
+    the curvature of the image in its colour (the image is linear in each colour with weights w_p).
     """
     dtype, device = points.dtype, points.device
     bg = torch.as_tensor(background, dtype=dtype, device=device).reshape(3)
     n = points.shape[0]
     ntx, nty = -(-width // tile), -(-height // tile)
+    blank = bg.expand(height, width, 3).clone()
+    nothing = torch.zeros(n, dtype=dtype, device=device)
     if n == 0:
-        return bg.expand(height, width, 3).clone()
+        return (blank, nothing, nothing) if visibility else blank
     pieces = sample_pieces(points, widths, n_segments.to(device), samples)
     reach = profile_extent(profile, torch.maximum(pieces.wa, pieces.wb).detach())
     piece, tx, ty, ntx, nty = _piece_tiles(pieces, reach, height, width, tile)
     if len(piece) == 0:
-        return bg.expand(height, width, 3).clone()
+        return (blank, nothing, nothing) if visibility else blank
     tt = tile * tile
     rows, inverse = _rows(ty * ntx + tx, pieces.stroke[piece], n, ntx * nty)
     row_tile, row_stroke = rows // n, rows % n
@@ -222,7 +228,11 @@ def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opa
     painted = torch.zeros(n_tiles, tt, 3, dtype=dtype, device=device).index_add(0, row_tile, contrib)
     out = painted + torch.exp(total).to(dtype)[:, :, None] * bg
     img = out.reshape(nty, ntx, tile, tile, 3).permute(0, 2, 1, 3, 4).reshape(nty * tile, ntx * tile, 3)
-    return img[:height, :width]
+    img = img[:height, :width]
+    if visibility:
+        w = weight.detach()
+        return img, nothing.index_add(0, row_stroke, w.sum(1)), nothing.index_add(0, row_stroke, (w * w).sum(1))
+    return img
 
 
 @dataclass
@@ -265,6 +275,22 @@ def render_strokes(strokes, canvas, *, order: Sequence[int] | None = None, profi
         img = render(st.points * scale, st.widths * scale, st.colors, st.opacity, st.n_segments,
                      h, w, canvas.background, profile=profile, samples=samples)
     return img.clamp(0, 1).cpu().double().numpy()
+
+
+def visible_areas(strokes, canvas, order: Sequence[int] | None = None, profile: str = "spray",
+                  device: str = "cpu") -> np.ndarray:
+    """Each stroke's visible area (pixels at the canvas raster) when painted in ``order``
+    (default: index order); returned in the strokes' own index order."""
+    st = pack_strokes(strokes, canvas, order, device=device)
+    with torch.no_grad():
+        _, vis, _ = render(st.points, st.widths, st.colors, st.opacity, st.n_segments, canvas.raster_height,
+                        canvas.raster_width, canvas.background, profile=profile, visibility=True)
+    vis = vis.double().cpu().numpy()
+    if order is None:
+        return vis
+    out = np.empty_like(vis)
+    out[np.asarray(order)] = vis
+    return out
 
 
 def to_uint8(img: np.ndarray) -> np.ndarray:

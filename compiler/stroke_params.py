@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from saypaint.ir import Canvas, Stroke
+from saypaint.ir import Canvas, Palette, Stroke
 
 
 @dataclass
@@ -19,6 +19,8 @@ class StrokeParams:
     colors: torch.Tensor
     opacity: torch.Tensor
     n_segments: torch.Tensor
+    paint: torch.Tensor | None = None
+    """Palette index per stroke after a palette-constrained fit (colours are then those cans)."""
 
     @property
     def count(self) -> int:
@@ -34,21 +36,25 @@ class StrokeParams:
         return [self.points, self.widths, self.colors, self.opacity]
 
     def detach(self) -> "StrokeParams":
-        return StrokeParams(*(t.detach().clone() for t in self.tensors()), self.n_segments.clone())
+        return StrokeParams(*(t.detach().clone() for t in self.tensors()), self.n_segments.clone(),
+                            None if self.paint is None else self.paint.clone())
 
 
-def to_ir_strokes(params: StrokeParams, canvas: Canvas) -> tuple[Stroke, ...]:
-    """Pixel-space parameters → IR strokes in metres (each trimmed to the segments it uses)."""
+def to_ir_strokes(params: StrokeParams, canvas: Canvas, palette: Palette | None = None) -> tuple[Stroke, ...]:
+    """Pixel-space parameters → IR strokes in metres (each trimmed to the segments it uses); strokes
+    with a paint index take that can's colour exactly (not its float32 image)."""
     pts = params.points.detach().double().cpu().numpy()
     wid = params.point_widths().detach().double().cpu().numpy()
     col = params.colors.detach().double().clamp(0, 1).cpu().numpy()
     op = params.opacity.detach().double().clamp(1e-3, 1).cpu().numpy()
     nseg = params.n_segments.cpu().numpy()
+    paint = None if params.paint is None else params.paint.cpu().numpy()
     m_per_px = 1.0 / canvas.pixels_per_m
     out = []
     for i in range(params.count):
         n = 3 * int(nseg[i]) + 1
         xy = np.clip(canvas.from_pixels(pts[i, :n]), [0, 0], [canvas.width_m, canvas.height_m])
-        out.append(Stroke(points=xy, widths=wid[i, :n] * m_per_px, color=tuple(col[i]), kind="bezier",
-                          opacity=float(op[i])))
+        color = tuple(col[i]) if paint is None or palette is None else palette.paints[int(paint[i])].rgb
+        out.append(Stroke(points=xy, widths=wid[i, :n] * m_per_px, color=color, kind="bezier",
+                          opacity=float(op[i]), paint=None if paint is None else int(paint[i])))
     return tuple(out)

@@ -1,7 +1,7 @@
 """``vectorize`` pass: the job's target raster → strokes that reproduce it.
 
 Method ``bezier`` (report Stage II-B): N cubic-Bézier strokes fitted by Adam through the
-differentiable renderer. Method ``gaussian`` (report Stage II-A): SLIC regions, each painted by a
+differentiable renderer, by default with colours tied to the palette's cans during the fit. Method ``gaussian`` (report Stage II-A): SLIC regions, each painted by a
 trajectory of Gaussians (see gaussian_fit). Strokes come out in metres, in painting order.
 """
 from __future__ import annotations
@@ -13,7 +13,8 @@ import numpy as np
 import torch
 
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.ir import Job, Palette
+from saypaint.palettes import load_palette
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_pass
 
@@ -49,6 +50,8 @@ class VectorizeConfig:
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")
     renderer: Literal["saypaint", "diffvg"] = option("saypaint", "differentiable renderer (diffvg needs pydiffvg)")
+    palette: str = option("default-24", "cans the fit is constrained to (shipped name or .gpl/.json file), "
+                          "or 'free' for unconstrained colours")
     regions: int = option(50, "gaussian: SLIC regions K (the report suggests 20–70)")
     points: int = option(8, "gaussian: Gaussians per region trajectory N")
     adaptive_points: bool = option(False, "gaussian: N per region from its area and boundary raggedness")
@@ -104,6 +107,13 @@ def vectorize(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     return vectorize_bezier(job, cfg, ctx)
 
 
+def fit_palette(cfg: VectorizeConfig) -> Palette | None:
+    """The cans the fit is tied to, or None for free colours."""
+    if cfg.palette == "free":
+        return None
+    return load_palette(cfg.palette)
+
+
 def gaussian_settings(cfg: VectorizeConfig) -> GaussianSettings:
     return GaussianSettings(regions=cfg.regions, points=cfg.points, adaptive_points=cfg.adaptive_points,
                             min_points=cfg.min_points, max_points=cfg.max_points, radius_px=cfg.circle_radius_px,
@@ -120,7 +130,8 @@ def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                        dtype=np.float64) / 255.0
     result = fit_gaussian_regions(image, gaussian_settings(cfg), canvas.background, ctx.device,
                                   progress=lambda it: ctx.progress(it, total=cfg.iterations or 80, desc="gaussian"))
-    strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background)
+    palette = fit_palette(cfg)
+    strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background, palette)
     ctx.log(f"{result.regions.colors.shape[0]} SLIC regions, {int(result.valid.sum())} Gaussians: masked MSE "
             f"{result.mse:.5f}; {len(strokes)} strokes (regions of the canvas colour left unpainted)"
             if cfg.skip_background else
@@ -128,7 +139,7 @@ def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     if not strokes:
         raise SaypaintError("the picture has nothing to paint: every region has the canvas colour",
                             "use another background colour (image.background) or skip_background=false")
-    return job.replace(strokes=strokes, plan=None, trajectory=None, joint_trajectory=None)
+    return job.replace(strokes=strokes, palette=palette, plan=None, trajectory=None, joint_trajectory=None)
 
 
 def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
@@ -143,10 +154,12 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     background = torch.tensor(canvas.background, dtype=torch.float32, device=ctx.device)
     ppm = canvas.pixels_per_m
     iterations = 150 if cfg.iterations is None else cfg.iterations
+    palette = fit_palette(cfg)
     settings = FitSettings(iterations=iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
                            lr_colors=cfg.lr_colors, min_width_px=cfg.min_width_m * ppm,
                            max_width_px=cfg.max_width_m * ppm, learn_opacity=cfg.learn_opacity,
-                           profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight)
+                           profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
+                           palette=None if palette is None else tuple(map(tuple, palette.rgb_array())))
     gen = torch.Generator().manual_seed(ctx.step_seed())
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     params = initial_strokes(cfg, target, background, width_px, gen)
@@ -158,5 +171,7 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     params, _ = fit_strokes(params, target, background, settings, renderer,
                             progress=lambda it: ctx.progress(it, total=iterations, desc="vectorize"))
     mse = final_mse(params, target, background, settings, renderer)
-    ctx.log(f"fitted {params.count} strokes in {iterations} iterations: MSE {start_mse:.5f} → {mse:.5f}")
-    return job.replace(strokes=to_ir_strokes(params, canvas), plan=None, trajectory=None, joint_trajectory=None)
+    tied = f", colours tied to the {len(palette.paints)} cans of '{palette.name}'" if palette else ""
+    ctx.log(f"fitted {params.count} strokes in {iterations} iterations{tied}: MSE {start_mse:.5f} → {mse:.5f}")
+    return job.replace(strokes=to_ir_strokes(params, canvas, palette), palette=palette, plan=None, trajectory=None,
+                       joint_trajectory=None)

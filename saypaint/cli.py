@@ -119,23 +119,27 @@ def main():
 @device_option
 @set_option
 @click.option("--stop-after", default=None, metavar="STEP", help="Stop the pipeline after this step.")
+@click.option("--palette", "palette", default=None, metavar="NAME|FILE",
+              help="Cans for every step that takes a palette (default-24 unless set; 'free' fits free colours).")
 @check_option
 @progress_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
-def compile_cmd(input_path, output, seed, device, assignments, stop_after, check, progress, quiet):
+def compile_cmd(input_path, output, seed, device, assignments, stop_after, palette, check, progress, quiet):
     """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
 
     Runs the default pipeline for the input's kind: every step that exists, in order.
     """
     from .options import parse_assignments
-    from .pipelines import pipeline_for, run_pipeline, split_options
+    from .pipelines import apply_palette_option, pipeline_for, run_pipeline, split_options
 
     path = _input_file(input_path)
     out = Path(output)
     check_output_path(out)
     steps = pipeline_for(path, stop_after)
     options = split_options(parse_assignments(assignments), steps)
+    if palette is not None:
+        apply_palette_option(palette, steps, options)
 
     def report(i, n, spec, wall):
         if quiet:

@@ -5,6 +5,7 @@ extra not installed) is skipped, so ``compile`` runs every stage that exists.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,18 @@ def split_options(assignments: dict[str, str], steps: list[StepSpec]) -> dict[st
                                 f"steps are: {', '.join(names)}")
         out[step][opt] = value
     return out
+
+
+def apply_palette_option(spec: str, steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
+    """``compile --palette X``: every step with a ``palette`` option gets X unless --set chose one.
+    'free' leaves the fit's colours free; the palette pass then still needs real cans."""
+    for step in steps:
+        fields = {f.name for f in dataclasses.fields(step.config)}
+        if "palette" not in fields or "palette" in options[step.name]:
+            continue
+        if spec == "free" and step.name == "palette":
+            continue
+        options[step.name]["palette"] = spec
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """saypaint's passes: front ends, vectorisers, palette, ordering, timing.
 
-Importing this package registers every pass with the pass manager and the job-file channels the
-passes' results appear on.
+Importing this package registers every pass with the pass manager, the job-file channels the
+passes' results appear on, and the figures ``saypaint inspect`` prints.
 """
-from . import image_input, log_topics, palette_pass, prompt_input, svg_input, vectorize  # noqa: F401
+from . import (image_input, log_topics, order_pass, palette_pass, plan_metrics, prompt_input,  # noqa: F401
+               svg_input, time_pass, vectorize)

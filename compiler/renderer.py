@@ -168,6 +168,52 @@ def _piece_tiles(pieces: Pieces, radius: torch.Tensor, height: int, width: int, 
     return piece[keep], tx[keep], ty[keep], ntx, nty
 
 
+@dataclass
+class AlphaRows:
+    """Per (tile, stroke) row, the stroke's alpha on that tile's pixels; rows sorted tile-major,
+    then by painting order."""
+
+    tile: torch.Tensor
+    stroke: torch.Tensor
+    alpha: torch.Tensor
+    tiles_x: int
+    tiles_y: int
+
+
+def alpha_rows(points, widths, opacity, n_segments, height: int, width: int, profile: str = "brush",
+               samples: int = 16, tile: int = 8) -> AlphaRows | None:
+    """Differentiable alpha of every stroke on every tile pixel it can touch (None: touches none)."""
+    dtype, device = points.dtype, points.device
+    n = points.shape[0]
+    ntx, nty = -(-width // tile), -(-height // tile)
+    if n == 0:
+        return None
+    pieces = sample_pieces(points, widths, n_segments.to(device), samples)
+    reach = profile_extent(profile, torch.maximum(pieces.wa, pieces.wb).detach())
+    piece, tx, ty, ntx, nty = _piece_tiles(pieces, reach, height, width, tile)
+    if len(piece) == 0:
+        return None
+    rows, inverse = _rows(ty * ntx + tx, pieces.stroke[piece], n, ntx * nty)
+    row_tile, row_stroke = rows // n, rows % n
+    ly, lx = torch.meshgrid(torch.arange(tile, device=device), torch.arange(tile, device=device), indexing="ij")
+    local_x = lx.reshape(-1).to(dtype) + 0.5
+    local_y = ly.reshape(-1).to(dtype) + 0.5
+    best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile)
+
+    # Differentiable coverage, evaluated once per (stroke, tile pixel) with the piece that covers
+    # that pixel most: the union of a stroke's pieces is their max, whose gradient is the winner's.
+    px = (row_tile % ntx).to(dtype)[:, None] * tile + local_x[None, :]
+    py = (row_tile // ntx).to(dtype)[:, None] * tile + local_y[None, :]
+    a, b = pieces.a[best], pieces.b[best]
+    dist, t = _distance_xy(px, py, a[..., 0], a[..., 1], b[..., 0], b[..., 1])
+    wa, wb = pieces.wa[best], pieces.wb[best]
+    row_cov = coverage(profile, dist, wa + t * (wb - wa))
+    # Pixels past the image's right or bottom edge (partial tiles) take no paint.
+    inside = (px < width) & (py < height)
+    alpha = opacity[row_stroke][:, None] * row_cov * inside
+    return AlphaRows(row_tile, row_stroke, alpha, ntx, nty)
+
+
 def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opacity: torch.Tensor,
            n_segments: torch.Tensor, height: int, width: int, background: Sequence[float] | torch.Tensor,
            profile: str = "brush", samples: int = 16, tile: int = 8,
@@ -184,33 +230,13 @@ def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opa
     dtype, device = points.dtype, points.device
     bg = torch.as_tensor(background, dtype=dtype, device=device).reshape(3)
     n = points.shape[0]
-    ntx, nty = -(-width // tile), -(-height // tile)
     blank = bg.expand(height, width, 3).clone()
     nothing = torch.zeros(n, dtype=dtype, device=device)
-    if n == 0:
+    rows = alpha_rows(points, widths, opacity, n_segments, height, width, profile, samples, tile)
+    if rows is None:
         return (blank, nothing, nothing) if visibility else blank
-    pieces = sample_pieces(points, widths, n_segments.to(device), samples)
-    reach = profile_extent(profile, torch.maximum(pieces.wa, pieces.wb).detach())
-    piece, tx, ty, ntx, nty = _piece_tiles(pieces, reach, height, width, tile)
-    if len(piece) == 0:
-        return (blank, nothing, nothing) if visibility else blank
+    row_tile, row_stroke, alpha, ntx, nty = rows.tile, rows.stroke, rows.alpha, rows.tiles_x, rows.tiles_y
     tt = tile * tile
-    rows, inverse = _rows(ty * ntx + tx, pieces.stroke[piece], n, ntx * nty)
-    row_tile, row_stroke = rows // n, rows % n
-    ly, lx = torch.meshgrid(torch.arange(tile, device=device), torch.arange(tile, device=device), indexing="ij")
-    local_x = lx.reshape(-1).to(dtype) + 0.5
-    local_y = ly.reshape(-1).to(dtype) + 0.5
-    best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile)
-
-    # Differentiable coverage, evaluated once per (stroke, tile pixel) with the piece that covers
-    # that pixel most: the union of a stroke's pieces is their max, whose gradient is the winner's.
-    px = (row_tile % ntx).to(dtype)[:, None] * tile + local_x[None, :]
-    py = (row_tile // ntx).to(dtype)[:, None] * tile + local_y[None, :]
-    a, b = pieces.a[best], pieces.b[best]
-    dist, t = _distance_xy(px, py, a[..., 0], a[..., 1], b[..., 0], b[..., 1])
-    wa, wb = pieces.wa[best], pieces.wb[best]
-    row_cov = coverage(profile, dist, wa + t * (wb - wa))
-    alpha = opacity[row_stroke][:, None] * row_cov
 
     # Over-compositing per pixel: each row is dimmed by the transmittance of the rows after it on
     # the same tile; float64 keeps the cumulative sums exact enough.
@@ -291,6 +317,19 @@ def visible_areas(strokes, canvas, order: Sequence[int] | None = None, profile: 
     out = np.empty_like(vis)
     out[np.asarray(order)] = vis
     return out
+
+
+@torch.no_grad()
+def footprints(strokes, canvas, profile: str = "spray", device: str = "cpu", tile: int = 8):
+    """Each stroke's alpha on the tile pixels it can touch at the canvas raster: (tile, stroke,
+    alpha (R, tile²)) rows as numpy arrays, sorted tile-major then by stroke index."""
+    st = pack_strokes(strokes, canvas, device=device)
+    rows = alpha_rows(st.points, st.widths, st.opacity, st.n_segments, canvas.raster_height, canvas.raster_width,
+                      profile=profile, tile=tile)
+    if rows is None:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, np.zeros((0, tile * tile), dtype=np.float32)
+    return rows.tile.cpu().numpy(), rows.stroke.cpu().numpy(), rows.alpha.float().cpu().numpy()
 
 
 def to_uint8(img: np.ndarray) -> np.ndarray:

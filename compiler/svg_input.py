@@ -31,7 +31,7 @@ class SvgOptions(CanvasOptions):
     fill: Literal["hatch", "ignore"] = option("hatch", "paint filled shapes as hatch lines, or skip fills")
     hatch_width_m: float = option(0.01, "width of hatch lines for fills (m)")
     hatch_overlap: float = option(0.4, "fraction of a hatch line's width the next line overlaps")
-    min_width_m: float = option(0.001, "thinnest stroke kept (m); thinner SVG strokes are widened to it")
+    min_width_m: float = option(0.006, "thinnest stroke kept (m); thinner SVG strokes are widened to it (the default cap paints ≥ 5.4 mm)")
 
     def __post_init__(self):
         super().__post_init__()

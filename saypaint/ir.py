@@ -237,7 +237,9 @@ class Trajectory:
     """Time-stamped nozzle states sampled at the control rate.
 
     ``position[:, :2]`` is the nozzle's (x, y) on the canvas, ``position[:, 2]`` its standoff z (m);
-    ``paint`` is the loaded can's palette index (-1 before the first can).
+    ``spray`` is whether paint is flowing (physical state: a program commands the valve
+    ``valve_on_lead_s`` earlier and ``valve_off_lead_s`` earlier to get it); ``paint`` is the loaded
+    can's palette index (-1 before the first can); ``stroke`` the stroke being painted (-1 in travel).
     """
 
     t: np.ndarray
@@ -245,6 +247,9 @@ class Trajectory:
     spray: np.ndarray
     paint: np.ndarray
     rate_hz: float
+    stroke: np.ndarray | None = None
+    valve_on_lead_s: float = 0.0
+    valve_off_lead_s: float = 0.0
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -256,6 +261,13 @@ class Trajectory:
         object.__setattr__(self, "spray", frozen_array("trajectory.spray", self.spray, np.bool_, (n,)))
         object.__setattr__(self, "paint", frozen_array("trajectory.paint", self.paint, np.int64, (n,)))
         object.__setattr__(self, "rate_hz", _positive("trajectory.rate_hz", self.rate_hz))
+        stroke = np.full(n, -1) if self.stroke is None else self.stroke
+        object.__setattr__(self, "stroke", frozen_array("trajectory.stroke", stroke, np.int64, (n,)))
+        for name in ("valve_on_lead_s", "valve_off_lead_s"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v < 0:
+                raise _invalid(f"trajectory.{name}", f"must be a non-negative number of seconds, got {v!r}")
+            object.__setattr__(self, name, v)
 
     @property
     def duration_s(self) -> float:

@@ -57,7 +57,8 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
     if job.trajectory is not None:
         t = job.trajectory
         out["trajectory"] = {"t": t.t.tolist(), "position": t.position.tolist(), "spray": t.spray.tolist(),
-                             "paint": t.paint.tolist(), "rate_hz": t.rate_hz}
+                             "paint": t.paint.tolist(), "rate_hz": t.rate_hz, "stroke": t.stroke.tolist(),
+                             "valve_on_lead_s": t.valve_on_lead_s, "valve_off_lead_s": t.valve_off_lead_s}
     if job.joint_trajectory is not None:
         j = job.joint_trajectory
         out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": j.t.tolist(),
@@ -102,7 +103,8 @@ def job_from_dict(d: dict) -> Job:
         if d.get("trajectory"):
             t = d["trajectory"]
             traj = Trajectory(t=t["t"], position=np.array(t["position"], dtype=np.float64).reshape(-1, 3),
-                              spray=t["spray"], paint=t["paint"], rate_hz=t["rate_hz"])
+                              spray=t["spray"], paint=t["paint"], rate_hz=t["rate_hz"], stroke=t["stroke"],
+                              valve_on_lead_s=t["valve_on_lead_s"], valve_off_lead_s=t["valve_off_lead_s"])
         jt = None
         if d.get("joint_trajectory"):
             j = d["joint_trajectory"]

@@ -17,6 +17,8 @@ def register_figures(fn):
 
 
 def job_summary(job: Job) -> dict[str, Any]:
+    from .passes import registry
+    registry()  # the compiler's figure providers register on import
     c = job.canvas
     out: dict[str, Any] = {
         "schema_version": job.schema_version,
@@ -38,26 +40,36 @@ def job_summary(job: Job) -> dict[str, Any]:
     return out
 
 
+def _shown(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3f} {unit}".strip()
+    return f"{v} {unit}".strip()
+
+
+_UNITS = {"paint_length_m": "m", "travel_length_m": "m", "duration_s": "s"}
+
+
 def format_summary(s: dict[str, Any]) -> str:
     c = s["canvas"]
-    lines = [
-        f"canvas          {c['width_m']:.3f} × {c['height_m']:.3f} m, raster {c['raster_width']}×{c['raster_height']} px, "
-        f"background {tuple(round(v, 3) for v in c['background'])}",
-        "inputs          " + (", ".join(f"{i['path']} ({i['kind']})" for i in s["inputs"]) or "-"),
-        f"seed            {s['seed']}",
-        f"strokes         {s['strokes']}",
-        f"paints          {s['paints']}",
-        f"has             {', '.join(s['facets'])}",
+    rows = [
+        ("canvas", f"{c['width_m']:.3f} × {c['height_m']:.3f} m, raster {c['raster_width']}×{c['raster_height']} px, "
+                   f"background {tuple(round(v, 3) for v in c['background'])}"),
+        ("inputs", ", ".join(f"{i['path']} ({i['kind']})" for i in s["inputs"]) or "-"),
+        ("seed", str(s["seed"])),
+        ("strokes", str(s["strokes"])),
+        ("paints", str(s["paints"])),
+        ("has", ", ".join(s["facets"])),
     ]
-    for key, unit in (("paint_length_m", "m"), ("travel_length_m", "m"), ("duration_s", "s"),
-                      ("paint_changes", "")):
-        v = s[key]
-        shown = "-" if v is None else (f"{v:.3f} {unit}".strip() if isinstance(v, float) else f"{v} {unit}".strip())
-        lines.append(f"{key:<16}{shown}")
-    extra = [k for k in s if k not in SUMMARY_KEYS]
-    for key in extra:
-        lines.append(f"{key:<16}{s[key]}")
+    for key in ("paint_length_m", "travel_length_m", "duration_s", "paint_changes"):
+        rows.append((key, _shown(s[key], _UNITS.get(key, ""))))
+    for key in s:
+        if key not in SUMMARY_KEYS:
+            rows.append((key, _shown(s[key], "s" if key.endswith("_s") else "")))
+    width = max(len(k) for k, _ in rows) + 2
+    lines = [f"{k:<{width}}{v}" for k, v in rows]
     lines.append("passes")
     for p in s["passes"]:
-        lines.append(f"  {p['name']:<14}{p['wall_s']:.3f} s")
+        lines.append(f"  {p['name']:<{width - 2}}{p['wall_s']:.3f} s")
     return "\n".join(lines)

@@ -12,6 +12,7 @@ runs and break precedence inside them.) The objective is travel time plus can-ch
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,6 +110,12 @@ class Costs:
         start, _ = self.ends(b, rb)
         return np.linalg.norm(start - end, axis=-1) / self.speed + self.change * (self.paint[a] != self.paint[b])
 
+    def link1(self, a: int, ra: bool, b: int, rb: bool) -> float:
+        """``link`` for one pair of strokes, without array overhead."""
+        ex, ey = self.first[a] if ra else self.last[a]
+        sx, sy = self.last[b] if rb else self.first[b]
+        return math.hypot(sx - ex, sy - ey) / self.speed + (self.change if self.paint[a] != self.paint[b] else 0.0)
+
     def total(self, order, reverse) -> float:
         if len(order) < 2:
             return 0.0
@@ -201,29 +208,29 @@ def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Cos
     order, reverse = order.copy(), reverse.copy()
     for _ in range(sweeps):
         improved = False
-        # Flips: only the two links around the stroke change.
-        for k in range(n):
-            before = after = 0.0
+        # Flips: only the two links around a stroke change, so strokes two apart flip independently;
+        # evaluate every even position at once, then every odd one.
+        for parity in (0, 1):
+            k = np.arange(parity, n, 2)
+            gain = np.zeros(len(k))
             for flip in (False, True):
                 r = reverse[k] ^ flip
-                c = 0.0
-                if k > 0:
-                    c += costs.link(order[k - 1], reverse[k - 1], order[k], r)
-                if k < n - 1:
-                    c += costs.link(order[k], r, order[k + 1], reverse[k + 1])
-                if flip:
-                    after = c
-                else:
-                    before = c
-            if after < before - 1e-12:
-                reverse[k] = not reverse[k]
+                c = np.zeros(len(k))
+                has_prev, has_next = k > 0, k < n - 1
+                kp, kn = np.maximum(k - 1, 0), np.minimum(k + 1, n - 1)
+                c += np.where(has_prev, costs.link(order[kp], reverse[kp], order[k], r), 0.0)
+                c += np.where(has_next, costs.link(order[k], r, order[kn], reverse[kn]), 0.0)
+                gain += c if not flip else -c
+            flip_here = gain > 1e-12
+            if flip_here.any():
+                reverse[k[flip_here]] = ~reverse[k[flip_here]]
                 improved = True
         # Or-opt relocation.
         for length in range(1, max_run + 1):
             k = 0
+            pos = np.empty(n, dtype=np.int64)
+            pos[order] = np.arange(n)
             while k + length <= n:
-                pos = np.empty(n, dtype=np.int64)
-                pos[order] = np.arange(n)
                 run = order[k:k + length]
                 run_rev = reverse[k:k + length]
                 in_run = np.zeros(n, dtype=bool)
@@ -235,11 +242,11 @@ def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Cos
                 # Cost saved by taking the run out.
                 saved = 0.0
                 if k > 0:
-                    saved += costs.link(order[k - 1], reverse[k - 1], run[0], run_rev[0])
+                    saved += costs.link1(order[k - 1], reverse[k - 1], run[0], run_rev[0])
                 if k + length < n:
-                    saved += costs.link(run[-1], run_rev[-1], order[k + length], reverse[k + length])
+                    saved += costs.link1(run[-1], run_rev[-1], order[k + length], reverse[k + length])
                 if 0 < k < n - length:
-                    saved -= costs.link(order[k - 1], reverse[k - 1], order[k + length], reverse[k + length])
+                    saved -= costs.link1(order[k - 1], reverse[k - 1], order[k + length], reverse[k + length])
                 # Gaps g: insert before rest[g]; valid when every predecessor sits before and every
                 # successor after (positions in ``rest`` are shifted by the run's removal).
                 shift = lambda p: p if p < k else p - length  # noqa: E731
@@ -264,6 +271,7 @@ def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Cos
                     g = int(gaps[best])
                     order = np.concatenate([rest[:g], run, rest[g:]])
                     reverse = np.concatenate([rest_rev[:g], run_rev, rest_rev[g:]])
+                    pos[order] = np.arange(n)
                     improved = True
                 k += 1
         if not improved:

@@ -9,10 +9,13 @@ Flux model. The cap delivers paint at a volume flow Q (mL/s); sweeping a band of
 lays Q / (v·w) of paint per unit area. To lay the target wet film h (µm), the nozzle may go at most
 v_paint = Q / (h·w) along the canvas; slower lays more (which the simulated canvas shows).
 
-Each stroke's nozzle path (x, y, z = standoff, plus its arc length along the canvas as an extra
-axis, whose velocity bound is v_paint) is time-parameterised by TOPPRA (seidel solver) under
+Each stroke's nozzle path (x, y, z = standoff, plus an extra axis τ = ∫ ds / v_paint(s), the
+"paint time" along the canvas, whose velocity bound is 1 — exactly ds/dt ≤ v_paint(s), also where
+the width varies along the stroke) is time-parameterised by TOPPRA (seidel solver) under
 per-axis velocity and acceleration bounds, from rest to rest. Duplicate points are dropped, straight
-runs densified so corners stay sharp (TOPPRA slows for them), and a stroke with no length is a dot:
+runs densified so the spline follows them, the path is split where it turns by more than 30° (the
+nozzle stops at such a corner, still spraying, rather than swinging wide), and a stroke with no
+length is a dot:
 a dwell laying the film over its spot. Travel between strokes: spray off, lift to the safe standoff
 while moving, a straight rest-to-rest move in the canvas plane (trapezoidal, time-optimal under the
 same bounds), lowering to the next start; a can change waits ``can_change_s`` at the safe standoff.
@@ -130,7 +133,8 @@ class Segment:
 
 def travel_segment(p0: np.ndarray, p1: np.ndarray, cfg: TimeConfig, dwell: float, paint_before: int,
                    paint_after: int) -> Segment:
-    """Lift, cross, lower (lift and lower overlap the crossing); a can change dwells at the top."""
+    """Lift, cross, lower, with lift and lower overlapping the crossing. A can change first lifts
+    straight up, waits ``dwell`` there standing still (the can is swapped halfway), then crosses."""
     vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     safe = max(p0[2], p1[2]) + cfg.retract_m
     delta = p1[:2] - p0[:2]
@@ -140,18 +144,29 @@ def travel_segment(p0: np.ndarray, p1: np.ndarray, cfg: TimeConfig, dwell: float
     t_xy = move_time(dist, v_xy, a_xy)
     up, down = safe - p0[2], safe - p1[2]
     t_up, t_down = move_time(up, vmax[2], amax[2]), move_time(down, vmax[2], amax[2])
-    t_cross = max(t_xy, t_up + t_down)
-    duration = t_cross + dwell
+    if dwell > 0:
+        t_lift, t_cross = t_up, max(t_xy, t_down)     # lift alone, dwell, then cross and lower
+        lift_during_cross = 0.0
+    else:
+        t_lift, t_cross = 0.0, max(t_xy, t_up + t_down)
+        lift_during_cross = up
+    pre = t_lift + dwell
+    duration = pre + t_cross
 
     def sample(t):
-        # Cross in two halves around the dwell, so a can change happens at the top, standing still.
-        tc = np.where(t < t_cross / 2, t, np.clip(t - dwell, t_cross / 2, t_cross))
-        s, _, _ = move_profile(tc, dist, t_cross, a_xy) if dist > 0 else (np.zeros_like(t),) * 3
+        tc = np.clip(t - pre, 0.0, t_cross)
+        if dist > 0:
+            s, _, _ = move_profile(tc, dist, t_cross, a_xy)
+        else:
+            s = np.zeros_like(t)
         xy = p0[:2] + s[:, None] * u
-        z_up, _, _ = move_profile(np.minimum(tc, t_up), up, t_up, amax[2])
+        if dwell > 0:
+            z_up, _, _ = move_profile(np.minimum(t, t_lift), up, t_lift, amax[2])
+        else:
+            z_up, _, _ = move_profile(np.minimum(tc, t_up), lift_during_cross, t_up, amax[2])
         z_down, _, _ = move_profile(np.clip(tc - (t_cross - t_down), 0, t_down), down, t_down, amax[2])
         z = p0[2] + z_up - z_down
-        paint = np.where(t < t_cross / 2 + dwell / 2, paint_before, paint_after) if dwell > 0 else \
+        paint = np.where(t < t_lift + dwell / 2, paint_before, paint_after) if dwell > 0 else \
             np.full(len(t), paint_after)
         return np.column_stack([xy, z]), paint
     return Segment(duration, sample, False, -1, paint_after)
@@ -160,8 +175,8 @@ def travel_segment(p0: np.ndarray, p1: np.ndarray, cfg: TimeConfig, dwell: float
 # ---------------------------------------------------------------- strokes through TOPPRA
 
 def stroke_path(points: np.ndarray, widths: np.ndarray, cfg: TimeConfig, per_segment: int = 16):
-    """(M, 4) waypoints (x, y, standoff, canvas arc length), the paint speed at each, duplicates
-    removed and straight runs densified to the grid spacing."""
+    """(M, 4) waypoints (x, y, standoff, paint time τ), duplicates removed and straight runs
+    densified to the grid spacing."""
     pts = np.column_stack([points, cfg.standoff(widths)])
     keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-7]
     pts, w = pts[keep], np.asarray(widths)[keep]
@@ -173,49 +188,94 @@ def stroke_path(points: np.ndarray, widths: np.ndarray, cfg: TimeConfig, per_seg
             dense.extend(a + f * (b - a))
             dw.extend(wa + f[:, 0] * (wb - wa))
         pts, w = np.array(dense), np.array(dw)
-    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1))]
-    return np.column_stack([pts, arc]), cfg.paint_speed(w)
+    ds = np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1)
+    v = cfg.paint_speed((w[1:] + w[:-1]) / 2) if len(w) > 1 else np.zeros(0)
+    tau = np.r_[0.0, np.cumsum(ds / v)] if len(ds) else np.zeros(1)
+    return np.column_stack([pts, tau])
 
 
-def toppra_stroke(way: np.ndarray, vpaint: np.ndarray, cfg: TimeConfig):
-    """Time-optimal rest-to-rest parameterisation of one stroke path; returns a trajectory object."""
+_CONSTRAINTS: dict = {}
+GRID_MARGIN = 0.8  # TOPPRA bounds hold at grid points; 80 % of them keeps most samples in between inside
+
+
+def constraints(cfg: TimeConfig, margin: float = GRID_MARGIN):
+    """TOPPRA's velocity and acceleration constraints, built once per configuration (their
+    constructors are costly): x, y, z bounds (times GRID_MARGIN: TOPPRA enforces them at its grid
+    points only), and dτ/dt ≤ 1 on the paint-time axis."""
+    key = (cfg.max_velocity, cfg.max_acceleration, margin)
+    if key not in _CONSTRAINTS:
+        import toppra.constraint as constraint
+        vmax = np.r_[np.array(cfg.max_velocity) * margin, 1.0]
+        amax = np.r_[np.array(cfg.max_acceleration) * margin, 1e6]
+        _CONSTRAINTS[key] = [
+            constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax])),
+            constraint.JointAccelerationConstraint(np.column_stack([-amax, amax]),
+                                                   discretization_scheme=constraint.DiscretizationType.Interpolation)]
+    return _CONSTRAINTS[key]
+
+
+def toppra_stroke(way: np.ndarray, cfg: TimeConfig):
+    """Time-optimal rest-to-rest parameterisation of one stroke path; returns a trajectory object.
+
+    TOPPRA enforces the bounds at grid points; the result is checked between them (analytic
+    derivatives at twice the control rate) and re-solved on a finer grid with more margin
+    where a tight curve breaks a bound there."""
     import toppra as ta
     import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
     ss = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(way[:, :3], axis=0), axis=1))]
     path = ta.SplineInterpolator(ss, way)
-    vmax = np.r_[cfg.max_velocity, 0.0]
-    amax = np.r_[cfg.max_acceleration, 1e3 * max(cfg.max_acceleration)]
-    if np.ptp(vpaint) <= 1e-9 * vpaint.max():
-        vmax[3] = vpaint.min()
-        vel = constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax]))
-    else:
-        def vlim(s):
-            v = vmax.copy()
-            v[3] = np.interp(s, ss, vpaint)
-            return np.column_stack([-v, v])
-        vel = constraint.JointVelocityConstraintVarying(vlim)
-    acc = constraint.JointAccelerationConstraint(np.column_stack([-amax, amax]))
-    n_grid = int(np.clip(ss[-1] / cfg.grid_m, 12, 2000)) + 1
-    inst = algo.TOPPRA([vel, acc], path, gridpoints=np.linspace(0, ss[-1], n_grid), solver_wrapper="seidel")
-    traj = inst.compute_trajectory(0.0, 0.0)
-    if traj is None:
-        raise RuntimeError("TOPPRA found no parameterisation")
+    vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
+    grid, margin = cfg.grid_m, GRID_MARGIN
+    for attempt in range(4):
+        n_grid = int(np.clip(ss[-1] / grid, 12, 4000)) + 1
+        inst = algo.TOPPRA(constraints(cfg, margin), path, gridpoints=np.linspace(0, ss[-1], n_grid),
+                           solver_wrapper="seidel")
+        traj = inst.compute_trajectory(0.0, 0.0)
+        if traj is None:
+            raise RuntimeError("TOPPRA found no parameterisation")
+        ts = np.linspace(0, traj.duration, max(8, int(traj.duration * cfg.rate_hz * 2)))
+        ok = (np.all(np.abs(traj(ts, 1)[:, :3]) <= vmax * 1.001)
+              and np.all(np.abs(traj(ts, 2)[:, :3]) <= amax * 1.001))
+        if ok:
+            return traj
+        grid, margin = grid / 2, margin * 0.85
     return traj
 
 
+CORNER_DEG = 30.0
+
+
+def corner_splits(way: np.ndarray) -> list[int]:
+    """Indices where the path turns by more than CORNER_DEG: the nozzle stops there, spraying."""
+    d = np.diff(way[:, :2], axis=0)
+    n = np.linalg.norm(d, axis=1)
+    d = d / np.maximum(n, 1e-12)[:, None]
+    cos = np.einsum("ij,ij->i", d[:-1], d[1:])
+    return [int(i) + 1 for i in np.flatnonzero(cos < np.cos(np.radians(CORNER_DEG)))]
+
+
 def stroke_segment(points, widths, cfg: TimeConfig, stroke: int, paint: int) -> Segment:
-    way, vpaint = stroke_path(points, widths, cfg)
-    if len(way) < 2 or way[-1, 3] < 1e-6 and np.linalg.norm(way[-1, :3] - way[0, :3]) < 1e-6:
+    way = stroke_path(points, widths, cfg)
+    if len(way) < 2 or way[-1, 3] < 1e-9 and np.linalg.norm(way[-1, :3] - way[0, :3]) < 1e-6:
         # A dot: dwell long enough to lay the film over the spot.
         w = float(np.max(widths))
         dwell = cfg.film_um * 1e-6 * math.pi * (w / 2) ** 2 / (cfg.flow_ml_s * 1e-6)
         p = way[0, :3]
         return Segment(dwell, lambda t: (np.repeat(p[None], len(t), 0), np.full(len(t), paint)), True, stroke, paint)
-    traj = toppra_stroke(way, vpaint, cfg)
-    return Segment(float(traj.duration), lambda t: (traj(np.clip(t, 0, traj.duration))[:, :3], np.full(len(t), paint)),
-                   True, stroke, paint)
+    cuts = [0] + corner_splits(way) + [len(way) - 1]
+    pieces = [toppra_stroke(way[a:b + 1], cfg) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    ends = np.cumsum([p.duration for p in pieces])
+    starts = ends - np.array([p.duration for p in pieces])
+
+    def sample(t):
+        out = np.empty((len(t), 3))
+        which = np.clip(np.searchsorted(ends, t, side="right"), 0, len(pieces) - 1)
+        for k in np.unique(which):
+            m = which == k
+            out[m] = pieces[k](np.clip(t[m] - starts[k], 0, pieces[k].duration))[:, :3]
+        return out, np.full(len(t), paint)
+    return Segment(float(ends[-1]), sample, True, stroke, paint)
 
 
 def check_widths(job: Job, cfg: TimeConfig) -> None:

@@ -1,0 +1,157 @@
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import saypaint
+from saypaint.compiler.order_pass import precedence, respects
+from saypaint.compiler.renderer import render_strokes
+from saypaint.compiler.time_pass import TimeConfig, move_profile, move_time
+from saypaint.errors import SaypaintError
+from saypaint.invariants import check_invariants
+from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
+
+PALETTE = Palette(paints=(Paint("red", (0.9, 0.1, 0.1)), Paint("blue", (0.1, 0.2, 0.9)),
+                          Paint("green", (0.1, 0.7, 0.2))))
+
+
+def random_job(seed: int, n: int, kinds=("bezier",)) -> Job:
+    rng = np.random.default_rng(seed)
+    strokes = []
+    for i in range(n):
+        kind = kinds[i % len(kinds)]
+        start = rng.uniform(0.1, 0.9, 2)
+        k = 4 if kind == "bezier" else int(rng.integers(2, 5))
+        pts = np.clip(start + np.cumsum(rng.uniform(-0.06, 0.06, (k, 2)), 0), 0.0, 1.0)
+        paint = int(rng.integers(0, 3))
+        strokes.append(Stroke(points=pts, widths=np.full(k, rng.uniform(0.01, 0.04)), kind=kind,
+                              color=PALETTE.paints[paint].rgb, paint=paint))
+    return Job(canvas=Canvas(width_m=1, height_m=1, raster_width=96, raster_height=96), strokes=tuple(strokes),
+               palette=PALETTE)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 40))
+def test_order_is_a_permutation_respecting_every_precedence_and_keeps_the_picture(seed, n):
+    job = random_job(seed, n)
+    out = saypaint.run_pass("order", job)
+    assert sorted(out.plan.order.tolist()) == list(range(n))
+    prec = precedence(job)
+    assert respects(out.plan.order, prec)
+    check_invariants("order", job, out)  # rendering in the new order equals the fit's within 1/255
+
+
+def test_precedence_only_between_overlapping_strokes_of_different_paint():
+    line = np.array([[0.2, 0.5], [0.4, 0.5], [0.6, 0.5], [0.8, 0.5]])
+    far = line + [0, 0.4]
+    s = lambda pts, p: Stroke(points=pts, widths=np.full(4, 0.05), color=PALETTE.paints[p].rgb, paint=p)  # noqa: E731
+    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64),
+              strokes=(s(line, 0), s(line, 0), s(line, 1), s(far, 2)), palette=PALETTE)
+    edges = {tuple(e) for e in precedence(job).edges.tolist()}
+    assert edges == {(0, 2), (1, 2)}  # same paint commutes; the far stroke overlaps nothing
+
+
+def test_order_saves_travel_and_can_changes():
+    job = random_job(3, 60)
+    out = saypaint.run_pass("order", job)
+    s = saypaint.job_summary(out)
+    fit = saypaint.job_summary(job.replace(plan=saypaint.Plan(order=np.arange(60), reverse=np.zeros(60, bool))))
+    assert s["travel_length_m"] < 0.6 * fit["travel_length_m"]
+    assert s["paint_changes"] < fit["paint_changes"]
+
+
+def _timed(job, **time_options):
+    return saypaint.run_pass("time", saypaint.run_pass("order", job), **time_options)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 12))
+def test_trajectory_properties(seed, n):
+    job = random_job(seed, n, kinds=("bezier", "polyline"))
+    out = _timed(job)
+    cfg = TimeConfig()
+    t = out.trajectory
+    dt = np.diff(t.t)
+    assert np.all(dt > 0)                                               # strictly increasing time
+    assert np.allclose(dt[:-1], 1 / cfg.rate_hz, atol=1e-9)             # control-rate samples
+    vel = np.diff(t.position, axis=0) / dt[:, None]
+    vmax = np.array(cfg.max_velocity)
+    # Tolerance: 5 % on the bounds, for finite differences of 125 Hz samples (8 ms apart).
+    assert np.all(np.abs(vel[:-1]) <= vmax * 1.05 + 1e-6), np.abs(vel).max(0)
+    acc = np.diff(vel[:-1], axis=0) / dt[1:-1, None]
+    assert np.all(np.abs(acc) <= np.array(cfg.max_acceleration) * 1.05 + 1e-6), np.abs(acc).max(0)
+    step = np.linalg.norm(np.diff(t.position, axis=0), axis=1)
+    assert step.max() <= np.linalg.norm(vmax) / cfg.rate_hz * 1.05   # continuous: no jumps
+    assert not np.any(t.spray & (t.stroke < 0))                        # spray off throughout travel
+    assert np.all(t.stroke[t.spray] >= 0)
+    z = t.position[:, 2]
+    assert np.all(z[t.spray] >= cfg.min_standoff_m - 1e-9) and np.all(z[t.spray] <= cfg.max_standoff_m + 1e-9)
+    assert np.all(z >= cfg.min_standoff_m - 1e-9)
+    assert set(np.unique(t.stroke[t.stroke >= 0])) == set(range(n))    # every stroke painted
+    for i, s in enumerate(job.strokes):                                 # at its width's standoff
+        zs = z[t.stroke == i]
+        assert np.allclose(zs, s.widths[0] / (2 * np.tan(np.radians(cfg.spray_angle_deg) / 2)), atol=1e-6)
+
+
+def test_paint_speed_follows_the_flux_model():
+    line = np.array([[0.1, 0.5], [0.4, 0.5], [0.6, 0.5], [0.9, 0.5]])
+    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64),
+              strokes=(Stroke(points=line, widths=np.full(4, 0.05), color=(0, 0, 0)),))
+    out = _timed(job)
+    t = out.trajectory
+    v = np.linalg.norm(np.diff(t.position[:, :2], axis=0), axis=1) * t.rate_hz
+    v_paint = 0.5e-6 / (40e-6 * 0.05)  # Q / (h·w) = 0.25 m/s
+    assert v[t.spray[:-1]].max() == pytest.approx(v_paint, rel=0.03)
+    assert t.valve_on_lead_s == 0.04 and t.valve_off_lead_s == 0.02
+
+
+def test_dots_duplicates_and_sharp_corners():
+    c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    dot = Stroke(points=np.array([[0.5, 0.5]]), widths=np.array([0.03]), color=(0, 0, 0), kind="polyline")
+    dup = Stroke(points=np.array([[0.2, 0.2], [0.2, 0.2], [0.4, 0.2], [0.4, 0.2]]), widths=np.full(4, 0.02),
+                 color=(0, 0, 0), kind="polyline")
+    corner = Stroke(points=np.array([[0.6, 0.2], [0.9, 0.2], [0.9, 0.5]]), widths=np.full(3, 0.02),
+                    color=(0, 0, 0), kind="polyline")
+    out = _timed(Job(canvas=c, strokes=(dot, dup, corner)))
+    t = out.trajectory
+    dwell = np.count_nonzero(t.stroke == 0) / t.rate_hz
+    assert dwell == pytest.approx(40e-6 * np.pi * 0.015 ** 2 / 0.5e-6, abs=2 / t.rate_hz)
+    at_corner = np.flatnonzero((t.stroke == 2))
+    p = t.position[at_corner, :2]
+    near = np.linalg.norm(p - [0.9, 0.2], axis=1) < 0.004
+    v = np.linalg.norm(np.diff(p, axis=0), axis=1) * t.rate_hz
+    assert v[near[:-1]].min() < 0.3 * v.max()  # slows for the corner
+
+
+def test_widths_the_cap_cannot_make_are_one_error_listing_them():
+    job = random_job(1, 6)
+    wide = dataclasses.replace(job.strokes[2], widths=np.full(4, 0.5))
+    job = job.replace(strokes=job.strokes[:2] + (wide,) + job.strokes[3:])
+    with pytest.raises(SaypaintError, match=r"1 stroke\(s\).*strokes 2 \(500.0–500.0 mm\).*5.4–160.8 mm"):
+        _timed(job)
+
+
+def test_time_needs_a_plan():
+    with pytest.raises(SaypaintError, match="needs plan.*'order'"):
+        saypaint.run_pass("time", random_job(0, 3))
+
+
+@pytest.mark.parametrize("distance, vmax, amax", [(0.5, 1.0, 4.0), (0.05, 1.0, 4.0), (0.0, 1.0, 1.0)])
+def test_rest_to_rest_profile(distance, vmax, amax):
+    T = move_time(distance, vmax, amax)
+    t = np.linspace(0, T, 400)
+    s, sd, sdd = move_profile(t, distance, T, amax)
+    assert s[0] == 0 and s[-1] == pytest.approx(distance) and sd[0] == 0 and abs(sd[-1]) < 1e-9
+    assert np.all(sd <= vmax + 1e-9) and np.all(np.abs(sdd) <= amax + 1e-9)
+
+
+def test_inspect_reports_timing_figures(cli, tmp_path, examples):
+    out = tmp_path / "j.mcap"
+    assert cli("compile", examples / "girl_on_grass.svg", "-o", out, "-q").exit_code == 0
+    import json
+    s = json.loads(cli("inspect", out, "--json").stdout)
+    assert s["duration_s"] > s["paint_time_s"] > 0 and s["travel_length_m"] > 0 and s["paint_changes"] >= 1
+    assert s["duration_over_bound"] >= 1.0 and s["fewest_paint_changes"] <= s["paint_changes"]
+    assert s["travel_time_s"] + s["paint_time_s"] == pytest.approx(s["duration_s"], rel=1e-6)

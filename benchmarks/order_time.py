@@ -24,9 +24,9 @@ from saypaint.compiler.renderer import render_strokes
 from saypaint.ir import Canvas, Job, Plan
 
 
-def fitted_job(n: int) -> Job:
+def fitted_job(n: int, width_m: float = 1.0) -> Job:
     img = np.asarray(Image.fromarray(data.astronaut()).resize((256, 256), Image.Resampling.LANCZOS))
-    job = Job(canvas=Canvas(width_m=1.0, height_m=1.0), target=img)
+    job = Job(canvas=Canvas(width_m=width_m, height_m=width_m), target=img)
     return saypaint.run_pass("vectorize", job, strokes=n, iterations=40, init="random", segments=2, seed=0)
 
 

@@ -43,8 +43,8 @@ class TimeConfig:
     max_standoff_m: float = option(0.30, "farthest the nozzle may paint from the canvas (m)")
     flow_ml_s: float = option(0.5, "paint flow of the cap Q (mL/s)")
     film_um: float = option(40.0, "target wet film thickness h (µm); sets the paint speed Q/(h·w)")
-    max_velocity: tuple[float, float, float] = option((1.0, 1.0, 0.5), "velocity bound per axis x,y,z (m/s)")
-    max_acceleration: tuple[float, float, float] = option((4.0, 4.0, 4.0), "acceleration bound per axis x,y,z (m/s²)")
+    max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
+    max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
     retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
     can_change_s: float = option(15.0, "time to change the spray can (s)")
     valve_on_lead_s: float = option(0.04, "valve opening latency: programs command it this much earlier (s)")
@@ -343,6 +343,12 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
                            s.widths[::-1] if rev else s.widths)
         seg = stroke_segment(pts, widths, cfg, i, int(paints[i]))
         start = np.r_[pts[0], cfg.standoff(widths[0])]
+        if prev_end is None:
+            # Wait at the first start, spray off, long enough for the valve to be opened in time.
+            wait = max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz)
+            segments.append(Segment(wait, lambda t, p=start, c=int(paints[i]): (np.repeat(p[None], len(t), 0),
+                                                                                 np.full(len(t), c)),
+                                    False, -1, int(paints[i])))
         if prev_end is not None:
             dwell = cfg.can_change_s if paints[i] != prev_paint else 0.0
             segments.append(travel_segment(prev_end, start, cfg, dwell, prev_paint, int(paints[i])))

@@ -98,12 +98,18 @@ def _progress(flag: bool | None) -> bool:
     return sys.stderr.isatty() if flag is None else flag
 
 
-def _write_outputs(job, out: Path, files: dict[str, bytes]) -> None:
+MEDIA_TYPES = {".json": "application/json", ".csv": "text/csv", ".script": "text/plain", ".gcode": "text/plain",
+               ".png": "image/png", ".gif": "image/gif", ".txt": "text/plain"}
+
+
+def _write_outputs(job, out: Path, files: dict[str, bytes], previous=None) -> None:
+    """Write the job file with the back ends' files; files from an earlier job file are kept unless
+    a step rewrote them."""
     from .mcapio import Attachment, write_job
-    atts = [Attachment(name, "text/plain" if name.endswith((".script", ".csv", ".gcode", ".txt"))
-                       else "application/octet-stream" if not name.endswith(".json") else "application/json",
-                       data) for name, data in sorted(files.items())]
-    write_job(job, out, atts)
+    merged = dict(previous or {})
+    merged.update({name: Attachment(name, MEDIA_TYPES.get(Path(name).suffix, "application/octet-stream"), data)
+                   for name, data in files.items()})
+    write_job(job, out, merged.values())
 
 
 @click.group(cls=FriendlyGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -119,13 +125,16 @@ def main():
 @device_option
 @set_option
 @click.option("--stop-after", default=None, metavar="STEP", help="Stop the pipeline after this step.")
+@click.option("--backend", "backends", default=None, metavar="NAMES",
+              help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
 @click.option("--palette", "palette", default=None, metavar="NAME|FILE",
               help="Cans for every step that takes a palette (default-24 unless set; 'free' fits free colours).")
 @check_option
 @progress_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
-def compile_cmd(input_path, output, seed, device, assignments, stop_after, palette, check, progress, quiet):
+def compile_cmd(input_path, output, seed, device, assignments, stop_after, backends, palette, check, progress,
+                quiet):
     """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
 
     Runs the default pipeline for the input's kind: every step that exists, in order.
@@ -136,7 +145,7 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, palet
     path = _input_file(input_path)
     out = Path(output)
     check_output_path(out)
-    steps = pipeline_for(path, stop_after)
+    steps = pipeline_for(path, stop_after, backends)
     options = split_options(parse_assignments(assignments), steps)
     if palette is not None:
         apply_palette_option(palette, steps, options)
@@ -168,7 +177,7 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, palet
 @friendly
 def run_cmd(step_name, input_path, output, seed, device, assignments, check, progress):
     """Run one PASS (or back end) on the job file IN and write the result to OUT."""
-    from .mcapio import read_job
+    from .mcapio import read_job_file
     from .options import parse_assignments
     from .passes import get_step, run_step
 
@@ -179,10 +188,10 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
     if spec.kind == "frontend":
         raise SaypaintError(f"'{step_name}' is a front end and reads an input file, not a job",
                             f"use 'saypaint compile {input_path} --stop-after {step_name} -o {output}'")
-    job = read_job(_input_file(input_path))
-    new, files = run_step(spec, job, options, seed=seed, device=device, check=check,
+    jf = read_job_file(_input_file(input_path), messages=False)
+    new, files = run_step(spec, jf.job, options, seed=seed, device=device, check=check,
                           show_progress=_progress(progress))
-    _write_outputs(new, out, files)
+    _write_outputs(new, out, files, jf.files)
 
 
 @main.command("passes")
@@ -249,6 +258,56 @@ def render_cmd(job_path, output, scale, profile, device):
     img = render_strokes(job.strokes, job.canvas, order=order, profile=profile, scale=scale,
                          device=resolve_device(device))
     atomic_write(out, png_bytes(img))
+
+
+@main.command("export")
+@click.argument("job_path", metavar="JOB")
+@click.option("--backend", "backend", required=True, metavar="NAME", help="Back end whose programs to write.")
+@click.option("-o", "--output", "output", required=True, type=click.Path(), help="Folder to write the files into.")
+@set_option
+@device_option
+@friendly
+def export_cmd(job_path, backend, output, assignments, device):
+    """Write a back end's programs for JOB into a folder (running the back end on the job)."""
+    from .mcapio import atomic_write, read_job
+    from .options import parse_assignments
+    from .passes import get_step, run_step
+
+    spec = get_step(backend, kind="backend")
+    folder = Path(output)
+    if folder.exists() and not folder.is_dir():
+        raise SaypaintError(f"output {folder} is a file", "give a folder for -o")
+    job = read_job(_input_file(job_path))
+    _, files = run_step(spec, job, parse_assignments(assignments), device=device)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, data in sorted(files.items()):
+        atomic_write(folder / name, data)
+    click.echo(f"wrote {', '.join(sorted(files))} to {folder}", err=True)
+
+
+@main.command("verify")
+@click.argument("job_path", metavar="JOB")
+@click.argument("programs", nargs=-1, metavar="[PROGRAM]...")
+@friendly
+def verify_cmd(job_path, programs):
+    """Check JOB (and exported PROGRAM files) against the robot's and the cap's limits.
+
+    Exit status 0 when everything holds; 1 listing every violation.
+    """
+    from saypaint.backends.verify import verify
+
+    from .mcapio import read_job
+
+    job = read_job(_input_file(job_path))
+    problems = verify(job, [_input_file(p) for p in programs])
+    if problems:
+        for p in problems:
+            click.echo(f"violation: {p}")
+        click.echo(f"{len(problems)} violation(s)", err=True)
+        sys.exit(1)
+    checked = ["trajectory" if job.trajectory is not None else None,
+               "joint trajectory" if job.joint_trajectory is not None else None] + [Path(p).name for p in programs]
+    click.echo(f"ok: {', '.join(c for c in checked if c) or 'nothing to check'}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -71,6 +71,12 @@ SCHEMAS: dict[str, dict] = {
     "foxglove.FrameTransforms": _obj("foxglove.FrameTransforms", {"transforms": _arr(FRAME_TRANSFORM)},
                                      "A list of transforms"),
     "foxglove.FrameTransform": FRAME_TRANSFORM,
+    # ROS 2 message names, which Foxglove also understands (it has no joint-state schema of its own).
+    "sensor_msgs/msg/JointState": _obj("sensor_msgs/msg/JointState", {
+        "header": _obj("std_msgs/msg/Header", {"stamp": _obj("builtin_interfaces/msg/Time", {
+            "sec": {"type": "integer"}, "nanosec": {"type": "integer", "minimum": 0}}), "frame_id": _STR}),
+        "name": _arr(_STR), "position": _arr(_NUM), "velocity": _arr(_NUM), "effort": _arr(_NUM)}),
+    "std_msgs/msg/String": _obj("std_msgs/msg/String", {"data": _STR}),
 }
 
 LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
@@ -151,6 +157,18 @@ def scene_update(entities: Iterable[dict]) -> dict:
 def frame_transform(parent: str, child: str, pose: np.ndarray, t_ns: int = 0) -> dict:
     return {"timestamp": stamp(t_ns), "parent_frame_id": parent, "child_frame_id": child,
             "translation": vec3(pose[:3, 3]), "rotation": quat(rotation_to_quaternion(pose[:3, :3]))}
+
+
+def joint_state(names, position, velocity, t_ns: int) -> dict:
+    return {"header": {"stamp": {"sec": int(t_ns // 1_000_000_000), "nanosec": int(t_ns % 1_000_000_000)},
+                       "frame_id": ""},
+            "name": list(names), "position": [float(v) for v in position], "velocity": [float(v) for v in velocity],
+            "effort": []}
+
+
+def sphere(position, diameter: float, rgb, alpha: float = 1.0) -> dict:
+    return {"pose": {"position": vec3(position), "orientation": quat((0, 0, 0, 1))},
+            "size": vec3((diameter, diameter, diameter)), "color": color(rgb, alpha)}
 
 
 def frame_transforms(transforms: Iterable[dict]) -> dict:

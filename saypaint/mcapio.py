@@ -1,13 +1,16 @@
 """The job file: one MCAP per job, Foxglove-viewable, from which any pass can resume.
 
-Contents: the job itself as the attachment ``job.json`` (lossless), provenance as metadata, and
+Contents: the job itself (lossless JSON) on the channel ``/saypaint/job``, back-end program files
+on ``/saypaint/files`` (both inside zstd-compressed chunks — MCAP attachments are stored
+uncompressed, so only small files such as the URDF are attachments), provenance as metadata, and
 JSON-encoded Foxglove channels built from the job by topic providers (target and preview images,
 strokes in 3-D, pass logs, frames, and whatever back ends add). Channels that are not trajectories
-are logged at time 0; trajectory topics use the robot's execution clock. Zstd chunks with CRCs.
+are logged at time 0; trajectory topics use the robot's execution clock. CRCs everywhere.
 Writing goes to a temporary file renamed into place; reading validates every CRC.
 """
 from __future__ import annotations
 
+import base64
 import io
 import json
 import os
@@ -26,7 +29,13 @@ from . import foxglove, jobjson
 from .errors import SaypaintError
 from .ir import Job
 
-JOB_ATTACHMENT = "job.json"
+JOB_TOPIC = "/saypaint/job"
+FILES_TOPIC = "/saypaint/files"
+JOB_SCHEMA = {"title": "saypaint.Job", "description": "The saypaint job IR (see the README)", "type": "object"}
+FILE_SCHEMA = {"title": "saypaint.File", "description": "A program file written by a back end", "type": "object",
+               "properties": {"name": {"type": "string"}, "media_type": {"type": "string"},
+                              "data": {"type": "string"}, "encoding": {"type": "string", "enum": ["utf-8", "base64"]}},
+               "required": ["name", "media_type", "data", "encoding"], "additionalProperties": False}
 PROFILE = "saypaint"
 LIBRARY = "saypaint"
 CANVAS_FRAME = "canvas"
@@ -49,12 +58,12 @@ class Attachment:
     data: bytes
 
 
-TopicProvider = Callable[[Job], Iterable[Topic]]
+TopicProvider = Callable[[Job], Iterable["Topic | Attachment"]]
 _PROVIDERS: list[tuple[str, TopicProvider]] = []
 
 
 def register_topics(name: str):
-    """Register ``fn(job) -> [Topic]``; every provider contributes to every job file written."""
+    """Register ``fn(job) -> [Topic | Attachment]``; every provider contributes to every job file."""
     def deco(fn: TopicProvider) -> TopicProvider:
         _PROVIDERS.append((name, fn))
         return fn
@@ -78,13 +87,13 @@ def _frame_topic(job: Job) -> list[Topic]:
     return [Topic("/tf", "foxglove.FrameTransforms", [(0, foxglove.frame_transforms([tf]))])]
 
 
-def job_topics(job: Job) -> list[Topic]:
+def job_topics(job: Job) -> list["Topic | Attachment"]:
     from . import passes
     passes.registry()  # make sure compiler and back-end providers are registered
-    topics: list[Topic] = []
+    items: list = []
     for _, provider in _PROVIDERS:
-        topics.extend(provider(job))
-    return topics
+        items.extend(provider(job))
+    return items
 
 
 def _encode(msg: dict) -> bytes:
@@ -98,22 +107,45 @@ def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()
     writer = Writer(buf, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
     writer.start(profile=PROFILE, library=LIBRARY)
     schema_ids: dict[str, int] = {}
-    for topic in sorted(job_topics(job), key=lambda t: t.name):
+    items = job_topics(job)
+    derived = {a.name: a for a in items if isinstance(a, Attachment)}
+    for topic in sorted((t for t in items if isinstance(t, Topic)), key=lambda t: t.name):
         if topic.schema not in schema_ids:
             schema = foxglove.SCHEMAS[topic.schema]
             schema_ids[topic.schema] = writer.register_schema(topic.schema, "jsonschema", _encode(schema))
         channel = writer.register_channel(topic.name, "json", schema_ids[topic.schema])
         for seq, (t_ns, msg) in enumerate(topic.messages):
             writer.add_message(channel, log_time=t_ns, data=_encode(msg), publish_time=t_ns, sequence=seq)
-    writer.add_attachment(create_time=0, log_time=0, name=JOB_ATTACHMENT, media_type="application/json",
-                          data=jobjson.dumps(job))
-    for att in attachments:
+    job_schema = writer.register_schema("saypaint.Job", "jsonschema", _encode(JOB_SCHEMA))
+    writer.add_message(writer.register_channel(JOB_TOPIC, "json", job_schema), log_time=0, data=jobjson.dumps(job),
+                       publish_time=0, sequence=0)
+    files = sorted(attachments, key=lambda a: a.name)
+    if files:
+        file_schema = writer.register_schema("saypaint.File", "jsonschema", _encode(FILE_SCHEMA))
+        channel = writer.register_channel(FILES_TOPIC, "json", file_schema)
+        for seq, f in enumerate(files):
+            writer.add_message(channel, log_time=0, data=_encode(file_message(f)), publish_time=0, sequence=seq)
+    for name in sorted(derived):
+        att = derived[name]
         writer.add_attachment(create_time=0, log_time=0, name=att.name, media_type=att.media_type, data=att.data)
     prov = jobjson.job_to_dict(job)["provenance"]
     writer.add_metadata("saypaint", {"schema_version": str(job.schema_version),
                                      "provenance": json.dumps(prov, sort_keys=True)})
     writer.finish()
     atomic_write(path, buf.getvalue())
+
+
+def file_message(f: Attachment) -> dict:
+    try:
+        return {"name": f.name, "media_type": f.media_type, "data": f.data.decode("utf-8"), "encoding": "utf-8"}
+    except UnicodeDecodeError:
+        return {"name": f.name, "media_type": f.media_type, "data": base64.b64encode(f.data).decode("ascii"),
+                "encoding": "base64"}
+
+
+def file_from_message(msg: dict) -> Attachment:
+    raw = msg["data"].encode("utf-8") if msg["encoding"] == "utf-8" else base64.b64decode(msg["data"])
+    return Attachment(msg["name"], msg["media_type"], raw)
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -164,9 +196,10 @@ def _corrupt(path: Path, why: str) -> SaypaintError:
 
 @dataclass
 class JobFile:
-    """A job file read back: the job, its attachments and its messages by topic (decoded JSON)."""
+    """A job file read back: the job, its files and attachments, its messages by topic (decoded JSON)."""
 
     job: Job
+    files: dict[str, Attachment]
     attachments: dict[str, bytes]
     topics: dict[str, list[tuple[int, dict]]]
     schemas: dict[str, tuple[str, dict]]
@@ -190,6 +223,8 @@ def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
     schemas: dict[str, tuple[str, dict]] = {}
     seen_schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
+    files: dict[str, Attachment] = {}
+    job_bytes = None
     complete = False
     try:
         # The stream reader checks the data-section CRC (which covers attachments and metadata) and
@@ -206,8 +241,14 @@ def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
                     schemas[record.topic] = (schema.name, json.loads(schema.data))
                 topics.setdefault(record.topic, [])
             elif isinstance(record, Message):
-                if messages:
-                    topics[channels[record.channel_id].topic].append((record.log_time, json.loads(record.data)))
+                topic = channels[record.channel_id].topic
+                if topic == JOB_TOPIC:
+                    job_bytes = bytes(record.data)
+                elif topic == FILES_TOPIC:
+                    f = file_from_message(json.loads(record.data))
+                    files[f.name] = f
+                elif messages:
+                    topics[topic].append((record.log_time, json.loads(record.data)))
             elif isinstance(record, Attachment_):
                 attachments[record.name] = bytes(record.data)
             elif isinstance(record, Metadata):
@@ -219,9 +260,12 @@ def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
         raise _corrupt(path, f"{type(exc).__name__}: {exc}".strip(": ")) from None
     if not complete or header is None:
         raise _corrupt(path, "it ends before its footer")
-    if header.profile != PROFILE or JOB_ATTACHMENT not in attachments:
+    if header.profile != PROFILE or job_bytes is None:
         raise _corrupt(path, "it holds no saypaint job")
-    return JobFile(jobjson.loads(attachments[JOB_ATTACHMENT]), attachments, topics, schemas, metadata)
+    for internal in (JOB_TOPIC, FILES_TOPIC):
+        topics.pop(internal, None)
+        schemas.pop(internal, None)
+    return JobFile(jobjson.loads(job_bytes), files, attachments, topics, schemas, metadata)
 
 
 def read_job(path: str | Path) -> Job:

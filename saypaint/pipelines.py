@@ -1,7 +1,8 @@
 """Default pipelines per input kind, and the runner that executes a sequence of steps.
 
 Each list names steps in order; a step that is not registered (not built yet, or an optional
-extra not installed) is skipped, so ``compile`` runs every stage that exists.
+extra not installed) is skipped, so ``compile`` runs every stage that exists. Back ends follow
+(``--backend``; by default the arm, then the simulated canvas replaying what the arm will run).
 """
 from __future__ import annotations
 
@@ -16,16 +17,27 @@ from .ir import Job
 from .passes import StepSpec, frontend_for, registry, run_step
 
 DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
-    "svg": ("svg", "palette", "order", "time", "sim", "arm"),
-    "image": ("image", "vectorize", "palette", "order", "time", "sim", "arm"),
-    "prompt": ("prompt", "draw", "palette", "order", "time", "sim", "arm"),
+    "svg": ("svg", "palette", "order", "time"),
+    "image": ("image", "vectorize", "palette", "order", "time"),
+    "prompt": ("prompt", "draw", "palette", "order", "time"),
 }
 
 
-def pipeline_for(path: Path, stop_after: str | None = None) -> list[StepSpec]:
+DEFAULT_BACKENDS = ("arm", "sim")
+
+
+def pipeline_for(path: Path, stop_after: str | None = None, backends: str | None = None) -> list[StepSpec]:
+    """The default steps for ``path``'s kind; ``backends`` ('a,b' or 'none') picks the back ends."""
     front = frontend_for(path)
     steps = registry()
-    names = [n for n in DEFAULT_PIPELINES[front.name] if n in steps]
+    names = [n for n in DEFAULT_PIPELINES[front.name] if n in steps and steps[n].kind != "backend"]
+    chosen = DEFAULT_BACKENDS if backends is None else \
+        tuple(b.strip() for b in backends.split(",") if b.strip() and b.strip() != "none")
+    for b in chosen:
+        if b not in steps or steps[b].kind != "backend":
+            known = sorted(n for n, s in steps.items() if s.kind == "backend")
+            raise SaypaintError(f"unknown back end '{b}'", f"choose from {', '.join(known)} or none")
+    names += [b for b in chosen if b in steps]
     if stop_after is not None:
         if stop_after not in names:
             raise SaypaintError(f"'{stop_after}' is not a step of the {front.name} pipeline",

@@ -10,7 +10,8 @@ from saypaint.summary import SUMMARY_KEYS
 
 def test_compile_inspect_render(cli, tmp_path, examples):
     job_path, png = tmp_path / "job.mcap", tmp_path / "p.png"
-    r = cli("compile", examples / "girl_on_grass.svg", "-o", job_path, "--set", "svg.width_m=0.8", "--check")
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", job_path, "--set", "svg.width_m=0.8", "--check",
+            "--backend", "none")
     assert r.exit_code == 0, r.stderr
     assert "[1/" in r.stderr and "wrote" in r.stderr
     r = cli("inspect", job_path, "--json")
@@ -60,7 +61,8 @@ def _bad_inputs(tmp_path, examples):
     from saypaint.cli import main  # noqa: F401  (ensure registry import works)
     from click.testing import CliRunner
     from saypaint.cli import main as entry
-    CliRunner().invoke(entry, ["compile", str(examples / "girl_on_grass.svg"), "-o", str(good_job), "-q"])
+    CliRunner().invoke(entry, ["compile", str(examples / "girl_on_grass.svg"), "-o", str(good_job), "-q",
+                               "--backend", "none"])
     truncated = tmp_path / "trunc.mcap"
     truncated.write_bytes(good_job.read_bytes()[:-100])
     flipped = tmp_path / "flip.mcap"
@@ -131,6 +133,6 @@ def test_click_usage_errors_are_one_line(cli, tmp_path, examples):
 
 def test_run_resumes_from_a_job_file(cli, tmp_path, examples, monkeypatch):
     src = tmp_path / "a.mcap"
-    assert cli("compile", examples / "girl_on_grass.svg", "-o", src, "-q").exit_code == 0
+    assert cli("compile", examples / "girl_on_grass.svg", "-o", src, "-q", "--backend", "none").exit_code == 0
     job = read_job_file(src).job
     assert jobjson.dumps(read_job(src)) == jobjson.dumps(job)

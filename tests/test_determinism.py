@@ -18,4 +18,6 @@ def test_same_input_and_seed_give_identical_job_content(tmp_path, examples):
     # Wall-clock figures live only in provenance timings; everything else must match byte for byte.
     assert jobjson.dumps(a.job, timings=False) == jobjson.dumps(b.job, timings=False)
     assert a.topics == b.topics
+    assert {k: v.data for k, v in a.files.items()} == {k: v.data for k, v in b.files.items()}  # programs too
+    assert "program.script" in a.files
     assert a.job.provenance.seed == 7

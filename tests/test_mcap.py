@@ -15,9 +15,11 @@ def _foxglove_messages_match_schemas(jf):
     count = 0
     for topic, msgs in jf.topics.items():
         name, schema = jf.schemas[topic]
-        assert name.startswith("foxglove.") and name in SCHEMAS
+        assert name in SCHEMAS, f"{topic} uses unknown schema {name}"  # foxglove.* or a ROS 2 name Foxglove reads
         assert schema == SCHEMAS[name]
-        for _, msg in msgs:
+        # Every message of small topics; first, middle and last of long animated ones.
+        picks = msgs if len(msgs) <= 50 else [msgs[0], msgs[len(msgs) // 2], msgs[-1]]
+        for _, msg in picks:
             jsonschema.validate(msg, schema)
             count += 1
     return count

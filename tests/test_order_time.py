@@ -149,7 +149,7 @@ def test_rest_to_rest_profile(distance, vmax, amax):
 
 def test_inspect_reports_timing_figures(cli, tmp_path, examples):
     out = tmp_path / "j.mcap"
-    assert cli("compile", examples / "girl_on_grass.svg", "-o", out, "-q").exit_code == 0
+    assert cli("compile", examples / "girl_on_grass.svg", "-o", out, "-q", "--backend", "none").exit_code == 0
     import json
     s = json.loads(cli("inspect", out, "--json").stdout)
     assert s["duration_s"] > s["paint_time_s"] > 0 and s["travel_length_m"] > 0 and s["paint_changes"] >= 1

@@ -186,7 +186,7 @@ def test_compile_palette_option(cli, tmp_path, examples):
     cans = tmp_path / "three.gpl"
     cans.write_text("GIMP Palette\n0 0 0 black\n255 0 0 red\n0 160 0 green\n")
     out = tmp_path / "j.mcap"
-    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--palette", cans, "-q")
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--palette", cans, "-q", "--backend", "none")
     assert r.exit_code == 0, r.stderr
     job = saypaint.read_job(out)
     assert [p.name for p in job.palette.paints] == ["black", "red", "green"]

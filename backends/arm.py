@@ -1,0 +1,192 @@
+"""``arm`` back end: the nozzle trajectory solved onto any URDF arm through Pinocchio.
+
+The canvas is placed in the robot's base frame (default: a wall 0.40 m in front of the base,
+centred 0.25 m above it, facing the robot — reachable by a UR5 for canvases up to 1 m wide), each
+sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the previous
+one, and the joint motion is checked against the URDF's velocity limits and an acceleration limit;
+where they are exceeded the whole trajectory is slowed uniformly until they hold (which lays more
+paint — the log says by how much). Outputs: the joint trajectory as JSON with ROS JointTrajectory
+field names and as CSV, and URScript for UR arms.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from saypaint.errors import SaypaintError
+from saypaint.ir import Canvas, Job, JointTrajectory, Trajectory
+from saypaint.options import check_range, option
+from saypaint.passes import PassContext, register_backend
+
+from .ik import IKSettings, NozzleIK
+from .programs import joint_trajectory_csv, joint_trajectory_json, urscript
+from .robots import load_robot
+
+# A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
+UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    robot: str = option("ur5", "robot: ur3, ur5, ur10, panda (example-robot-data) or a .urdf file")
+    tool_frame: str = option("", "URDF frame the nozzle is mounted on (default: the robot's flange)")
+    nozzle_offset_m: float = option(0.10, "nozzle tip distance along the tool frame's z axis (m)")
+    canvas_centre: tuple[float, float, float] = option((0.40, 0.0, 0.25), "canvas centre in the base frame (m)")
+    canvas_yaw_deg: float = option(0.0, "rotation of the canvas about the base's z axis (degrees)")
+    use_job_pose: bool = option(False, "keep the job's own canvas pose instead of canvas_centre/yaw")
+    velocity_scale: float = option(1.0, "fraction of the URDF's joint velocity limits to use")
+    acceleration_limit: float = option(15.0, "joint acceleration limit (rad/s²; URDFs carry none)")
+    reach_tolerance_m: float = option(1e-4, "largest nozzle position error accepted (m)")
+    spray_output: int = option(0, "UR digital output that opens the valve")
+
+    def __post_init__(self):
+        check_range("nozzle_offset_m", self.nozzle_offset_m, 0, 2)
+        check_range("velocity_scale", self.velocity_scale, 0, 1, lo_open=True)
+        check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
+        check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
+        check_range("spray_output", self.spray_output, 0, 15)
+
+
+def wall_pose(canvas: Canvas, centre, yaw_deg: float) -> np.ndarray:
+    """Canvas frame in the base frame: a wall facing the robot (canvas x to the robot's right, y up,
+    z towards the robot), its centre at ``centre``, turned by ``yaw_deg`` about the base z axis."""
+    facing = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    rot = yaw @ facing
+    pose = np.eye(4)
+    pose[:3, :3] = rot
+    pose[:3, 3] = np.asarray(centre, dtype=float) - rot @ np.array([canvas.width_m / 2, canvas.height_m / 2, 0.0])
+    return pose
+
+
+def nozzle_targets(traj: Trajectory, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nozzle positions in the base frame, and the nozzle axis (into the canvas)."""
+    return traj.position @ pose[:3, :3].T + pose[:3, 3], -pose[:3, 2]
+
+
+def first_configuration(ik: NozzleIK, target, axis, robot, tol) -> np.ndarray:
+    """Deterministic multi-start for the first pose, preferring the UR seed."""
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    seeds = [np.clip(np.array(UR_SEED[:len(lo)] + (0.0,) * max(0, len(lo) - 6)), lo, hi)] if robot.is_ur else []
+    seeds.append(np.where(np.isfinite(ik.mid), ik.mid, 0.0))
+    seeds += [rng.uniform(np.maximum(lo, -math.pi), np.minimum(hi, math.pi)) for _ in range(40)]
+    best, best_err = seeds[0], np.inf
+    for q0 in seeds:
+        q, ep, er, _ = ik.solve(q0, target, axis)
+        if ep + er < best_err:
+            best, best_err = q, ep + er
+        if ep < tol and er < 1e-3:
+            return q
+    return best
+
+
+def solve_all(ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, q0: np.ndarray):
+    """IK for every sample, warm-started; a sample at the same target as the last (a dwell, a can
+    change) keeps its pose."""
+    qs = np.empty((len(targets), len(q0)))
+    err = np.empty(len(targets))
+    q, ep, prev = q0, 0.0, None
+    for k, p in enumerate(targets):
+        if prev is None or not np.array_equal(p, prev):
+            q, ep, _, _ = ik.solve(q, p, axis)
+            prev = p
+        qs[k], err[k] = q, ep
+    return qs, err
+
+
+def unreachable_error(traj: Trajectory, err: np.ndarray, tol: float) -> SaypaintError:
+    bad = err > tol
+    strokes = sorted(set(int(s) for s in traj.stroke[bad] if s >= 0))
+    worst = {s: float(err[bad & (traj.stroke == s)].max()) for s in strokes}
+    listed = ", ".join(f"{s} ({worst[s] * 1000:.0f} mm)" for s in strokes[:8])
+    more = f" and {len(strokes) - 8} more" if len(strokes) > 8 else ""
+    travel = " and travel moves" if np.any(bad & (traj.stroke < 0)) else ""
+    what = f"strokes {listed}{more}{travel}" if strokes else "travel moves"
+    return SaypaintError(f"the robot cannot reach {what}: up to {err.max() * 1000:.0f} mm out of reach",
+                         "move the canvas closer (arm.canvas_centre), use a smaller canvas, or another robot")
+
+
+def derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if len(t) < 3:
+        z = np.zeros_like(q)
+        return z, z
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    return qd, qdd
+
+
+def retime(traj: Trajectory, q: np.ndarray, factor: float) -> tuple[Trajectory, np.ndarray]:
+    """Slow the whole motion by ``factor`` and resample at the control rate (linear in q and position)."""
+    dt = 1.0 / traj.rate_hz
+    t_new = np.arange(0.0, (traj.t[-1] - traj.t[0]) * factor + 0.5 * dt, dt)
+    src = traj.t[0] + t_new / factor
+    idx = np.clip(np.searchsorted(traj.t, src, side="right") - 1, 0, len(traj.t) - 1)
+    pos = np.column_stack([np.interp(src, traj.t, traj.position[:, i]) for i in range(3)])
+    qn = np.column_stack([np.interp(src, traj.t, q[:, i]) for i in range(q.shape[1])])
+    new = replace(traj, t=t_new + traj.t[0], position=pos, spray=traj.spray[idx], paint=traj.paint[idx],
+                  stroke=traj.stroke[idx])
+    return new, qn
+
+
+def arm_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
+    """The program files for the job's joint trajectory."""
+    jt, traj = job.joint_trajectory, job.trajectory
+    files = {"joint_trajectory.json": joint_trajectory_json(jt, traj),
+             "joint_trajectory.csv": joint_trajectory_csv(jt, traj)}
+    if jt.robot.lower().startswith("ur"):
+        files["program.script"] = urscript(jt, traj, job.palette, cfg.spray_output, "saypaint_job")
+    return files
+
+
+def solved_already(job: Job, cfg: ArmConfig) -> bool:
+    """The job already holds this robot's joint trajectory for its current trajectory (as when a
+    compiled job is exported): the programs are written from it rather than solved again."""
+    jt = job.joint_trajectory
+    if jt is None or job.trajectory is None:
+        return False
+    name = Path(cfg.robot).stem if cfg.robot.lower().endswith(".urdf") else cfg.robot.lower()
+    return jt.robot == name and np.array_equal(jt.t, job.trajectory.t)
+
+
+@register_backend("arm", ArmConfig, requires=("trajectory",), provides=("joint_trajectory",))
+def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
+    """Solve the trajectory onto a URDF arm (Pinocchio IK), check joint limits, write JSON/CSV/URScript."""
+    if solved_already(job, cfg):
+        ctx.log(f"{job.joint_trajectory.robot}: using the job's joint trajectory ({len(job.joint_trajectory.t)} poses)")
+        return job, arm_programs(job, cfg)
+    robot = load_robot(cfg.robot, cfg.tool_frame)
+    canvas = job.canvas if cfg.use_job_pose else replace(job.canvas, pose=wall_pose(job.canvas, cfg.canvas_centre,
+                                                                                     cfg.canvas_yaw_deg))
+    traj = job.trajectory
+    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=cfg.nozzle_offset_m))
+    targets, axis = nozzle_targets(traj, canvas.pose)
+    q0 = first_configuration(ik, targets[0], axis, robot, cfg.reach_tolerance_m)
+    q, err = solve_all(ik, targets, axis, q0)
+    if err.max() > cfg.reach_tolerance_m:
+        raise unreachable_error(traj, err, cfg.reach_tolerance_m)
+    vlim = robot.velocity_limit * cfg.velocity_scale
+    factor_total = 1.0
+    for _ in range(5):
+        qd, qdd = derivatives(traj.t, q)
+        over = max(float(np.max(np.abs(qd) / vlim)), math.sqrt(float(np.max(np.abs(qdd))) / cfg.acceleration_limit))
+        if over <= 1.0:
+            break
+        factor = over * 1.02
+        traj, q = retime(traj, q, factor)
+        factor_total *= factor
+    qd, qdd = derivatives(traj.t, q)
+    if factor_total > 1.0:
+        ctx.log(f"joint limits needed the trajectory slowed by {factor_total:.3f}×; strokes get "
+                f"{factor_total:.3f}× the target film", "warning")
+    jt = JointTrajectory(robot=robot.name, joint_names=robot.joint_names, t=traj.t, q=q, qd=qd, qdd=qdd,
+                         urdf=robot.urdf_text)
+    ctx.log(f"{robot.name}: {len(traj.t)} poses solved, largest nozzle error {err.max() * 1e3:.3f} mm; peak joint "
+            f"speed {np.max(np.abs(qd) / robot.velocity_limit) * 100:.0f} % of the URDF limit")
+    new = job.replace(canvas=canvas, trajectory=traj, joint_trajectory=jt)
+    return new, arm_programs(new, cfg)

@@ -1,0 +1,73 @@
+"""``gcode`` back end: the nozzle trajectory for an XYZ gantry or plotter carrying the spray can.
+
+Millimetres and mm/min at this edge (G21, G90): every control sample becomes a G1 move whose feed
+rate reproduces the timed speed (the first move of a run and dwells use G4 pauses instead of a
+zero feed); X, Y are canvas coordinates, Z the standoff. Spray on/off are M-codes (default M3/M5),
+commanded at the sample the valve latency asks for; a can change is M0 (pause for the operator)
+with the can's name in a comment.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from saypaint.ir import Job
+from saypaint.options import check_range, option
+from saypaint.passes import PassContext, register_backend
+
+from .programs import fmt, moving_samples, paint_loads, valve_commands
+
+
+@dataclass(frozen=True)
+class GcodeConfig:
+    spray_on: str = option("M3 S1000", "G-code that opens the spray valve")
+    spray_off: str = option("M5", "G-code that closes it")
+    decimate: int = option(1, "emit every n-th control sample (1: all; standing still is one G4 dwell)")
+
+    def __post_init__(self):
+        check_range("decimate", self.decimate, 1, 1000)
+
+
+def _mm(v: float) -> str:
+    return f"{float(v) * 1000:.3f}"
+
+
+def gcode_program(job: Job, cfg: GcodeConfig) -> bytes:
+    tr = job.trajectory
+    moving = moving_samples(tr.position, tr.spray, tr.paint)
+    idx = np.unique(np.r_[moving[::cfg.decimate], moving[-1]])
+    events = [(t, 0, cfg.spray_on if on else cfg.spray_off) for t, on in valve_commands(tr)]
+    for t, p in paint_loads(tr):
+        name = job.palette.paints[p].name if job.palette is not None and p < len(job.palette.paints) else f"can {p}"
+        events.append((t, -1, f"M0 (load spray can {p}: {name})"))
+    events.sort(key=lambda e: (e[0], e[1]))
+    lines = [f"(saypaint: {len(idx)} moves, {fmt(tr.duration_s)} s, canvas {fmt(job.canvas.width_m)} x "
+             f"{fmt(job.canvas.height_m)} m)", "G21", "G90", cfg.spray_off]
+    p0 = tr.position[idx[0]]
+    lines.append(f"G0 X{_mm(p0[0])} Y{_mm(p0[1])} Z{_mm(p0[2])}")
+    e = 0
+    prev = idx[0]
+    for k in idx[1:]:
+        while e < len(events) and events[e][0] <= float(tr.t[k]) + 1e-9:
+            lines.append(events[e][2])
+            e += 1
+        d = float(np.linalg.norm(tr.position[k] - tr.position[prev]))
+        dt = float(tr.t[k] - tr.t[prev])
+        if d < 1e-7:
+            lines.append(f"G4 P{dt:.4f}")
+        else:
+            feed = d / dt * 60_000.0
+            p = tr.position[k]
+            lines.append(f"G1 X{_mm(p[0])} Y{_mm(p[1])} Z{_mm(p[2])} F{feed:.1f}")
+        prev = k
+    lines += [ev[2] for ev in events[e:]] + [cfg.spray_off, "M2"]
+    return ("\n".join(lines) + "\n").encode()
+
+
+@register_backend("gcode", GcodeConfig, requires=("trajectory",))
+def gcode_backend(job: Job, cfg: GcodeConfig, ctx: PassContext):
+    """XYZ gantry / plotter G-code: G1 moves with feed rates from the timing, spray as M-codes."""
+    data = gcode_program(job, cfg)
+    ctx.log(f"G-code: {len(data.splitlines())} lines")
+    return job, {"program.gcode": data}

@@ -1,0 +1,81 @@
+"""Inverse kinematics for a spray nozzle: damped least squares, warm-started along the trajectory.
+
+The task has five dimensions: the nozzle tip's position, and its axis (the tool frame's z, offset
+by the nozzle along it) pointing into the canvas. Rotation about the nozzle axis does not matter to
+the paint, so that sixth degree of freedom is left free and spent in the task's null space on
+keeping the joints away from their limits. Joint limits are also enforced by clamping each step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robots import Robot
+
+
+@dataclass(frozen=True)
+class IKSettings:
+    damping: float = 1e-3
+    tolerance: float = 1e-5       # m for position, rad-ish for the axis
+    max_iterations: int = 30
+    limit_gain: float = 0.05      # null-space step towards mid-range joints
+    nozzle_offset_m: float = 0.10
+    max_step_rad: float = 0.3     # largest joint change per iteration (keeps far starts stable)
+
+
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+class NozzleIK:
+    def __init__(self, robot: Robot, s: IKSettings):
+        import pinocchio as pin
+        self.pin = pin
+        self.r = robot
+        self.s = s
+        self.mid = np.where(np.isfinite(robot.lower + robot.upper), (robot.lower + robot.upper) / 2, 0.0)
+        span = np.where(np.isfinite(robot.upper - robot.lower), robot.upper - robot.lower, 2 * np.pi)
+        self.inv_span2 = 1.0 / np.maximum(span, 1e-6) ** 2
+        self.lower = np.where(np.isfinite(robot.lower), robot.lower, -1e9)
+        self.upper = np.where(np.isfinite(robot.upper), robot.upper, 1e9)
+
+    def nozzle(self, q):
+        """Nozzle tip position and axis in the base frame."""
+        pin, r = self.pin, self.r
+        pin.framesForwardKinematics(r.model, r.data, q)
+        m = r.data.oMf[r.tool_frame]
+        axis = m.rotation[:, 2]
+        return m.translation + self.s.nozzle_offset_m * axis, axis
+
+    def solve(self, q0, target, axis_target):
+        """Iterate from q0; returns (q, position error m, axis error rad, iterations)."""
+        pin, r, s = self.pin, self.r, self.s
+        q = np.array(q0, dtype=float)
+        lam2 = s.damping ** 2
+        for it in range(s.max_iterations + 1):
+            pin.computeJointJacobians(r.model, r.data, q)
+            pin.updateFramePlacements(r.model, r.data)
+            m = r.data.oMf[r.tool_frame]
+            axis = m.rotation[:, 2]
+            tip = m.translation + s.nozzle_offset_m * axis
+            e_p = target - tip
+            e_r = np.cross(axis, axis_target)
+            err_p, err_r = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+            if (err_p < s.tolerance and err_r < s.tolerance) or it == s.max_iterations:
+                return q, err_p, float(np.arccos(np.clip(axis @ axis_target, -1, 1))), it
+            j6 = pin.getFrameJacobian(r.model, r.data, r.tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            jv = j6[:3] - _skew(tip - m.translation) @ j6[3:]
+            proj = np.eye(3) - np.outer(axis_target, axis_target)
+            jr = proj @ j6[3:]
+            jac = np.vstack([jv, jr])
+            err = np.concatenate([e_p, e_r])
+            inv = jac.T @ np.linalg.inv(jac @ jac.T + lam2 * np.eye(6))
+            dq = inv @ err
+            grad = 2 * (q - self.mid) * self.inv_span2
+            dq -= s.limit_gain * (grad - inv @ (jac @ grad))
+            big = np.abs(dq).max()
+            if big > s.max_step_rad:
+                dq *= s.max_step_rad / big
+            q = np.clip(q + dq, self.lower, self.upper)
+        return q, err_p, 0.0, s.max_iterations

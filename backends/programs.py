@@ -1,0 +1,125 @@
+"""Robot program writers with fixed float formatting, so programs can be compared byte for byte.
+
+SI units throughout (rad, rad/s, s); a format that wants other units converts here at its edge.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from saypaint.ir import JointTrajectory, Palette, Trajectory
+
+FLOAT = "{:.6f}"
+
+
+def fmt(x: float) -> str:
+    s = FLOAT.format(float(x))
+    return "0.000000" if s == "-0.000000" else s
+
+
+def rows(values: np.ndarray, sep: str = ",") -> list[str]:
+    """Each row of a 2-D array as fixed 6-decimal text (one %-format per row: fast for big jobs)."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        values = values[:, None]
+    template = sep.join(["%.6f"] * values.shape[1])
+    return [(template % tuple(r)).replace("-0.000000", "0.000000") for r in values.tolist()]
+
+
+def moving_samples(*arrays: np.ndarray) -> np.ndarray:
+    """Indices to write: every sample except those inside a run where nothing changes (a dwell, a
+    can change). Times are explicit in every format, so dropping them changes no motion."""
+    n = len(arrays[0])
+    if n <= 2:
+        return np.arange(n)
+    same = np.ones(n - 1, dtype=bool)
+    for a in arrays:
+        a = np.asarray(a).reshape(n, -1)
+        same &= np.all(a[1:] == a[:-1], axis=1)
+    inner = np.zeros(n, dtype=bool)
+    inner[1:-1] = same[:-1] & same[1:]
+    return np.flatnonzero(~inner)
+
+
+def valve_commands(traj: Trajectory) -> list[tuple[float, bool]]:
+    """(command time, open?) for the valve: flow changes at each spray edge, commanded the valve's
+    latency earlier (never before the trajectory starts)."""
+    out = []
+    s = np.r_[0, traj.spray.astype(np.int8)]   # the valve starts closed
+    for i in np.flatnonzero(np.diff(s)):
+        on = bool(traj.spray[i])
+        lead = traj.valve_on_lead_s if on else traj.valve_off_lead_s
+        out.append((max(float(traj.t[0]), float(traj.t[i]) - lead), on))
+    return out
+
+
+def paint_loads(traj: Trajectory) -> list[tuple[float, int]]:
+    """(time, can index) whenever a different can must be loaded."""
+    out = []
+    prev = -1
+    for i in range(len(traj.t)):
+        p = int(traj.paint[i])
+        if p >= 0 and p != prev:
+            out.append((float(traj.t[i]), p))
+            prev = p
+    return out
+
+
+def joint_trajectory_json(jt: JointTrajectory, traj: Trajectory) -> bytes:
+    """ROS ``trajectory_msgs/JointTrajectory`` field names (header, joint_names, points with
+    positions, velocities, accelerations, effort, time_from_start {sec, nanosec}); standing-still
+    runs keep their first and last points."""
+    keep = moving_samples(jt.q, traj.spray, traj.paint)
+    pos, vel, acc = rows(jt.q[keep]), rows(jt.qd[keep]), rows(jt.qdd[keep])
+    points = []
+    for i, k in enumerate(keep):
+        ns = int(round(float(jt.t[k]) * 1e9))
+        points.append(f'{{"positions":[{pos[i]}],"velocities":[{vel[i]}],"accelerations":[{acc[i]}],"effort":[],'
+                      f'"time_from_start":{{"sec":{ns // 1_000_000_000},"nanosec":{ns % 1_000_000_000}}}}}')
+    head = json.dumps({"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "base"}, separators=(",", ":"))
+    names = json.dumps(list(jt.joint_names), separators=(",", ":"))
+    return f'{{"header":{head},"joint_names":{names},"points":[{",".join(points)}]}}\n'.encode()
+
+
+def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory) -> bytes:
+    """t, positions, velocities, accelerations, spray, paint; standing-still runs keep their ends."""
+    names = list(jt.joint_names)
+    head = ["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names] + \
+        ["spray", "paint"]
+    keep = moving_samples(jt.q, traj.spray, traj.paint)
+    body = rows(np.column_stack([jt.t[keep], jt.q[keep], jt.qd[keep], jt.qdd[keep]]))
+    tail = [f",{int(a)},{int(b)}" for a, b in zip(traj.spray[keep], traj.paint[keep])]
+    return ("\n".join([",".join(head)] + [b + t for b, t in zip(body, tail)]) + "\n").encode()
+
+
+def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str) -> bytes:
+    """URScript: movej to the start, then servoj at the control rate, set_digital_out for the valve
+    (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
+    for any other time the arm stands still."""
+    dt = 1.0 / traj.rate_hz
+    lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
+             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)",
+             "  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)"]
+    events = [(t, 0, f"  set_digital_out({output}, {'True' if on else 'False'})") for t, on in valve_commands(traj)]
+    for t, p in paint_loads(traj):
+        label = palette.paints[p].name if palette is not None and p < len(palette.paints) else f"can {p}"
+        events.append((t, -1, f'  popup("Load spray can {p}: {label}", title="saypaint", blocking=True)'))
+    events.sort(key=lambda e: (e[0], e[1]))
+    e = 0
+    keep = moving_samples(jt.q, traj.spray, traj.paint)
+    poses = rows(jt.q[keep], ", ")
+    loads = {round(t, 9) for t, _ in paint_loads(traj)}
+    for i, k in enumerate(keep):
+        while e < len(events) and events[e][0] <= float(jt.t[k]) + 1e-9:
+            lines.append(events[e][2])
+            e += 1
+        if i and k - keep[i - 1] > 1:
+            still = float(jt.t[k] - jt.t[keep[i - 1]]) - dt
+            waited = any(float(jt.t[keep[i - 1]]) - 1e-9 <= t <= float(jt.t[k]) + 1e-9 for t in loads)
+            if not waited:  # a can change waits for the operator's popup instead
+                lines.append(f"  sleep({fmt(still)})")
+        lines.append(f"  servoj([{poses[i]}], t={fmt(dt)}, lookahead_time=0.1, gain=300)")
+    lines += [line for _, _, line in events[e:]]
+    lines += [f"  set_digital_out({output}, False)", "end", f"{name}()"]
+    return ("\n".join(lines) + "\n").encode()

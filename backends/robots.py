@@ -1,0 +1,80 @@
+"""Robot descriptions: named arms from example-robot-data, or any URDF file, as Pinocchio models."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from saypaint.errors import SaypaintError
+
+# name → (URDF path inside example-robot-data's robots/ folder, tool frame, joints to lock)
+NAMED = {
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0", ()),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0", ()),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0", ()),
+    "panda": ("panda_description/urdf/panda.urdf", "panda_hand", ("panda_finger_joint1", "panda_finger_joint2")),
+}
+
+
+def robots_dir() -> Path:
+    dist = metadata.distribution("example-robot-data")
+    return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+
+
+@dataclass
+class Robot:
+    name: str
+    urdf_path: Path
+    urdf_text: str
+    model: object
+    data: object
+    tool_frame: int
+    tool_frame_name: str
+    joint_names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+
+    @property
+    def is_ur(self) -> bool:
+        return self.name.lower().startswith("ur")
+
+
+def load_robot(spec: str, tool_frame: str = "") -> Robot:
+    """``spec`` is a name in NAMED or a path to a .urdf file; ``tool_frame`` overrides the default."""
+    import pinocchio as pin
+    locked: tuple[str, ...] = ()
+    if spec.lower() in NAMED:
+        rel, default_frame, locked = NAMED[spec.lower()]
+        path = robots_dir() / rel
+        name = spec.lower()
+    else:
+        path = Path(spec)
+        if path.suffix.lower() != ".urdf":
+            raise SaypaintError(f"unknown robot '{spec}'", f"give one of {', '.join(NAMED)} or a .urdf file")
+        if not path.is_file():
+            raise SaypaintError(f"robot file not found: {path}", "check the path")
+        default_frame, name = "", path.stem
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # pinocchio raises plain RuntimeErrors/ValueErrors for bad URDF
+        raise SaypaintError(f"cannot read robot {path.name}: {exc}", "check that it is a valid URDF") from None
+    if locked:
+        ids = [model.getJointId(j) for j in locked if model.existJointName(j)]
+        model = pin.buildReducedModel(model, ids, pin.neutral(model))
+    frame = tool_frame or default_frame
+    if not frame:
+        frame = model.frames[len(model.frames) - 1].name
+    if not model.existFrame(frame):
+        raise SaypaintError(f"robot {name} has no frame '{frame}'",
+                            f"set tool_frame to one of its frames, e.g. {model.frames[len(model.frames) - 1].name}")
+    if model.nq != model.nv:
+        raise SaypaintError(f"robot {name} has joints saypaint cannot solve (continuous or free joints)",
+                            "use an arm of revolute and prismatic joints")
+    lower = np.array(model.lowerPositionLimit, dtype=float)
+    upper = np.array(model.upperPositionLimit, dtype=float)
+    return Robot(name, path, path.read_text(encoding="utf-8"), model, model.createData(), model.getFrameId(frame),
+                 frame, tuple(model.names[i] for i in range(1, model.njoints)), lower, upper,
+                 np.array(model.velocityLimit, dtype=float))

@@ -18,7 +18,7 @@ VERSIONED_PACKAGES = ("saypaint", "numpy", "scipy", "torch", "scikit-image", "pi
 
 @dataclass(frozen=True)
 class CanvasOptions:
-    width_m: float = option(1.0, "canvas width in metres")
+    width_m: float = option(0.6, "canvas width in metres (0.6 m: within a UR5's reach)")
     height_m: float = option(0.0, "canvas height in metres; 0 keeps the input's aspect ratio")
     raster: int = option(256, "raster width in pixels used by raster passes (height follows the aspect)")
     background: str = option("#ffffff", "canvas colour (CSS colour: name, #rrggbb, rgb(...))")

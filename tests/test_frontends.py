@@ -80,7 +80,7 @@ def test_image_becomes_target_at_raster_resolution(tmp_path):
     p = tmp_path / "pic.png"
     Image.fromarray(img, "RGBA").save(p)
     job = saypaint.load_input(p, raster=64, background="#0000ff")
-    assert job.target.shape == (32, 64, 3) and job.canvas.height_m == pytest.approx(0.5)
+    assert job.target.shape == (32, 64, 3) and job.canvas.height_m == pytest.approx(0.3)  # 0.6 m wide, 2:1
     assert tuple(job.target[16, 5]) == (255, 0, 0)
     assert tuple(job.target[16, 60]) == (0, 0, 255)  # transparency flattened onto the background
     assert job.canvas.background == (0.0, 0.0, 1.0)

@@ -1,7 +1,7 @@
-"""saypaint's passes: front ends, vectorisers, palette, ordering, timing.
+"""saypaint's passes: front ends, vectorisers, CLIP stages, palette, ordering, timing.
 
 Importing this package registers every pass with the pass manager, the job-file channels the
 passes' results appear on, and the figures ``saypaint inspect`` prints.
 """
-from . import (image_input, log_topics, order_pass, palette_pass, plan_metrics, prompt_input,  # noqa: F401
-               svg_input, time_pass, vectorize)
+from . import (draw, image_input, log_topics, order_pass, palette_pass, plan_metrics, prompt_input,  # noqa: F401
+               retrieve, svg_input, time_pass, vectorize)

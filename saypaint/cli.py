@@ -125,6 +125,11 @@ def main():
 @device_option
 @set_option
 @click.option("--stop-after", default=None, metavar="STEP", help="Stop the pipeline after this step.")
+@click.option("--images", "images", default=None, metavar="DIR",
+              help="For a prompt: retrieve the best picture of DIR with CLIP and vectorise it (instead of draw).")
+@click.option("--clip-model", default=None, help="open_clip architecture or .json config (default ViT-B-32).")
+@click.option("--clip-pretrained", default=None, help="open_clip pretrained tag (default laion2b_s34b_b79k).")
+@click.option("--clip-checkpoint", default=None, help="Local CLIP weights (.pt or .safetensors).")
 @click.option("--backend", "backends", default=None, metavar="NAMES",
               help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
 @click.option("--palette", "palette", default=None, metavar="NAME|FILE",
@@ -133,22 +138,26 @@ def main():
 @progress_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
-def compile_cmd(input_path, output, seed, device, assignments, stop_after, backends, palette, check, progress,
-                quiet):
+def compile_cmd(input_path, output, seed, device, assignments, stop_after, images, clip_model, clip_pretrained,
+                clip_checkpoint, backends, palette, check, progress, quiet):
     """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
 
     Runs the default pipeline for the input's kind: every step that exists, in order.
     """
     from .options import parse_assignments
-    from .pipelines import apply_palette_option, pipeline_for, run_pipeline, split_options
+    from .pipelines import apply_palette_option, apply_shared_option, pipeline_for, run_pipeline, split_options
 
     path = _input_file(input_path)
     out = Path(output)
     check_output_path(out)
-    steps = pipeline_for(path, stop_after, backends)
+    steps = pipeline_for(path, stop_after, backends, images=images is not None)
     options = split_options(parse_assignments(assignments), steps)
     if palette is not None:
         apply_palette_option(palette, steps, options)
+    for key, value in (("images", images), ("clip_model", clip_model), ("clip_pretrained", clip_pretrained),
+                       ("clip_checkpoint", clip_checkpoint)):
+        if value is not None:
+            apply_shared_option(key, value, steps, options)
 
     def report(i, n, spec, wall):
         if quiet:
@@ -283,6 +292,51 @@ def export_cmd(job_path, backend, output, assignments, device):
     for name, data in sorted(files.items()):
         atomic_write(folder / name, data)
     click.echo(f"wrote {', '.join(sorted(files))} to {folder}", err=True)
+
+
+@main.command("retrieve")
+@click.argument("prompt", required=False)
+@click.option("--images", "images", required=True, metavar="DIR", help="Folder of candidate pictures.")
+@click.option("-k", "k", type=click.IntRange(1, 1000), default=9, show_default=True, help="How many to show.")
+@click.option("-o", "--output", "output", default=None, type=click.Path(), help="Contact sheet PNG to write.")
+@click.option("--query-image", default=None, metavar="FILE", help="Rank by similarity to this picture instead.")
+@click.option("--clip-model", default="ViT-B-32", show_default=True, help="open_clip architecture or .json config.")
+@click.option("--clip-pretrained", default="laion2b_s34b_b79k", show_default=True, help="open_clip pretrained tag.")
+@click.option("--clip-checkpoint", default="", help="Local CLIP weights (.pt or .safetensors).")
+@click.option("--cache-dir", default=None, help="Embedding cache folder (default ~/.cache/saypaint/clip-embeddings).")
+@click.option("--json", "as_json", is_flag=True, help="Print the ranking as JSON.")
+@device_option
+@friendly
+def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretrained, clip_checkpoint, cache_dir,
+                 as_json, device):
+    """Rank the pictures of --images for PROMPT (or --query-image) with CLIP; write a contact sheet."""
+    from saypaint.compiler.clip_model import load_clip
+    from saypaint.compiler.log_topics import png_bytes
+    from saypaint.compiler.retrieve import contact_sheet, rank, ranking_json
+
+    from .mcapio import atomic_write
+    from .passes import resolve_device
+
+    if not prompt and not query_image:
+        raise SaypaintError("retrieve needs a prompt or --query-image", 'write saypaint retrieve "a sentence" --images DIR')
+    if prompt is not None and not prompt.strip():
+        raise SaypaintError("the prompt is empty", "write the sentence to search for")
+    out = Path(output) if output else None
+    if out is not None:
+        check_output_path(out)
+    clip = load_clip(clip_model, clip_pretrained, clip_checkpoint, resolve_device(device))
+    r = rank(clip, Path(images), prompt=prompt, query_image=_input_file(query_image) if query_image else None,
+             cache_dir=Path(cache_dir) if cache_dir else None)
+    if out is not None:
+        import numpy as np
+        sheet = contact_sheet(r, k, prompt or f"like {Path(query_image).name}")
+        atomic_write(out, png_bytes(np.asarray(sheet)))
+    if as_json:
+        click.echo(ranking_json(r, k))
+    else:
+        for i, (p, s) in enumerate(zip(r.paths[:k], r.scores[:k])):
+            click.echo(f"{i + 1:>3}. {s:.4f}  {p}")
+        click.echo(f"{r.hits} embeddings from the cache, {r.misses} computed", err=True)
 
 
 @main.command("verify")

@@ -26,11 +26,17 @@ DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
 DEFAULT_BACKENDS = ("arm", "sim")
 
 
-def pipeline_for(path: Path, stop_after: str | None = None, backends: str | None = None) -> list[StepSpec]:
-    """The default steps for ``path``'s kind; ``backends`` ('a,b' or 'none') picks the back ends."""
+def pipeline_for(path: Path, stop_after: str | None = None, backends: str | None = None,
+                 images: bool = False) -> list[StepSpec]:
+    """The default steps for ``path``'s kind; ``backends`` ('a,b' or 'none') picks the back ends;
+    ``images``: a prompt is answered by retrieving a picture and vectorising it, not by drawing."""
     front = frontend_for(path)
     steps = registry()
     names = [n for n in DEFAULT_PIPELINES[front.name] if n in steps and steps[n].kind != "backend"]
+    if images:
+        if front.name != "prompt":
+            raise SaypaintError("--images only applies to a .txt prompt", "leave it out for pictures and SVGs")
+        names = [x for n in names for x in (("retrieve", "vectorize") if n == "draw" else (n,))]
     chosen = DEFAULT_BACKENDS if backends is None else \
         tuple(b.strip() for b in backends.split(",") if b.strip() and b.strip() != "none")
     for b in chosen:
@@ -60,6 +66,13 @@ def split_options(assignments: dict[str, str], steps: list[StepSpec]) -> dict[st
                                 f"steps are: {', '.join(names)}")
         out[step][opt] = value
     return out
+
+
+def apply_shared_option(key: str, value: str, steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
+    """A compile-wide option (``--clip-model`` …) for every step that has it, unless --set chose."""
+    for step in steps:
+        if key in {f.name for f in dataclasses.fields(step.config)} and key not in options[step.name]:
+            options[step.name][key] = value
 
 
 def apply_palette_option(spec: str, steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:

@@ -24,6 +24,7 @@ class DemoConfig:
 @pytest.fixture
 def demo_pass(monkeypatch):
     """A temporary pass that scales stroke widths; it needs strokes and is removed afterwards."""
+    passes.registry()  # import the built-in steps first, so they register in the real registry
     registry = dict(passes._REGISTRY)
     monkeypatch.setattr(passes, "_REGISTRY", registry)
 
@@ -73,6 +74,8 @@ def test_every_registered_step_is_listed_by_the_cli_with_its_options(cli):
     listed = {row["name"]: row for row in json.loads(result.stdout)}
     reg = saypaint.registry()
     assert set(listed) == set(reg)
+    assert {"svg", "image", "prompt", "vectorize", "draw", "retrieve", "palette", "order", "time", "arm", "sim",
+            "gcode", "cable"} <= set(reg)
     for name, spec in reg.items():
         fields = [f.name for f in dataclasses.fields(spec.config)]
         assert [o["name"] for o in listed[name]["options"]] == fields

@@ -91,13 +91,13 @@ def nozzle_topics(job: Job):
 
 @register_topics("sim")
 def sim_topics(job: Job):
-    rec = next((r for r in reversed(job.provenance.passes) if r.name == "sim"), None)
-    if rec is None or job.trajectory is None:
+    if job.trajectory is None or not any(r.name == "sim" for r in job.provenance.passes):
         return []
     from saypaint.compiler.log_topics import png_bytes
+    from saypaint.passes import config_from_provenance
 
     from .sim import SimConfig, simulate
-    res = simulate(job, SimConfig(**rec.config))
+    res = simulate(job, config_from_provenance(job, "sim", SimConfig))
     end = _ns(job.trajectory.t[-1])
     painting = Topic("/sim/painting", "foxglove.CompressedImage",
                      [(end, foxglove.compressed_image(png_bytes(res.painting), CANVAS_FRAME, end))])

@@ -22,7 +22,7 @@ from PIL import Image
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, register_backend
+from saypaint.passes import PassContext, config_from_provenance, register_backend
 
 SPRAY_CUT = math.exp(-4.5)
 
@@ -51,9 +51,7 @@ class Cap:
 def cap_of(job: Job) -> Cap:
     """The spray cap the ``time`` pass used (its configuration is in the job's provenance)."""
     from saypaint.compiler.time_pass import TimeConfig
-    rec = next((r for r in reversed(job.provenance.passes) if r.name == "time"), None)
-    cfg = TimeConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in rec.config.items()}) if rec \
-        else TimeConfig()
+    cfg = config_from_provenance(job, "time", TimeConfig)
     return Cap(cfg.tan_half, cfg.flow_ml_s * 1e-6, cfg.film_um * 1e-6)
 
 

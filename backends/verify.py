@@ -18,17 +18,11 @@ import numpy as np
 
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
+from saypaint.passes import config_from_provenance
 
 TOLERANCE = 0.05          # 5 % over a velocity or acceleration bound (finite differences at 125 Hz)
 CANVAS_MARGIN_M = 1e-3
 MATCH_RAD = 1e-4           # program positions carry 6 decimals
-
-
-def _config(job: Job, name: str, cls):
-    rec = next((r for r in reversed(job.provenance.passes) if r.name == name), None)
-    if rec is None:
-        return cls()
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in rec.config.items()})
 
 
 def _first(mask: np.ndarray, t: np.ndarray) -> str:
@@ -41,7 +35,7 @@ def check_trajectory(job: Job) -> list[str]:
     tr = job.trajectory
     if tr is None:
         return []
-    cfg = _config(job, "time", TimeConfig)
+    cfg = config_from_provenance(job, "time", TimeConfig)
     out = []
     if np.any(np.diff(tr.t) <= 0):
         out.append("trajectory time is not strictly increasing")
@@ -75,7 +69,7 @@ def _limits(job: Job):
         lo.append(model.lowerPositionLimit[j.idx_q])
         hi.append(model.upperPositionLimit[j.idx_q])
         vel.append(model.velocityLimit[j.idx_v])
-    arm = _config(job, "arm", ArmConfig)
+    arm = config_from_provenance(job, "arm", ArmConfig)
     return np.array(lo), np.array(hi), np.array(vel) * arm.velocity_scale, arm.acceleration_limit
 
 

@@ -30,7 +30,7 @@ import numpy as np
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job, Trajectory
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, register_pass
+from saypaint.passes import PassContext, config_from_provenance, register_pass
 from saypaint.summary import register_figures
 
 from .plan_metrics import sequence_ends, stroke_paints
@@ -298,8 +298,7 @@ def fewest_changes(job: Job) -> int:
     """A lower bound on can changes: one fewer than the paints used, and at least the longest chain of
     precedences (consecutive strokes on a chain differ in paint, so every link is a change)."""
     from .order_pass import OrderConfig, heights, precedence
-    rec = next((r for r in reversed(job.provenance.passes) if r.name == "order"), None)
-    cfg = OrderConfig(**rec.config) if rec is not None else OrderConfig()
+    cfg = config_from_provenance(job, "order", OrderConfig)
     chain = int(heights(precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance)).max(initial=0))
     return max(len(np.unique(stroke_paints(job.strokes))) - 1, chain)
 
@@ -401,10 +400,9 @@ def time_figures(job: Job) -> dict:
     dt = np.diff(t.t)
     spraying = float(dt[t.spray[:-1]].sum())
     changes = int(np.count_nonzero((t.paint[1:] != t.paint[:-1]) & (t.paint[:-1] >= 0)))
-    cfg_dict = next((r.config for r in reversed(job.provenance.passes) if r.name == "time"), None)
     out = {"paint_time_s": spraying, "travel_time_s": t.duration_s - spraying, "trajectory_paint_changes": changes}
-    if cfg_dict is not None and job.plan is not None:
-        cfg = TimeConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg_dict.items()})
+    if job.plan is not None and any(r.name == "time" for r in job.provenance.passes):
+        cfg = config_from_provenance(job, "time", TimeConfig)
         fewest = fewest_changes(job)
         bound = lower_bound_s(job, cfg, fewest)
         out["can_change_time_s"] = changes * cfg.can_change_s

@@ -200,6 +200,14 @@ def run_pass(name: str, job: Job, *, seed: int | None = None, device: str = "aut
     return run_step(spec, job, options, seed=seed, device=device, check=check)[0]
 
 
+def config_from_provenance(job: Job, name: str, config_cls: type):
+    """The configuration the last run of step ``name`` used on this job (its defaults if none ran)."""
+    rec = next((r for r in reversed(job.provenance.passes) if r.name == name), None)
+    if rec is None:
+        return config_cls()
+    return config_cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in rec.config.items()})
+
+
 def load_input(path: str | Path, *, seed: int = 0, device: str = "auto", **options: Any) -> Job:
     """Read a prompt, picture or SVG through the front end its suffix selects."""
     p = Path(path)

@@ -22,7 +22,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_backend
 
 from .ik import IKSettings, NozzleIK
-from .programs import joint_trajectory_csv, joint_trajectory_json, urscript
+from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
 from .robots import load_robot
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
@@ -137,10 +137,11 @@ def retime(traj: Trajectory, q: np.ndarray, factor: float) -> tuple[Trajectory, 
 def arm_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
     """The program files for the job's joint trajectory."""
     jt, traj = job.joint_trajectory, job.trajectory
-    files = {"joint_trajectory.json": joint_trajectory_json(jt, traj),
-             "joint_trajectory.csv": joint_trajectory_csv(jt, traj)}
+    text = joint_text(jt, traj)
+    files = {"joint_trajectory.json": joint_trajectory_json(jt, traj, text),
+             "joint_trajectory.csv": joint_trajectory_csv(jt, traj, text)}
     if jt.robot.lower().startswith("ur"):
-        files["program.script"] = urscript(jt, traj, job.palette, cfg.spray_output, "saypaint_job")
+        files["program.script"] = urscript(jt, traj, job.palette, cfg.spray_output, "saypaint_job", text)
     return files
 
 

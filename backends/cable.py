@@ -18,7 +18,7 @@ from saypaint.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_backend
 
-from .programs import moving_samples, rows
+from .programs import moving_samples
 
 
 @dataclass(frozen=True)
@@ -52,9 +52,9 @@ def cable_backend(job: Job, cfg: CableConfig, ctx: PassContext):
     tr = job.trajectory
     lengths = cable_lengths(job, anchors)
     keep = moving_samples(tr.position[:, :2], tr.spray, tr.paint)
-    body = rows(np.column_stack([tr.t[keep], lengths[keep]]))
-    lines = ["t,L1,L2,L3,L4,spray,paint"] + [f"{b},{int(s)},{int(p)}" for b, s, p in
-                                             zip(body, tr.spray[keep], tr.paint[keep])]
+    table = np.column_stack([tr.t[keep], lengths[keep], tr.spray[keep], tr.paint[keep]]).tolist()
+    body = [("%.6f,%.6f,%.6f,%.6f,%.6f,%d,%d" % tuple(r)).replace("-0.000000", "0.000000") for r in table]
+    lines = ["t,L1,L2,L3,L4,spray,paint"] + body
     six = lambda a: (np.round(np.asarray(a, dtype=float), 6) + 0.0).tolist()  # noqa: E731  (+0.0: no -0.0)
     arrays = {"anchors": six(anchors), "t": six(tr.t[keep]), "x": six(tr.position[keep, 0]),
               "y": six(tr.position[keep, 1]), "spray": tr.spray[keep].astype(int).tolist(),

@@ -33,6 +33,19 @@ def _mm(v: float) -> str:
     return f"{float(v) * 1000:.3f}"
 
 
+def gcode_moves(t: np.ndarray, pos: np.ndarray) -> list[str]:
+    """One line per step between consecutive samples: G1 at the feed that takes the step's time,
+    or G4 (dwell) where the nozzle does not move."""
+    d = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    dt = np.diff(t)
+    mm = (pos[1:] * 1000.0).tolist()
+    feed = (d / np.maximum(dt, 1e-12) * 60_000.0).tolist()
+    out = []
+    for still, p, f, w in zip((d < 1e-7).tolist(), mm, feed, dt.tolist()):
+        out.append("G4 P%.4f" % w if still else "G1 X%.3f Y%.3f Z%.3f F%.1f" % (p[0], p[1], p[2], f))
+    return out
+
+
 def gcode_program(job: Job, cfg: GcodeConfig) -> bytes:
     tr = job.trajectory
     moving = moving_samples(tr.position, tr.spray, tr.paint)
@@ -46,21 +59,13 @@ def gcode_program(job: Job, cfg: GcodeConfig) -> bytes:
              f"{fmt(job.canvas.height_m)} m)", "G21", "G90", cfg.spray_off]
     p0 = tr.position[idx[0]]
     lines.append(f"G0 X{_mm(p0[0])} Y{_mm(p0[1])} Z{_mm(p0[2])}")
+    moves = gcode_moves(tr.t[idx], tr.position[idx])
     e = 0
-    prev = idx[0]
-    for k in idx[1:]:
+    for k, line in zip(idx[1:], moves):
         while e < len(events) and events[e][0] <= float(tr.t[k]) + 1e-9:
             lines.append(events[e][2])
             e += 1
-        d = float(np.linalg.norm(tr.position[k] - tr.position[prev]))
-        dt = float(tr.t[k] - tr.t[prev])
-        if d < 1e-7:
-            lines.append(f"G4 P{dt:.4f}")
-        else:
-            feed = d / dt * 60_000.0
-            p = tr.position[k]
-            lines.append(f"G1 X{_mm(p[0])} Y{_mm(p[1])} Z{_mm(p[2])} F{feed:.1f}")
-        prev = k
+        lines.append(line)
     lines += [ev[2] for ev in events[e:]] + [cfg.spray_off, "M2"]
     return ("\n".join(lines) + "\n").encode()
 

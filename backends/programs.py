@@ -5,6 +5,7 @@ SI units throughout (rad, rad/s, s); a format that wants other units converts he
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -56,44 +57,59 @@ def valve_commands(traj: Trajectory) -> list[tuple[float, bool]]:
 
 def paint_loads(traj: Trajectory) -> list[tuple[float, int]]:
     """(time, can index) whenever a different can must be loaded."""
-    out = []
-    prev = -1
-    for i in range(len(traj.t)):
-        p = int(traj.paint[i])
-        if p >= 0 and p != prev:
-            out.append((float(traj.t[i]), p))
-            prev = p
-    return out
+    paint = np.asarray(traj.paint)
+    loaded = paint >= 0
+    idx = np.flatnonzero(loaded)
+    if len(idx) == 0:
+        return []
+    seq = paint[idx]
+    change = np.r_[True, seq[1:] != seq[:-1]]
+    return [(float(traj.t[i]), int(paint[i])) for i in idx[change]]
 
 
-def joint_trajectory_json(jt: JointTrajectory, traj: Trajectory) -> bytes:
+@dataclass
+class JointText:
+    """The joint trajectory's moving samples formatted once, shared by every program writer."""
+
+    keep: np.ndarray
+    q: list[str]
+    qd: list[str]
+    qdd: list[str]
+
+
+def joint_text(jt: JointTrajectory, traj: Trajectory) -> JointText:
+    keep = moving_samples(jt.q, traj.spray, traj.paint)
+    return JointText(keep, rows(jt.q[keep]), rows(jt.qd[keep]), rows(jt.qdd[keep]))
+
+
+def joint_trajectory_json(jt: JointTrajectory, traj: Trajectory, text: JointText | None = None) -> bytes:
     """ROS ``trajectory_msgs/JointTrajectory`` field names (header, joint_names, points with
     positions, velocities, accelerations, effort, time_from_start {sec, nanosec}); standing-still
     runs keep their first and last points."""
-    keep = moving_samples(jt.q, traj.spray, traj.paint)
-    pos, vel, acc = rows(jt.q[keep]), rows(jt.qd[keep]), rows(jt.qdd[keep])
-    points = []
-    for i, k in enumerate(keep):
-        ns = int(round(float(jt.t[k]) * 1e9))
-        points.append(f'{{"positions":[{pos[i]}],"velocities":[{vel[i]}],"accelerations":[{acc[i]}],"effort":[],'
-                      f'"time_from_start":{{"sec":{ns // 1_000_000_000},"nanosec":{ns % 1_000_000_000}}}}}')
+    text = text or joint_text(jt, traj)
+    ns = np.round(jt.t[text.keep] * 1e9).astype(np.int64).tolist()
+    points = [f'{{"positions":[{a}],"velocities":[{b}],"accelerations":[{c}],"effort":[],'
+              f'"time_from_start":{{"sec":{n // 1_000_000_000},"nanosec":{n % 1_000_000_000}}}}}'
+              for a, b, c, n in zip(text.q, text.qd, text.qdd, ns)]
     head = json.dumps({"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "base"}, separators=(",", ":"))
     names = json.dumps(list(jt.joint_names), separators=(",", ":"))
     return f'{{"header":{head},"joint_names":{names},"points":[{",".join(points)}]}}\n'.encode()
 
 
-def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory) -> bytes:
+def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText | None = None) -> bytes:
     """t, positions, velocities, accelerations, spray, paint; standing-still runs keep their ends."""
+    text = text or joint_text(jt, traj)
     names = list(jt.joint_names)
     head = ["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names] + \
         ["spray", "paint"]
-    keep = moving_samples(jt.q, traj.spray, traj.paint)
-    body = rows(np.column_stack([jt.t[keep], jt.q[keep], jt.qd[keep], jt.qdd[keep]]))
-    tail = [f",{int(a)},{int(b)}" for a, b in zip(traj.spray[keep], traj.paint[keep])]
-    return ("\n".join([",".join(head)] + [b + t for b, t in zip(body, tail)]) + "\n").encode()
+    k = text.keep
+    lines = [f"{t},{a},{b},{c},{s},{p}" for t, a, b, c, s, p in
+             zip(rows(jt.t[k]), text.q, text.qd, text.qdd, traj.spray[k].astype(int).tolist(), traj.paint[k].tolist())]
+    return (",".join(head) + "\n" + "\n".join(lines) + "\n").encode()
 
 
-def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str) -> bytes:
+def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str,
+             text: JointText | None = None) -> bytes:
     """URScript: movej to the start, then servoj at the control rate, set_digital_out for the valve
     (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
     for any other time the arm stands still."""
@@ -107,8 +123,10 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
         events.append((t, -1, f'  popup("Load spray can {p}: {label}", title="saypaint", blocking=True)'))
     events.sort(key=lambda e: (e[0], e[1]))
     e = 0
-    keep = moving_samples(jt.q, traj.spray, traj.paint)
-    poses = rows(jt.q[keep], ", ")
+    text = text or joint_text(jt, traj)
+    keep = text.keep
+    tail = f"], t={fmt(dt)}, lookahead_time=0.1, gain=300)"
+    poses = ["  servoj([" + q.replace(",", ", ") + tail for q in text.q]
     loads = {round(t, 9) for t, _ in paint_loads(traj)}
     for i, k in enumerate(keep):
         while e < len(events) and events[e][0] <= float(jt.t[k]) + 1e-9:
@@ -119,7 +137,7 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
             waited = any(float(jt.t[keep[i - 1]]) - 1e-9 <= t <= float(jt.t[k]) + 1e-9 for t in loads)
             if not waited:  # a can change waits for the operator's popup instead
                 lines.append(f"  sleep({fmt(still)})")
-        lines.append(f"  servoj([{poses[i]}], t={fmt(dt)}, lookahead_time=0.1, gain=300)")
+        lines.append(poses[i])
     lines += [line for _, _, line in events[e:]]
     lines += [f"  set_digital_out({output}, False)", "end", f"{name}()"]
     return ("\n".join(lines) + "\n").encode()

@@ -22,7 +22,7 @@ from saypaint.errors import SaypaintError
 from saypaint.invariants import register_invariant
 from saypaint.ir import Job, Plan
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, register_pass
+from saypaint.passes import PassContext, config_from_provenance, register_pass
 
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .renderer import footprints, render_strokes
@@ -311,7 +311,8 @@ def order_keeps_the_picture(before: Job | None, after: Job) -> list[str]:
     """Rendering in the plan's order equals rendering in the fit's order to within 1/255."""
     if after.plan is None or not after.strokes:
         return []
-    a = render_strokes(after.strokes, after.canvas, profile="spray")
-    b = render_strokes(after.strokes, after.canvas, order=after.plan.order, profile="spray")
+    profile = config_from_provenance(after, "order", OrderConfig).profile
+    a = render_strokes(after.strokes, after.canvas, profile=profile)
+    b = render_strokes(after.strokes, after.canvas, order=after.plan.order, profile=profile)
     worst = float(np.abs(a - b).max())
     return [f"the new order changes the picture by {worst * 255:.2f}/255 somewhere"] if worst > 1 / 255 else []

@@ -185,10 +185,11 @@ def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None
         new = spec.fn(subject, cfg, ctx)
     if not isinstance(new, Job):
         raise TypeError(f"step '{spec.name}' returned {type(new).__name__}, not a Job")
-    if check:
+    new = _record(new, spec.name, cfg, time.perf_counter() - start, ctx)
+    if check:  # after recording, so invariants can read the configuration the step ran with
         from .invariants import check_invariants
         check_invariants(spec.name, None if spec.kind == "frontend" else subject, new)
-    return _record(new, spec.name, cfg, time.perf_counter() - start, ctx), files
+    return new, files
 
 
 def run_pass(name: str, job: Job, *, seed: int | None = None, device: str = "auto",

@@ -32,7 +32,7 @@ def random_job(seed: int, n: int, kinds=("bezier",)) -> Job:
                palette=PALETTE)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 40))
 def test_order_is_a_permutation_respecting_every_precedence_and_keeps_the_picture(seed, n):
     job = random_job(seed, n)
@@ -66,7 +66,7 @@ def _timed(job, **time_options):
     return saypaint.run_pass("time", saypaint.run_pass("order", job), **time_options)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 12))
 def test_trajectory_properties(seed, n):
     job = random_job(seed, n, kinds=("bezier", "polyline"))

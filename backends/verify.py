@@ -114,12 +114,9 @@ def read_program(path: Path) -> tuple[np.ndarray | None, np.ndarray, list[str] |
             cols = [i for i, h in enumerate(head) if h.startswith("q_")]
             data = np.array([[float(r[i]) for i in [0] + cols] for r in rows[1:]])
             return data[:, 0], data[:, 1:], [head[i][2:] for i in cols]
-        if suffix == ".script":
+        if suffix == ".script":  # poses only: sleeps and popups make its timing the job's
             qs = [[float(v) for v in m.group(1).split(",")] for m in re.finditer(r"servoj\(\[([^\]]*)\]", text)]
-            dt = re.search(r"servoj\(\[[^\]]*\], t=([0-9.]+)", text)
-            q = np.array(qs, dtype=float)
-            t = np.arange(len(q)) * float(dt.group(1)) if dt else None
-            return t, q, None
+            return None, np.array(qs, dtype=float), None
     except (KeyError, IndexError, ValueError, TypeError, json.JSONDecodeError) as exc:
         raise SaypaintError(f"cannot read program {path.name}: {exc}", "give a file written by 'saypaint export'") \
             from None
@@ -136,7 +133,7 @@ def check_program(job: Job, path: Path) -> list[str]:
     names = names or list(jt.joint_names)
     if names != list(jt.joint_names):
         return [f"{path.name}: joints {names} differ from the job's {list(jt.joint_names)}"]
-    if t is None or path.suffix.lower() == ".script":
+    if t is None:
         idx = moving_samples(jt.q, job.trajectory.spray, job.trajectory.paint)  # the poses a script lists
         t = jt.t[idx[:len(q)]]
     else:

@@ -11,7 +11,6 @@ import time
 
 import torch
 
-import saypaint
 from saypaint.compiler.clip_model import OPENAI_MEAN, OPENAI_STD, Clip
 from saypaint.compiler.draw import Augment, DrawConfig, _start, _step
 from saypaint.compiler.raster_fit import FitSettings

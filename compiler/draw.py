@@ -231,7 +231,6 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
         ctx.log(f"{cfg.restarts} restarts after {first} steps: similarities {np.round(np.sort(scores)[::-1], 4).tolist()}; "
                 f"kept {cfg.keep}")
     bar = ctx.progress(range(first, cfg.iterations), total=cfg.iterations - first, desc="draw")
-    last = None
     for it in bar:
         for run in runs:
             run.score = _step(run, it, cfg.iterations, cfg, settings, clip, text, neg, cans, background, augment, h, w)

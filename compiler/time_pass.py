@@ -174,7 +174,7 @@ def travel_segment(p0: np.ndarray, p1: np.ndarray, cfg: TimeConfig, dwell: float
 
 # ---------------------------------------------------------------- strokes through TOPPRA
 
-def stroke_path(points: np.ndarray, widths: np.ndarray, cfg: TimeConfig, per_segment: int = 16):
+def stroke_path(points: np.ndarray, widths: np.ndarray, cfg: TimeConfig):
     """(M, 4) waypoints (x, y, standoff, paint time τ), duplicates removed and straight runs
     densified to the grid spacing."""
     pts = np.column_stack([points, cfg.standoff(widths)])
@@ -355,11 +355,11 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
         prev_end = np.r_[pts[-1], cfg.standoff(widths[-1])]
         prev_paint = int(paints[i])
     traj = sample_segments(segments, cfg)
-    total = traj.duration_s
-    bound = lower_bound_s(job, cfg)
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
-    ctx.log(f"trajectory {total:.1f} s ({paint_time:.1f} s spraying) at {cfg.rate_hz:g} Hz, {len(traj.t)} samples; "
-            f"lower bound {bound:.1f} s, ratio {total / bound if bound > 0 else float('nan'):.3f}")
+    # The lower bound and the ratio to it are figures of `saypaint inspect` (time_figures): computing
+    # them needs the order pass's precedence graph again, which this pass has no use for.
+    ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying) at {cfg.rate_hz:g} Hz, "
+            f"{len(traj.t)} samples")
     return job.replace(trajectory=traj, joint_trajectory=None)
 
 

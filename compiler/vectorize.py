@@ -132,10 +132,9 @@ def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                                   progress=lambda it: ctx.progress(it, total=cfg.iterations or 80, desc="gaussian"))
     palette = fit_palette(cfg)
     strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background, palette)
+    skipped = " (regions of the canvas colour left unpainted)" if cfg.skip_background else ""
     ctx.log(f"{result.regions.colors.shape[0]} SLIC regions, {int(result.valid.sum())} Gaussians: masked MSE "
-            f"{result.mse:.5f}; {len(strokes)} strokes (regions of the canvas colour left unpainted)"
-            if cfg.skip_background else
-            f"{result.regions.colors.shape[0]} SLIC regions: masked MSE {result.mse:.5f}; {len(strokes)} strokes")
+            f"{result.mse:.5f}; {len(strokes)} strokes{skipped}")
     if not strokes:
         raise SaypaintError("the picture has nothing to paint: every region has the canvas colour",
                             "use another background colour (image.background) or skip_background=false")

@@ -1,7 +1,6 @@
 import json
 import os
 
-import pytest
 
 from saypaint import jobjson
 from saypaint.mcapio import read_job, read_job_file

@@ -1,6 +1,5 @@
 """The report's own Stage II-A cases (its Figs. 6, 7 and 9), rendered by saypaint itself."""
 import numpy as np
-import pytest
 import torch
 from PIL import Image, ImageDraw, ImageFont
 

@@ -7,7 +7,6 @@ from hypothesis import strategies as st
 
 import saypaint
 from saypaint.compiler.order_pass import precedence, respects
-from saypaint.compiler.renderer import render_strokes
 from saypaint.compiler.time_pass import TimeConfig, move_profile, move_time
 from saypaint.errors import SaypaintError
 from saypaint.invariants import check_invariants

@@ -20,12 +20,16 @@ def fmt(x: float) -> str:
 
 
 def rows(values: np.ndarray, sep: str = ",") -> list[str]:
-    """Each row of a 2-D array as fixed 6-decimal text (one %-format per row: fast for big jobs)."""
+    """Each row of a 2-D array as fixed 6-decimal text (one %-format over the whole array: fast for
+    big jobs; a 6-decimal field is never followed by a digit, so "-0.000000" is always a whole field)."""
     values = np.asarray(values, dtype=float)
     if values.ndim == 1:
         values = values[:, None]
+    if len(values) == 0:
+        return []
     template = sep.join(["%.6f"] * values.shape[1])
-    return [(template % tuple(r)).replace("-0.000000", "0.000000") for r in values.tolist()]
+    text = "\n".join([template] * len(values)) % tuple(values.ravel().tolist())   # one format call in all
+    return text.replace("-0.000000", "0.000000").split("\n")
 
 
 def moving_samples(*arrays: np.ndarray) -> np.ndarray:

@@ -3,7 +3,8 @@
 The job: 1024 strokes fitted to skimage's astronaut (1 m canvas, 256 px, random start, 40
 palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a) the fit's own order,
 (b) greedy nearest-neighbour with flipping that ignores precedence (and so changes the picture),
-(c) saypaint's order pass. Also times both passes and the duration's ratio to its lower bound.
+(c) saypaint's order pass, and saypaint with can changes free (``can_change_s=0``: travel alone).
+Also times both passes (median of ``--repeats`` runs) and the duration's ratio to its lower bound.
 
     python benchmarks/order_time.py [--strokes 1024] [--json]
 """
@@ -19,6 +20,8 @@ from PIL import Image
 from skimage import data
 
 import saypaint
+from saypaint.compiler import stroke_routes
+from saypaint.compiler.order_pass import start_point
 from saypaint.compiler.plan_metrics import endpoints, paint_changes, travel_lengths
 from saypaint.compiler.renderer import render_strokes
 from saypaint.ir import Canvas, Job, Plan
@@ -31,22 +34,10 @@ def fitted_job(n: int, width_m: float = 1.0) -> Job:
 
 
 def nearest_neighbour(job: Job) -> Plan:
-    """Greedy nearest stroke end with flipping, blind to precedence and paint."""
+    """Greedy nearest stroke end with flipping, blind to precedence and paint, from the order pass's start."""
     first, last = endpoints(job.strokes)
-    n = len(first)
-    left = np.ones(n, dtype=bool)
-    pos = np.array([0.0, job.canvas.height_m])
-    order, rev = [], []
-    for _ in range(n):
-        d0 = np.where(left, np.linalg.norm(first - pos, axis=1), np.inf)
-        d1 = np.where(left, np.linalg.norm(last - pos, axis=1), np.inf)
-        i0, i1 = int(np.argmin(d0)), int(np.argmin(d1))
-        i, r = (i0, False) if d0[i0] <= d1[i1] else (i1, True)
-        order.append(i)
-        rev.append(r)
-        left[i] = False
-        pos = first[i] if r else last[i]
-    return Plan(order=np.array(order), reverse=np.array(rev))
+    order, reverse = stroke_routes.nearest_neighbour(start_point(job), first, last)
+    return Plan(order=order, reverse=reverse)
 
 
 def pixels_changed(job: Job, plan: Plan) -> int:
@@ -59,6 +50,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--strokes", type=int, default=1024)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs of each pass (the median is reported)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -66,31 +58,43 @@ def main() -> None:
     n = len(job.strokes)
     fit = Plan(order=np.arange(n), reverse=np.zeros(n, dtype=bool))
     greedy = nearest_neighbour(job)
-    t0 = time.perf_counter()
-    ordered = saypaint.run_pass("order", job)
-    t1 = time.perf_counter()
-    timed = saypaint.run_pass("time", ordered)
-    t2 = time.perf_counter()
-    plans = {"fit": fit, "greedy": greedy, "saypaint": ordered.plan}
+    order_s, time_s = [], []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        ordered = saypaint.run_pass("order", job)
+        t1 = time.perf_counter()
+        timed = saypaint.run_pass("time", ordered)
+        t2 = time.perf_counter()
+        order_s.append(t1 - t0)
+        time_s.append(t2 - t1)
+    travel_only = saypaint.run_pass("order", job, can_change_s=0.0)
+    plans = {"fit": fit, "greedy": greedy, "saypaint": ordered.plan, "saypaint_travel_only": travel_only.plan}
     summary = saypaint.job_summary(timed)
     out = {
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
         "paint_changes": {k: paint_changes(job.strokes, p.order) for k, p in plans.items()},
         "greedy_pixels_changed": pixels_changed(job, greedy),
         "saypaint_pixels_changed": pixels_changed(job, ordered.plan),
-        "order_s": t1 - t0, "time_s": t2 - t1,
+        "order_s": float(np.median(order_s)), "time_s": float(np.median(time_s)),
+        "order_runs_s": order_s, "time_runs_s": time_s,
         "duration_over_bound": summary["duration_over_bound"],
+        "duration_s": summary["duration_s"], "duration_lower_bound_s": summary["duration_lower_bound_s"],
+        "paint_time_s": summary["paint_time_s"], "can_change_time_s": summary["can_change_time_s"],
+        "fewest_paint_changes": summary["fewest_paint_changes"],
     }
     if args.json:
         print(json.dumps(out))
         return
-    print(f"{n} strokes, {len(job.palette.paints)} cans; duration {summary['duration_s']:.1f} s, "
-          f"lower bound {summary['duration_lower_bound_s']:.1f} s")
-    print(f"{'order':<10} {'travel m':>9} {'can changes':>12} {'pixels changed':>15}")
+    print(f"{n} strokes, {len(job.palette.paints)} cans; duration {summary['duration_s']:.1f} s "
+          f"({summary['paint_time_s']:.1f} s spraying, {summary['can_change_time_s']:.0f} s changing cans), "
+          f"lower bound {summary['duration_lower_bound_s']:.1f} s (at least {summary['fewest_paint_changes']} "
+          "can changes)")
+    print(f"{'order':<22} {'travel m':>9} {'can changes':>12} {'pixels changed':>15}")
+    pixels = {"fit": 0, "greedy": out["greedy_pixels_changed"], "saypaint": out["saypaint_pixels_changed"],
+              "saypaint_travel_only": pixels_changed(job, travel_only.plan)}
     for k in plans:
-        px = {"fit": 0, "greedy": out["greedy_pixels_changed"], "saypaint": out["saypaint_pixels_changed"]}[k]
-        print(f"{k:<10} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {px:>15}")
-    print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s, "
+        print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")
+    print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s (medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f}")
 
 

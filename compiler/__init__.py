@@ -3,5 +3,5 @@
 Importing this package registers every pass with the pass manager, the job-file channels the
 passes' results appear on, and the figures ``saypaint inspect`` prints.
 """
-from . import (draw, image_input, log_topics, order_pass, palette_pass, plan_metrics, prompt_input,  # noqa: F401
+from . import (draw, duration_bound, image_input, log_topics, order_pass, palette_pass, plan_metrics, prompt_input,  # noqa: F401
                retrieve, svg_input, time_pass, vectorize)

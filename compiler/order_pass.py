@@ -2,13 +2,19 @@
 
 Paint is opaque, so stroke i must stay before stroke j when i came first in the fit's order, their
 footprints share a pixel and their paints differ; strokes of the same paint commute (compositing
-one colour over itself is symmetric in the two alphas). Those constraints form a DAG. The order is
-built greedily — among the strokes whose predecessors are done, the nearest stroke end of the
-loaded paint (a k-d tree per paint), unless another paint's nearest end (a k-d tree over all) is
-cheaper even with the can change; a forced change goes to the paint on the critical path (the
-available stroke with the longest chain of precedences still ahead) — then improved by moves that keep every precedence: or-opt relocation of
-runs of 1–3 strokes to any valid gap, and flipping single strokes. (Plain 2-opt would reverse whole
-runs and break precedence inside them.) The objective is travel time plus can-change time.
+one colour over itself is symmetric in the two alphas). Those constraints form a DAG. Two starting
+orders are built and the cheaper kept:
+* fewest can changes first (``can_batches``: a beam search over the sequence of paints, each
+  painting every stroke of that paint whose predecessors are done), each batch then routed by
+  nearest stroke end and 2-opt (``stroke_routes``) — the winner whenever a can change costs more
+  than a little travel;
+* greedy nearest stroke end among the strokes whose predecessors are done — of the loaded paint
+  (a k-d tree per paint) unless another paint's nearest end (a k-d tree over all) is cheaper even
+  with the can change; a forced change goes to the paint on the critical path (the available
+  stroke with the longest chain of precedences still ahead) — best when changes are cheap.
+Then moves that keep every precedence improve it: or-opt relocation of runs of 1–3 strokes to any
+valid gap, and flipping single strokes. (Plain 2-opt would reverse whole runs and break precedence
+inside them.) The objective is travel time plus can-change time.
 """
 from __future__ import annotations
 
@@ -24,15 +30,18 @@ from saypaint.ir import Job, Plan
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, config_from_provenance, register_pass
 
+from .can_batches import paint_sequence
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .renderer import footprints, render_strokes
+from .stroke_routes import nearest_neighbour, two_opt
 
 
 @dataclass(frozen=True)
 class OrderConfig:
     can_change_s: float = option(15.0, "time to change the spray can (s), weighed against travel")
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
-    improve: bool = option(True, "run the local improvement moves after the greedy order")
+    beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
+    improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(4, "most improvement sweeps")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
@@ -42,6 +51,7 @@ class OrderConfig:
     def __post_init__(self):
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
+        check_range("beam_width", self.beam_width, 0, 4096)
         check_range("max_run", self.max_run, 1, 16)
         check_range("sweeps", self.sweeps, 0, 1000)
         check_range("overlap_tolerance", self.overlap_tolerance, 0, 1)
@@ -167,7 +177,7 @@ def greedy(job: Job, prec: Precedence, costs: "Costs") -> tuple[np.ndarray, np.n
     everything = np.arange(n)
     all_tree = cKDTree(np.concatenate([first, last]))
     order, reverse = [], []
-    pos = np.array([0.0, job.canvas.height_m])  # start at the canvas's top-left corner
+    pos = start_point(job)
     current = None
     for _ in range(n):
         same = _nearest(trees[current], members[current], available, pos) if current is not None else None
@@ -199,6 +209,26 @@ def greedy(job: Job, prec: Precedence, costs: "Costs") -> tuple[np.ndarray, np.n
     return np.array(order, dtype=np.int64), np.array(reverse, dtype=bool)
 
 
+def batched(job: Job, prec: Precedence, costs: Costs, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fewest can changes first (a beam search over paint sequences), then a short route through
+    each batch: nearest stroke end from where the last batch ended, improved by 2-opt."""
+    first, last = endpoints(job.strokes)
+    pos = start_point(job)
+    order, reverse = [], []
+    for batch in paint_sequence(prec.lists(0), prec.edges, costs.paint, width):
+        o, r = nearest_neighbour(pos, first[batch], last[batch])
+        o, r = two_opt(pos, first[batch], last[batch], o, r)
+        order.append(batch[o])
+        reverse.append(r)
+        pos = first[batch[o[-1]]] if r[-1] else last[batch[o[-1]]]
+    return np.concatenate(order), np.concatenate(reverse)
+
+
+def start_point(job: Job) -> np.ndarray:
+    """Where the nozzle waits before the first stroke: the canvas's top-left corner."""
+    return np.array([0.0, job.canvas.height_m])
+
+
 def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Costs, max_run: int,
             sweeps: int) -> tuple[np.ndarray, np.ndarray]:
     """Flip single strokes and relocate runs of 1..max_run strokes while that lowers the cost and
@@ -225,58 +255,63 @@ def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Cos
             if flip_here.any():
                 reverse[k[flip_here]] = ~reverse[k[flip_here]]
                 improved = True
-        # Or-opt relocation.
         for length in range(1, max_run + 1):
-            k = 0
-            pos = np.empty(n, dtype=np.int64)
-            pos[order] = np.arange(n)
-            while k + length <= n:
-                run = order[k:k + length]
-                run_rev = reverse[k:k + length]
-                in_run = np.zeros(n, dtype=bool)
-                in_run[run] = True
-                lo = max((pos[p] for s in run for p in preds[s] if not in_run[p]), default=-1)
-                hi = min((pos[q] for s in run for q in succs[s] if not in_run[q]), default=n)
-                rest = np.concatenate([order[:k], order[k + length:]])
-                rest_rev = np.concatenate([reverse[:k], reverse[k + length:]])
-                # Cost saved by taking the run out.
-                saved = 0.0
-                if k > 0:
-                    saved += costs.link1(order[k - 1], reverse[k - 1], run[0], run_rev[0])
-                if k + length < n:
-                    saved += costs.link1(run[-1], run_rev[-1], order[k + length], reverse[k + length])
-                if 0 < k < n - length:
-                    saved -= costs.link1(order[k - 1], reverse[k - 1], order[k + length], reverse[k + length])
-                # Gaps g: insert before rest[g]; valid when every predecessor sits before and every
-                # successor after (positions in ``rest`` are shifted by the run's removal).
-                shift = lambda p: p if p < k else p - length  # noqa: E731
-                g_lo = shift(lo) + 1 if lo >= 0 else 0
-                g_hi = shift(hi) if hi < n else len(rest)
-                gaps = np.arange(g_lo, g_hi + 1)
-                gaps = gaps[gaps != k]
-                if len(gaps) == 0:
-                    k += 1
-                    continue
-                add = np.zeros(len(gaps))
-                has_prev = gaps > 0
-                has_next = gaps < len(rest)
-                gp = np.clip(gaps - 1, 0, len(rest) - 1)
-                gn = np.clip(gaps, 0, len(rest) - 1)
-                add += np.where(has_prev, costs.link(rest[gp], rest_rev[gp], run[0], run_rev[0]), 0.0)
-                add += np.where(has_next, costs.link(run[-1], run_rev[-1], rest[gn], rest_rev[gn]), 0.0)
-                both = has_prev & has_next
-                add -= np.where(both, costs.link(rest[gp], rest_rev[gp], rest[gn], rest_rev[gn]), 0.0)
-                best = int(np.argmin(add))
-                if add[best] < saved - 1e-9:
-                    g = int(gaps[best])
-                    order = np.concatenate([rest[:g], run, rest[g:]])
-                    reverse = np.concatenate([rest_rev[:g], run_rev, rest_rev[g:]])
-                    pos[order] = np.arange(n)
-                    improved = True
-                k += 1
+            order, reverse, moved = relocate_runs(order, reverse, preds, succs, costs, length)
+            improved |= moved
         if not improved:
             break
     return order, reverse
+
+
+def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarray],
+                  costs: Costs, length: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One or-opt sweep: each run of ``length`` consecutive strokes moves to the cheapest gap between
+    its last predecessor and first successor, when that lowers the cost."""
+    n = len(order)
+    moved = False
+
+    def state(order, reverse):
+        pos = np.empty(n, dtype=np.int64)
+        pos[order] = np.arange(n)
+        start, end = costs.ends(order, reverse)
+        paint = costs.paint[order]
+        links = np.hypot(*(start[1:] - end[:-1]).T) / costs.speed + costs.change * (paint[1:] != paint[:-1])
+        return pos, start, end, paint, np.r_[links, 0.0]
+
+    def link1(i: int, j: int) -> float:
+        return math.hypot(*(start[j] - end[i])) / costs.speed + (costs.change if paint[i] != paint[j] else 0.0)
+
+    pos, start, end, paint, links = state(order, reverse)
+    for k in range(n - length + 1):
+        last = k + length - 1
+        lo = max((pos[p] for s in order[k:last + 1] for p in preds[s] if pos[p] < k), default=-1)
+        hi = min((pos[q] for s in order[k:last + 1] for q in succs[s] if pos[q] > last), default=n)
+        # Insert after sequence position g (−1: at the front), g in [lo, hi − 1] outside k−1..last.
+        gaps = np.r_[np.arange(lo, k - 1), np.arange(last + 1, hi)]
+        if len(gaps) == 0:
+            continue
+        saved = (links[k - 1] if k > 0 else 0.0) + links[last]        # links[n − 1] is 0
+        if 0 < k and last + 1 < n:
+            saved -= link1(k - 1, last + 1)
+        has_prev, has_next = gaps >= 0, gaps + 1 < n
+        gp, gn = np.maximum(gaps, 0), np.minimum(gaps + 1, n - 1)
+        into = np.hypot(start[k, 0] - end[gp, 0], start[k, 1] - end[gp, 1]) / costs.speed \
+            + costs.change * (paint[gp] != paint[k])
+        out = np.hypot(start[gn, 0] - end[last, 0], start[gn, 1] - end[last, 1]) / costs.speed \
+            + costs.change * (paint[gn] != paint[last])
+        add = (np.where(has_prev, into, 0.0) + np.where(has_next, out, 0.0)
+               - np.where(has_prev & has_next, links[gp], 0.0))
+        best = int(np.argmin(add))
+        if add[best] < saved - 1e-9:
+            g = int(gaps[best])
+            idx = np.arange(n)
+            rest = np.r_[idx[:k], idx[last + 1:]]
+            at = g + 1 if g < k else g + 1 - length          # insertion index within ``rest``
+            seq = np.r_[rest[:at], idx[k:last + 1], rest[at:]]
+            order, reverse = order[seq], reverse[seq]
+            pos, start, end, paint, links = state(order, reverse)
+            moved = True
+    return order, reverse, moved
 
 
 def respects(order: np.ndarray, prec: Precedence) -> bool:
@@ -290,8 +325,11 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     """Painting order and directions minimising travel and can changes, keeping the picture identical."""
     prec = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
     costs = Costs(job, cfg)
-    order, reverse = greedy(job, prec, costs)
-    greedy_cost = costs.total(order, reverse)
+    candidates = [greedy(job, prec, costs)]
+    if cfg.beam_width > 0 and cfg.can_change_s > 0 and len(job.strokes):
+        candidates.append(batched(job, prec, costs, cfg.beam_width))
+    start_costs = [costs.total(*c) for c in candidates]
+    order, reverse = candidates[int(np.argmin(start_costs))]
     if cfg.improve:
         order, reverse = improve(order, reverse, prec, costs, cfg.max_run, cfg.sweeps)
     if not respects(order, prec):
@@ -301,8 +339,9 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     ctx.log(f"{len(prec.edges)} precedences among {len(job.strokes)} strokes; travel "
             f"{travel_lengths(job.strokes, fit).sum():.3f} m → {travel_lengths(job.strokes, plan).sum():.3f} m, "
             f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, order)}; "
-            f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), {greedy_cost:.1f} s (greedy), "
-            f"{costs.total(order, reverse):.1f} s (improved)")
+            f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), "
+            + ", ".join(f"{c:.1f} s ({name})" for c, name in zip(start_costs, ("greedy", "fewest changes")))
+            + f", {costs.total(order, reverse):.1f} s (improved)")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
 
 

@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 
 import saypaint
 from saypaint.compiler.order_pass import precedence, respects
-from saypaint.compiler.time_pass import TimeConfig, move_profile, move_time
+from saypaint.compiler.motion_profiles import move_profile, move_time
+from saypaint.compiler.time_pass import TimeConfig
 from saypaint.errors import SaypaintError
 from saypaint.invariants import check_invariants
 from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
@@ -154,3 +155,48 @@ def test_inspect_reports_timing_figures(cli, tmp_path, examples):
     assert s["duration_s"] > s["paint_time_s"] > 0 and s["travel_length_m"] > 0 and s["paint_changes"] >= 1
     assert s["duration_over_bound"] >= 1.0 and s["fewest_paint_changes"] <= s["paint_changes"]
     assert s["travel_time_s"] + s["paint_time_s"] == pytest.approx(s["duration_s"], rel=1e-6)
+
+
+def _speeds(t):
+    return np.linalg.norm(np.diff(t.position[:, :2], axis=0), axis=1) * t.rate_hz
+
+
+def test_strokes_of_one_can_are_flown_through_at_paint_speed():
+    """Within a can's batch the nozzle enters each stroke already at paint speed (even film from the
+    first millimetre) and never stops between strokes; it lifts to the safe standoff between them."""
+    c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    rows = [np.array([[0.2, y], [0.8, y]]) for y in (0.3, 0.5, 0.7)]
+    job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline", color=(0, 0, 0))
+                                      for p in rows))
+    timed = _timed(job)
+    t = timed.trajectory
+    cfg = TimeConfig()
+    v, v_paint = _speeds(t), 0.5e-6 / (40e-6 * 0.05)
+    for i in timed.plan.order[1:]:                     # strokes entered from a connector
+        on = np.flatnonzero(t.stroke == i)
+        assert v[on[0]] == pytest.approx(v_paint, rel=0.05)
+    first_off = np.flatnonzero(t.stroke == timed.plan.order[0])[-1]
+    last_on = np.flatnonzero(t.stroke == timed.plan.order[-1])[0]
+    assert v[first_off:last_on].min() > 0.2 * v_paint    # no stop between the first stroke's end and the last's start
+    travel = (t.stroke < 0) & (np.arange(len(t.t)) > first_off) & (np.arange(len(t.t)) < last_on)
+    assert t.position[travel, 2].max() == pytest.approx(cfg.standoff(0.05) + cfg.retract_m, abs=1e-4)
+    painted = t.spray[:-1] & t.spray[1:]
+    assert np.all(v[painted] <= v_paint * 1.03)        # never faster than the film allows
+
+
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 14))
+def test_duration_is_never_below_its_lower_bound(seed, n):
+    s = saypaint.job_summary(_timed(random_job(seed, n, kinds=("bezier", "polyline"))))
+    assert s["duration_s"] >= s["duration_lower_bound_s"] > 0
+    assert s["fewest_paint_changes"] <= s["paint_changes"]
+
+
+def test_parallel_solving_gives_the_same_trajectory(monkeypatch):
+    from saypaint.compiler import time_pass
+    monkeypatch.setattr(time_pass, "PARALLEL_MIN_RUNS", 1)
+    job = saypaint.run_pass("order", random_job(5, 20))
+    one = saypaint.run_pass("time", job, workers=1).trajectory
+    two = saypaint.run_pass("time", job, workers=2).trajectory
+    for name in ("t", "position", "spray", "paint", "stroke"):
+        assert np.array_equal(getattr(one, name), getattr(two, name)), name

@@ -1,0 +1,93 @@
+"""Fewest can changes: the beam search, the lower bound, and routes through one can's batch."""
+import itertools
+
+import numpy as np
+import pytest
+
+from saypaint.compiler.can_batches import paint_sequence
+from saypaint.compiler.change_bound import fewest_batches
+from saypaint.compiler.stroke_routes import nearest_neighbour, two_opt
+
+
+def random_dag(seed: int, n: int, paints: int, density: float):
+    """Edges i → j (i < j) only between different paints, like the order pass's precedences."""
+    rng = np.random.default_rng(seed)
+    colour = rng.integers(0, paints, n)
+    edges = [(i, j) for i in range(n) for j in range(i + 1, n) if colour[i] != colour[j] and rng.random() < density]
+    edges = np.array(edges, dtype=np.int64).reshape(-1, 2)
+    succ = [edges[edges[:, 0] == i, 1] for i in range(n)]
+    return colour, edges, succ
+
+
+def exact_batches(colour, edges) -> int:
+    """Fewest runs of one paint over every topological order (brute force)."""
+    n = len(colour)
+    best = n
+    for perm in itertools.permutations(range(n)):
+        pos = np.empty(n, dtype=int)
+        pos[list(perm)] = np.arange(n)
+        if len(edges) and np.any(pos[edges[:, 0]] > pos[edges[:, 1]]):
+            continue
+        c = colour[list(perm)]
+        best = min(best, 1 + int(np.count_nonzero(c[1:] != c[:-1])))
+    return best
+
+
+def batches_respect(batches, edges, n) -> bool:
+    order = np.concatenate(batches)
+    pos = np.empty(n, dtype=int)
+    pos[order] = np.arange(n)
+    return sorted(order.tolist()) == list(range(n)) and bool(np.all(pos[edges[:, 0]] < pos[edges[:, 1]]))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_bound_and_search_bracket_the_exact_minimum(seed):
+    colour, edges, succ = random_dag(seed, n=7, paints=3, density=0.5)
+    exact = exact_batches(colour, edges)
+    assert fewest_batches(succ, colour) <= exact
+    wide = paint_sequence(succ, edges, colour, width=10_000)      # a beam this wide is exhaustive
+    assert batches_respect(wide, edges, len(colour)) and len(wide) == exact
+    narrow = paint_sequence(succ, edges, colour, width=2)
+    assert batches_respect(narrow, edges, len(colour)) and len(narrow) >= exact
+    assert all(len(set(colour[b].tolist())) == 1 for b in narrow)   # each batch is one paint
+
+
+def test_pair_bound_sees_interleaving_the_chains_miss():
+    # c0 → d1 and d2 → c3: every path holds one stroke of each paint (Σ m_c = 2), yet any order
+    # needs c d c or d c d.
+    colour = np.array([0, 1, 1, 0])
+    edges = np.array([[0, 1], [2, 3]])
+    succ = [np.array([1]), np.array([], dtype=np.int64), np.array([3]), np.array([], dtype=np.int64)]
+    assert exact_batches(colour, edges) == 3
+    assert fewest_batches(succ, colour) == 3
+
+
+def test_a_chain_of_alternating_paints_needs_a_batch_per_stroke():
+    colour = np.array([0, 1, 0, 1, 0])
+    edges = np.array([[i, i + 1] for i in range(4)])
+    succ = [edges[edges[:, 0] == i, 1] for i in range(5)]
+    assert fewest_batches(succ, colour) == 5
+    assert len(paint_sequence(succ, edges, colour, width=4)) == 5
+
+
+def _route_length(entry, first, last, order, reverse):
+    start = np.where(reverse[:, None], last[order], first[order])
+    end = np.where(reverse[:, None], first[order], last[order])
+    return float(np.linalg.norm(start[0] - entry) + np.linalg.norm(start[1:] - end[:-1], axis=1).sum())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_two_opt_leaves_no_improving_reversal(seed):
+    rng = np.random.default_rng(seed)
+    first, last = rng.uniform(0, 1, (9, 2)), rng.uniform(0, 1, (9, 2))
+    entry = np.zeros(2)
+    o, r = nearest_neighbour(entry, first, last)
+    before = _route_length(entry, first, last, o, r)
+    o, r = two_opt(entry, first, last, o, r)
+    after = _route_length(entry, first, last, o, r)
+    assert sorted(o.tolist()) == list(range(9)) and after <= before + 1e-12
+    for i in range(9):                     # reversing any run (and flipping its strokes) gains nothing
+        for j in range(i, 9):
+            o2, r2 = o.copy(), r.copy()
+            o2[i:j + 1], r2[i:j + 1] = o[i:j + 1][::-1], ~r[i:j + 1][::-1]
+            assert _route_length(entry, first, last, o2, r2) >= after - 1e-9

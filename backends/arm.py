@@ -4,8 +4,10 @@ The canvas is placed in the robot's base frame (default: a wall 0.40 m in front 
 centred 0.25 m above it, facing the robot — reachable by a UR5 for canvases up to 1 m wide), each
 sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the previous
 one, and the joint motion is checked against the URDF's velocity limits and an acceleration limit;
-where they are exceeded the whole trajectory is slowed uniformly until they hold (which lays more
-paint — the log says by how much). Outputs: the joint trajectory as JSON with ROS JointTrajectory
+where they are exceeded the trajectory is slowed there — a smooth local time warp, ramping in and
+out over ``WARP_RAMP_S`` — until they hold (which lays more paint on those stretches; the log says
+how much of the job was slowed and by how much). Standing still, such as a can change, is never
+stretched. Outputs: the joint trajectory as JSON with ROS JointTrajectory
 field names and as CSV, and URScript for UR arms.
 """
 from __future__ import annotations
@@ -121,11 +123,31 @@ def derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return qd, qdd
 
 
-def retime(traj: Trajectory, q: np.ndarray, factor: float) -> tuple[Trajectory, np.ndarray]:
-    """Slow the whole motion by ``factor`` and resample at the control rate (linear in q and position)."""
+WARP_RAMP_S = 0.25   # a local slowdown starts this long before the fast spot and ends this long after
+
+
+def slowdown_needed(t: np.ndarray, q: np.ndarray, vlim: np.ndarray, alim: float, rate_hz: float) -> np.ndarray:
+    """Per sample, how much slower the motion must go there (≥ 1), spread over WARP_RAMP_S either
+    side and smoothed so the warp itself adds little acceleration."""
+    from scipy.ndimage import maximum_filter1d, uniform_filter1d
+    qd, qdd = derivatives(t, q)
+    need = np.maximum(np.max(np.abs(qd) / vlim, axis=1), np.sqrt(np.max(np.abs(qdd), axis=1) / alim))
+    need = np.maximum(need, 1.0)
+    ramp = max(1, int(round(WARP_RAMP_S * rate_hz)))
+    need = np.maximum(uniform_filter1d(maximum_filter1d(need, 2 * ramp + 1, mode="nearest"), ramp, mode="nearest"), 1.0)
+    same = np.all(q[1:] == q[:-1], axis=1)             # standing still (a dwell, a can change): never stretched
+    still = np.r_[same[0], same[1:] & same[:-1], same[-1]] if len(same) else np.zeros(len(q), dtype=bool)
+    return np.where(still, 1.0, need)
+
+
+def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndarray]:
+    """Stretch time by ``factor`` (one number, or one per sample) and resample at the control rate
+    (linear in q and position)."""
     dt = 1.0 / traj.rate_hz
-    t_new = np.arange(0.0, (traj.t[-1] - traj.t[0]) * factor + 0.5 * dt, dt)
-    src = traj.t[0] + t_new / factor
+    f = np.broadcast_to(np.asarray(factor, dtype=float), traj.t.shape)
+    warped = np.r_[0.0, np.cumsum(np.diff(traj.t) * (f[1:] + f[:-1]) / 2)]   # new time of each old sample
+    t_new = np.arange(0.0, warped[-1] + 0.5 * dt, dt)
+    src = np.interp(t_new, warped, traj.t)
     idx = np.clip(np.searchsorted(traj.t, src, side="right") - 1, 0, len(traj.t) - 1)
     pos = np.column_stack([np.interp(src, traj.t, traj.position[:, i]) for i in range(3)])
     qn = np.column_stack([np.interp(src, traj.t, q[:, i]) for i in range(q.shape[1])])
@@ -172,19 +194,23 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     if err.max() > cfg.reach_tolerance_m:
         raise unreachable_error(traj, err, cfg.reach_tolerance_m)
     vlim = robot.velocity_limit * cfg.velocity_scale
-    factor_total = 1.0
-    for _ in range(5):
-        qd, qdd = derivatives(traj.t, q)
-        over = max(float(np.max(np.abs(qd) / vlim)), math.sqrt(float(np.max(np.abs(qdd))) / cfg.acceleration_limit))
-        if over <= 1.0:
+    duration = traj.duration_s
+    slowest = 1.0
+    for _ in range(8):
+        need = slowdown_needed(traj.t, q, vlim, cfg.acceleration_limit, traj.rate_hz)
+        if need.max() <= 1.0:
             break
-        factor = over * 1.02
-        traj, q = retime(traj, q, factor)
-        factor_total *= factor
+        slowest = max(slowest, float(need.max()))
+        traj, q = retime(traj, q, np.where(need > 1.0, need * 1.02, 1.0))
     qd, qdd = derivatives(traj.t, q)
-    if factor_total > 1.0:
-        ctx.log(f"joint limits needed the trajectory slowed by {factor_total:.3f}×; strokes get "
-                f"{factor_total:.3f}× the target film", "warning")
+    over = max(float(np.max(np.abs(qd) / vlim)), math.sqrt(float(np.max(np.abs(qdd))) / cfg.acceleration_limit))
+    if over > 1.0:                                   # what the local warp left: slow everything a little
+        traj, q = retime(traj, q, over * 1.02)
+        qd, qdd = derivatives(traj.t, q)
+    if traj.duration_s > duration:
+        ctx.log(f"joint limits needed the trajectory slowed locally, by up to {slowest:.2f}×: "
+                f"{duration:.1f} s → {traj.duration_s:.1f} s; the slowed stretches get up to {slowest:.2f}× "
+                "the target film", "warning")
     jt = JointTrajectory(robot=robot.name, joint_names=robot.joint_names, t=traj.t, q=q, qd=qd, qdd=qdd,
                          urdf=robot.urdf_text)
     ctx.log(f"{robot.name}: {len(traj.t)} poses solved, largest nozzle error {err.max() * 1e3:.3f} mm; peak joint "

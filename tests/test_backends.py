@@ -124,6 +124,21 @@ def test_joint_limits_slow_the_trajectory_down():
     assert verify(slow, []) == []
 
 
+def _longest_standstill_s(traj) -> float:
+    still = np.all(np.diff(traj.position, axis=0) == 0, axis=1)
+    edges = np.diff(np.r_[0, still.astype(int), 0])
+    return float((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max()) / traj.rate_hz
+
+
+def test_joint_limits_slow_only_the_fast_stretches():
+    job = timed(tiny_job("two_cans"))
+    slow, _ = _run_backend("arm", job, velocity_scale=0.3)
+    assert slow.trajectory.duration_s > job.trajectory.duration_s + 0.5
+    # The can change (standing still for can_change_s) is not stretched with the motion around it.
+    assert _longest_standstill_s(slow.trajectory) == pytest.approx(_longest_standstill_s(job.trajectory), abs=0.05)
+    assert verify(slow, []) == []
+
+
 def test_sim_shows_extra_paint_where_the_nozzle_slows():
     job = timed(tiny_job("dot_corner"))
     res = simulate(job, SimConfig())

@@ -11,6 +11,8 @@ curve breaks a bound there.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .nozzle_paths import lift_profile
@@ -129,14 +131,12 @@ def path_coordinate(way: np.ndarray) -> np.ndarray:
     return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(way[:, :3], axis=0), axis=1))]
 
 
-def solve_piece(way: np.ndarray, lifts: np.ndarray, vmax: tuple, amax: tuple, grid_m: float,
-                rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """TOPPRA's grid and path speeds for one piece, re-solved until the motion between grid points
-    keeps every bound (a pure function of its arguments, so pieces can be solved in any process)."""
+def solve_piece(path: NozzlePath, ss: np.ndarray, vmax: tuple, amax: tuple, grid_m: float,
+                rate_hz: float) -> ConstantAcceleration:
+    """The time-optimal motion along one piece's path, re-solved until the motion between grid
+    points keeps every bound."""
     import toppra.algorithm as algo
 
-    ss = path_coordinate(way)
-    path = NozzlePath(ss, way, lifts)
     bound_v, bound_a = np.array(vmax), np.array(amax)
     step = curvature_steps(path, ss, grid_m)
     shrink = 1.0
@@ -153,10 +153,13 @@ def solve_piece(way: np.ndarray, lifts: np.ndarray, vmax: tuple, amax: tuple, gr
             raise RuntimeError("TOPPRA found no parameterisation")
         traj = ConstantAcceleration(path, *found)
         vel, acc = traj.derivatives(np.linspace(0, traj.duration, max(8, int(traj.duration * rate_hz * 2))))
-        if np.all(np.abs(vel[:, :3]) <= bound_v * 1.001) and np.all(np.abs(acc[:, :3]) <= bound_a * 1.001):
-            break
+        over = max(float(np.max(np.abs(vel[:, :3]) / bound_v)), math.sqrt(float(np.max(np.abs(acc[:, :3]) / bound_a))))
+        if over <= 1.001:
+            return traj
         step, shrink = step / 2, shrink * 0.85
-    return found
+    # Still over after the re-solves: slow this piece uniformly by what is left (speeds / over,
+    # accelerations / over²).
+    return ConstantAcceleration(path, found[0], found[1] / (over * 1.001))
 
 
 def prepare(vmax: tuple, amax: tuple) -> None:
@@ -167,18 +170,20 @@ def prepare(vmax: tuple, amax: tuple) -> None:
 
 
 def timed_piece(piece, vmax: tuple, amax: tuple, grid_m: float, rate_hz: float) -> "TimedPiece":
-    return TimedPiece(piece.way, piece.stroke, piece.lifts,
-                      *solve_piece(piece.way, piece.lifts, vmax, amax, grid_m, rate_hz))
+    """A nozzle_paths.Piece solved (pure, so pieces can be solved in any process)."""
+    ss = path_coordinate(piece.way)
+    traj = solve_piece(NozzlePath(ss, piece.way, piece.lifts), ss, vmax, amax, grid_m, rate_hz)
+    return TimedPiece(piece.way, ss, piece.stroke, traj)
 
 
 class TimedPiece:
     """A solved piece: duration and samples of position and of the stroke under the nozzle."""
 
-    def __init__(self, way: np.ndarray, stroke: np.ndarray, lifts: np.ndarray, grid: np.ndarray, sd: np.ndarray):
-        self.ss, self.stroke_of_interval = path_coordinate(way), stroke
-        self.traj = ConstantAcceleration(NozzlePath(self.ss, way, lifts), grid, sd)
-        self.duration = float(self.traj.duration)
+    def __init__(self, way: np.ndarray, ss: np.ndarray, stroke: np.ndarray, traj: ConstantAcceleration):
+        self.ss, self.stroke_of_interval, self.traj = ss, stroke, traj
+        self.duration = float(traj.duration)
         self.start, self.end = way[0, :3], way[-1, :3]
+
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (N, 3) and stroke index (−1: travel) at times ``t`` from the piece's start."""
         q = self.traj(np.clip(t, 0.0, self.duration))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 PAIR_FRONTIER_CAP = 4096  # states kept per level of a pair search before falling back to m_c + m_d
+PAIR_MAX_STROKES = 8000   # above this the n×n reachability table is too big: Σ m_c alone
 
 
 def paint_ids(paints: np.ndarray) -> tuple[np.ndarray, int]:
@@ -79,6 +80,8 @@ def fewest_batches(succ: list[np.ndarray], paints: np.ndarray) -> int:
         return 0
     pid, n_paints = paint_ids(paints)
     m = chain_counts(succ, pid, n_paints).max(axis=0)
+    if len(paints) > PAIR_MAX_STROKES:
+        return int(m.sum())
     reach = reachability(succ)
     gains = []
     for c in range(n_paints):

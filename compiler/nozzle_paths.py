@@ -101,6 +101,14 @@ def turn_share(tangent: np.ndarray, chord: np.ndarray) -> float:
     return float(min(1.0, 1.0 - np.dot(tangent, chord) / n))
 
 
+def _straight(p: np.ndarray, q: np.ndarray, length: float, grid_m: float) -> np.ndarray:
+    """Points about a grid step apart from just after p to q, ``length`` apart (none for 0)."""
+    if length <= 0:
+        return np.zeros((0, 2))
+    m = max(1, math.ceil(length / grid_m))
+    return p + np.outer(np.arange(1, m + 1) / m, q - p)
+
+
 def connector(a: np.ndarray, ta: np.ndarray, b: np.ndarray, tb: np.ndarray, retract_m: float, grid_m: float,
               lead_out: float = 0.0, lead_in: float = 0.0) -> np.ndarray:
     """Waypoints strictly between stroke end ``a`` (leaving along unit ``ta``) and start ``b``
@@ -116,12 +124,7 @@ def connector(a: np.ndarray, ta: np.ndarray, b: np.ndarray, tb: np.ndarray, retr
     k = max(8, int(math.ceil(float(np.linalg.norm(np.diff(ctrl, axis=0), axis=1).sum()) / grid_m)))
     u = np.arange(0, k + 1) / k
     turn = np.stack([(1 - u) ** 3, 3 * u * (1 - u) ** 2, 3 * u ** 2 * (1 - u), u ** 3], axis=1) @ ctrl
-    parts = [a[:2] + np.outer(np.arange(1, max(1, math.ceil(out_len / grid_m)) + 1)
-                              / max(1, math.ceil(out_len / grid_m)), p_out - a[:2])] if out_len > 0 else []
-    parts.append(turn[1:])
-    if in_len > 0:
-        m = max(1, math.ceil(in_len / grid_m))
-        parts.append(p_in + np.outer(np.arange(1, m + 1) / m, b[:2] - p_in))
+    parts = [_straight(a[:2], p_out, out_len, grid_m), turn[1:], _straight(p_in, b[:2], in_len, grid_m)]
     xy = np.vstack(parts)[:-1]                       # b itself is the next stroke's first waypoint
     arc = np.cumsum(np.linalg.norm(np.diff(np.vstack([a[:2], xy, b[:2]]), axis=0), axis=1))
     frac = arc[:-1] / max(arc[-1], 1e-12)
@@ -177,8 +180,7 @@ def lead_length(way: np.ndarray, at_end: bool, speed_cap: float, accel: float) -
 
 
 def batch_pieces(strokes: list[tuple[int, np.ndarray, np.ndarray]], standoff, paint_speed, film_m: float,
-                 flow_m3_s: float, retract_m: float, grid_m: float, speed_cap: float = 1.0,
-                 accel: float = 1.0) -> list:
+                 flow_m3_s: float, retract_m: float, grid_m: float, speed_cap: float, accel: float) -> list:
     """Pieces and dwells for strokes (index, centreline points, widths) painted one after another
     with one can, in their painting directions. The first piece starts at rest on the first stroke's
     start; the last ends at rest on the last stroke's end. Connectors' straight leads are sized for

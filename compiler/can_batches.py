@@ -14,6 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .change_bound import chain_counts, paint_ids
+from .paint_sequences import Replayer, shorten
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=64, dtype=np.int64) | 1
 
@@ -28,8 +29,10 @@ def _row_hashes(states: np.ndarray) -> np.ndarray:
         return (words * mult).sum(axis=1) + words.shape[1]
 
 
-def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int) -> list[np.ndarray]:
-    """Batches (arrays of stroke indices, one paint each) in painting order."""
+def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
+                   rounds: int = 0) -> list[np.ndarray]:
+    """Batches (arrays of stroke indices, one paint each) in painting order: the beam's best, then
+    ``rounds`` of local search (``paint_sequences.shorten``)."""
     n = len(paints)
     if n == 0:
         return []
@@ -67,6 +70,8 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
         colours.append(int(paint[row]))
         row = int(parent[row])
     colours.reverse()
+    if rounds > 0:
+        colours = shorten(Replayer(_preds(edges, n), pid, n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
     finished = np.zeros(n, dtype=bool)
     met1 = np.zeros(n, dtype=np.int32)
     batches = []
@@ -74,5 +79,12 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
         b = np.flatnonzero((met1 == indeg) & ~finished & (pid == c))
         finished[b] = True
         met1 += np.asarray(adj[b].sum(axis=0)).ravel().astype(np.int32)
-        batches.append(b)
+        if len(b):
+            batches.append(b)
     return batches
+
+
+def _preds(edges: np.ndarray, n: int) -> list[np.ndarray]:
+    order = np.argsort(edges[:, 1], kind="stable")
+    bounds = np.searchsorted(edges[order, 1], np.arange(n + 1))
+    return [edges[order[bounds[j]:bounds[j + 1]], 0] for j in range(n)]

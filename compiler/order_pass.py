@@ -31,6 +31,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext, config_from_provenance, register_pass
 
 from .can_batches import paint_sequence
+from .change_bound import reachability
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .renderer import footprints, render_strokes
 from .stroke_routes import nearest_neighbour, two_opt
@@ -41,9 +42,10 @@ class OrderConfig:
     can_change_s: float = option(15.0, "time to change the spray can (s), weighed against travel")
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
     beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
+    sequence_rounds: int = option(160, "rounds of local search that shorten the beam's paint sequence (0: none)")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
-    sweeps: int = option(4, "most improvement sweeps")
+    sweeps: int = option(3, "most improvement sweeps")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
     overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
                                       "at some pixel (swapping them changes it by at most that); 0: any shared pixel")
@@ -52,11 +54,15 @@ class OrderConfig:
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
         check_range("beam_width", self.beam_width, 0, 4096)
+        check_range("sequence_rounds", self.sequence_rounds, 0, 100_000)
         check_range("max_run", self.max_run, 1, 16)
         check_range("sweeps", self.sweeps, 0, 1000)
         check_range("overlap_tolerance", self.overlap_tolerance, 0, 1)
         if self.profile not in ("spray", "brush"):
             raise SaypaintError(f"option 'profile' is {self.profile!r}", "use spray or brush")
+
+
+REDUCE_MAX_STROKES = 8000   # the transitive reduction's reachability table is n² bytes
 
 
 @dataclass
@@ -71,6 +77,21 @@ class Precedence:
         order = np.argsort(src, kind="stable")
         bounds = np.searchsorted(src[order], np.arange(self.n + 1))
         return [dst[order[bounds[i]:bounds[i + 1]]] for i in range(self.n)]
+
+    def reduced(self) -> "Precedence":
+        """The transitive reduction: the same orders are valid (an edge implied by a longer path is
+        dropped), and every search over it is cheaper. Skipped above REDUCE_MAX_STROKES (it needs the
+        n × n reachability table)."""
+        if self.n > REDUCE_MAX_STROKES or len(self.edges) == 0:
+            return self
+        succ = self.lists(0)
+        reach = reachability(succ)
+        kept = []
+        for i, s in enumerate(succ):
+            if len(s):
+                direct = s[~reach[np.ix_(s, s)].any(axis=0)]     # no other successor of i reaches it
+                kept.append(np.stack([np.full(len(direct), i), direct], 1))
+        return Precedence(self.n, np.concatenate(kept).astype(np.int64))
 
 
 def precedence(job: Job, profile: str = "spray", device: str = "cpu", tolerance: float = 0.5 / 255) -> Precedence:
@@ -209,13 +230,14 @@ def greedy(job: Job, prec: Precedence, costs: "Costs") -> tuple[np.ndarray, np.n
     return np.array(order, dtype=np.int64), np.array(reverse, dtype=bool)
 
 
-def batched(job: Job, prec: Precedence, costs: Costs, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Fewest can changes first (a beam search over paint sequences), then a short route through
-    each batch: nearest stroke end from where the last batch ended, improved by 2-opt."""
+def batched(job: Job, prec: Precedence, costs: Costs, width: int, rounds: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fewest can changes first (a beam search over paint sequences and a local search shortening
+    it), then a short route through each batch: nearest stroke end from where the last batch
+    ended, improved by 2-opt."""
     first, last = endpoints(job.strokes)
     pos = start_point(job)
     order, reverse = [], []
-    for batch in paint_sequence(prec.lists(0), prec.edges, costs.paint, width):
+    for batch in paint_sequence(prec.lists(0), prec.edges, costs.paint, width, rounds):
         o, r = nearest_neighbour(pos, first[batch], last[batch])
         o, r = two_opt(pos, first[batch], last[batch], o, r)
         order.append(batch[o])
@@ -323,20 +345,22 @@ def respects(order: np.ndarray, prec: Precedence) -> bool:
 @register_pass("order", OrderConfig, requires=("strokes",), provides=("plan",))
 def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     """Painting order and directions minimising travel and can changes, keeping the picture identical."""
-    prec = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
+    full = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
+    prec = full.reduced()
     costs = Costs(job, cfg)
     candidates = [greedy(job, prec, costs)]
     if cfg.beam_width > 0 and cfg.can_change_s > 0 and len(job.strokes):
-        candidates.append(batched(job, prec, costs, cfg.beam_width))
+        candidates.append(batched(job, prec, costs, cfg.beam_width, cfg.sequence_rounds))
     start_costs = [costs.total(*c) for c in candidates]
     order, reverse = candidates[int(np.argmin(start_costs))]
     if cfg.improve:
         order, reverse = improve(order, reverse, prec, costs, cfg.max_run, cfg.sweeps)
-    if not respects(order, prec):
+    if not respects(order, full):
         raise AssertionError("the order breaks a precedence; this is a bug")
     plan = Plan(order=order, reverse=reverse)
     fit = Plan(order=np.arange(len(job.strokes)), reverse=np.zeros(len(job.strokes), dtype=bool))
-    ctx.log(f"{len(prec.edges)} precedences among {len(job.strokes)} strokes; travel "
+    ctx.log(f"{len(full.edges)} precedences ({len(prec.edges)} after transitive reduction) among "
+            f"{len(job.strokes)} strokes; travel "
             f"{travel_lengths(job.strokes, fit).sum():.3f} m → {travel_lengths(job.strokes, plan).sum():.3f} m, "
             f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, order)}; "
             f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), "

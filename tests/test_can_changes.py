@@ -6,6 +6,7 @@ import pytest
 
 from saypaint.compiler.can_batches import paint_sequence
 from saypaint.compiler.change_bound import fewest_batches
+from saypaint.compiler.paint_sequences import Replayer, prune, shorten
 from saypaint.compiler.stroke_routes import nearest_neighbour, two_opt
 
 
@@ -91,3 +92,70 @@ def test_two_opt_leaves_no_improving_reversal(seed):
             o2, r2 = o.copy(), r.copy()
             o2[i:j + 1], r2[i:j + 1] = o[i:j + 1][::-1], ~r[i:j + 1][::-1]
             assert _route_length(entry, first, last, o2, r2) >= after - 1e-9
+
+
+def simple_replay(seq, colour, edges):
+    """Batch of each stroke when the paint sequence is replayed, one stroke at a time (None: some
+    stroke lands in no batch)."""
+    n = len(colour)
+    batch = [None] * n
+    for s in range(n):                                   # edges go from lower to higher index
+        after = max((batch[p] for p in edges[edges[:, 1] == s, 0]), default=-1)
+        if after is None:
+            return None
+        batch[s] = next((q for q in range(after + 1, len(seq)) if seq[q] == colour[s]), None)
+        if batch[s] is None:
+            return None
+    return batch
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_replayer_matches_a_plain_replay(seed):
+    colour, edges, succ = random_dag(seed, n=30, paints=4, density=0.15)
+    rng = np.random.default_rng(seed)
+    seqs = rng.integers(0, 4, (40, 14))
+    preds = [edges[edges[:, 1] == j, 0] for j in range(30)]
+    got = Replayer(preds, colour, 4).batches(seqs)
+    for row, seq in zip(got, seqs):
+        want = simple_replay(seq, colour, edges)
+        if want is None:
+            assert row.max() == len(seq)
+        else:
+            assert row.tolist() == want
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_local_search_keeps_the_sequence_feasible_and_never_longer(seed):
+    colour, edges, succ = random_dag(seed, n=60, paints=5, density=0.08)
+    preds = [edges[edges[:, 1] == j, 0] for j in range(60)]
+    rep = Replayer(preds, colour, 5)
+    start = np.array([colour[b[0]] for b in paint_sequence(succ, edges, colour, width=1)])
+    short = shorten(rep, start, rounds=60, seed=seed)
+    assert len(short) <= len(start) and simple_replay(short, colour, edges) is not None
+    assert len(short) >= fewest_batches(succ, colour)
+    again = shorten(rep, start, rounds=60, seed=seed)
+    assert again.tolist() == short.tolist()                   # seeded: the same job, the same sequence
+    batches = paint_sequence(succ, edges, colour, width=1, rounds=60)
+    assert batches_respect(batches, edges, 60) and len(batches) <= len(start)
+
+
+def test_pruning_drops_a_batch_whose_strokes_fit_in_a_later_one():
+    # 0 (paint 0) → 1 (paint 1); stroke 2 (paint 0) is free: the sequence 0 1 0 replays to batches
+    # {0, 2}, {1}, {} — the last batch is empty and goes.
+    colour = np.array([0, 1, 0])
+    edges = np.array([[0, 1]])
+    rep = Replayer([np.zeros(0, dtype=np.int64), np.array([0]), np.zeros(0, dtype=np.int64)], colour, 2)
+    assert prune(rep, np.array([0, 1, 0])).tolist() == [0, 1]
+    assert prune(rep, np.array([1, 0, 1, 0])).tolist() == [0, 1]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_transitive_reduction_keeps_the_same_orders(seed):
+    from saypaint.compiler.change_bound import reachability
+    from saypaint.compiler.order_pass import Precedence
+    colour, edges, succ = random_dag(seed, n=25, paints=3, density=0.3)
+    full = Precedence(25, edges)
+    red = full.reduced()
+    assert len(red.edges) < len(edges)
+    assert {tuple(e) for e in red.edges.tolist()} <= {tuple(e) for e in edges.tolist()}
+    assert np.array_equal(reachability(full.lists(0)), reachability(red.lists(0)))

@@ -200,3 +200,45 @@ def test_parallel_solving_gives_the_same_trajectory(monkeypatch):
     two = saypaint.run_pass("time", job, workers=2).trajectory
     for name in ("t", "position", "spray", "paint", "stroke"):
         assert np.array_equal(getattr(one, name), getattr(two, name)), name
+
+
+@pytest.mark.parametrize("d, u0, u1", [(0.3, 0.0, 0.0), (0.02, 0.0, 0.0), (0.3, 0.4, 0.1), (0.05, 0.5, 0.5),
+                                       (0.2, 0.0, 0.55), (0.01, 0.5, 0.0)])
+def test_axis_travel_time_is_the_fastest_trapezoid(d, u0, u1):
+    """Leaving at most u0 and arriving at most u1: no accelerate–cruise–brake profile (searched over
+    its peak speed and entry/exit speeds) beats the closed form, and the best comes within 0.5 %."""
+    from saypaint.compiler.speed_envelopes import axis_travel_time
+    vmax, amax = 0.6, 3.0
+    got = float(axis_travel_time(np.array([d]), np.array([u0]), np.array([u1]), vmax, amax)[0])
+    if u0 == u1 == 0:
+        assert got == pytest.approx(move_time(d, vmax, amax), rel=1e-9)
+    best = np.inf
+    for a in np.linspace(0, u0, 21):
+        for b in np.linspace(0, u1, 21):
+            for peak in np.linspace(max(a, b), vmax, 121):
+                ramp = (2 * peak ** 2 - a * a - b * b) / (2 * amax)
+                if ramp <= d + 1e-12:
+                    best = min(best, (2 * peak - a - b) / amax + (d - ramp) / peak if peak > 0 else np.inf)
+    assert got <= best + 1e-9 and got >= 0.995 * best - 1e-9
+
+
+def test_stroke_speeds_stay_under_their_envelope():
+    """The time pass never sprays faster than the speed envelope the lower bound assumes."""
+    from saypaint.compiler.duration_bound import stroke_envelope
+    job = random_job(11, 10, kinds=("bezier", "polyline"))
+    out = _timed(job)
+    cfg = TimeConfig()
+    t = out.trajectory
+    v = _speeds(t)
+    checked = 0
+    for i, s in enumerate(job.strokes):
+        way, env = stroke_envelope(s, cfg)
+        pts = way[:, :2]
+        on = np.flatnonzero((t.stroke[:-1] == i) & (t.stroke[1:] == i))[1:-1]   # not the pairs at its ends,
+        near = np.argmin(np.linalg.norm(t.position[on, None, :2] - pts[None], axis=2), axis=1)
+        # where the connector's free acceleration starts within a sample step. A sample lies between its
+        # nearest waypoint and a neighbour: the larger envelope of the three.
+        roof = np.maximum(env[near], np.maximum(env[np.maximum(near - 1, 0)], env[np.minimum(near + 1, len(env) - 1)]))
+        assert np.all(v[on] <= roof * 1.05 + 0.005)
+        checked += len(on)
+    assert checked > 100

@@ -85,9 +85,21 @@ class NozzlePath:
         self.lifts = lifts
         self.lift_s = np.column_stack([ss[lifts[:, 0].astype(int)], ss[lifts[:, 1].astype(int)]])
         self.path_interval = np.array([ss[0], ss[-1]])
+        self._memo: dict = {}
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
         s = np.atleast_1d(np.asarray(s, dtype=float))
+        key = (order, len(s), s.tobytes())
+        if key not in self._memo:            # TOPPRA asks for the same grid once per constraint
+            if len(self._memo) >= 6:
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = self._evaluate(s, order)
+        return self._memo[key]
+
+    def __getstate__(self):
+        return {**self.__dict__, "_memo": {}}
+
+    def _evaluate(self, s: np.ndarray, order: int) -> np.ndarray:
         xy = self.xy(s, order)
         if order == 0:
             zt = np.column_stack([np.interp(s, self.ss, self.zt[:, 0]), np.interp(s, self.ss, self.zt[:, 1])])

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CORNER_DEG = 30.0
+CORNER_DEG = 85.0   # a sharper turn between neighbouring waypoints (right-angle kinks too) is a cusp: stop
 HANDLE_MIN_M, HANDLE_MAX_M = 0.005, 0.05  # connector turns' tangent handles: room to turn, bounded overshoot
 LEAD_MAX_M = 0.08                          # longest straight lead out of or into a stroke
 

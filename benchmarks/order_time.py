@@ -80,22 +80,28 @@ def main() -> None:
         "duration_over_bound": summary["duration_over_bound"],
         "duration_s": summary["duration_s"], "duration_lower_bound_s": summary["duration_lower_bound_s"],
         "paint_time_s": summary["paint_time_s"], "can_change_time_s": summary["can_change_time_s"],
+        "travel_time_s": summary["travel_time_s"] - summary["can_change_time_s"],
+        "paint_time_lower_bound_s": summary["paint_time_lower_bound_s"],
+        "travel_time_lower_bound_s": summary["travel_time_lower_bound_s"],
         "fewest_paint_changes": summary["fewest_paint_changes"],
+        "duration_over_plain_bound": summary["duration_s"] / summary["duration_lower_bound_plain_s"],
     }
     if args.json:
         print(json.dumps(out))
         return
     print(f"{n} strokes, {len(job.palette.paints)} cans; duration {summary['duration_s']:.1f} s "
-          f"({summary['paint_time_s']:.1f} s spraying, {summary['can_change_time_s']:.0f} s changing cans), "
-          f"lower bound {summary['duration_lower_bound_s']:.1f} s (at least {summary['fewest_paint_changes']} "
-          "can changes)")
+          f"({summary['paint_time_s']:.1f} s spraying, {out['travel_time_s']:.1f} s travelling, "
+          f"{summary['can_change_time_s']:.0f} s changing cans), lower bound {summary['duration_lower_bound_s']:.1f} s "
+          f"({out['paint_time_lower_bound_s']:.1f} + {out['travel_time_lower_bound_s']:.1f} s + at least "
+          f"{summary['fewest_paint_changes']} can changes)")
     print(f"{'order':<22} {'travel m':>9} {'can changes':>12} {'pixels changed':>15}")
     pixels = {"fit": 0, "greedy": out["greedy_pixels_changed"], "saypaint": out["saypaint_pixels_changed"],
               "saypaint_travel_only": pixels_changed(job, travel_only.plan)}
     for k in plans:
         print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")
     print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s (medians of {args.repeats}), "
-          f"duration / lower bound {out['duration_over_bound']:.3f}")
+          f"duration / lower bound {out['duration_over_bound']:.3f} "
+          f"({out['duration_over_plain_bound']:.3f} over the plain bound without accelerations)")
 
 
 if __name__ == "__main__":

@@ -182,8 +182,10 @@ def lead_length(way: np.ndarray, at_end: bool, speed_cap: float, accel: float) -
 def batch_pieces(strokes: list[tuple[int, np.ndarray, np.ndarray]], standoff, paint_speed, film_m: float,
                  flow_m3_s: float, retract_m: float, grid_m: float, speed_cap: float, accel: float) -> list:
     """Pieces and dwells for strokes (index, centreline points, widths) painted one after another
-    with one can, in their painting directions. The first piece starts at rest on the first stroke's
-    start; the last ends at rest on the last stroke's end. Connectors' straight leads are sized for
+    with one can, in their painting directions. The first piece starts at rest a run-in behind the
+    first stroke's start (long enough to reach its paint speed, spray off); the last ends at rest a
+    run-out past the last stroke's end — so even a can's first and last strokes are sprayed at paint
+    speed from end to end. Connectors' straight leads are sized for
     ``accel`` (m/s²) and paint speeds up to ``speed_cap`` (m/s)."""
     b = _Builder()
     end, tangent = None, None                     # where the nozzle is and which way it heads
@@ -221,8 +223,12 @@ def batch_pieces(strokes: list[tuple[int, np.ndarray, np.ndarray]], standoff, pa
             first = way[0].copy()
             join(first, start_t, lead_length(way, False, speed_cap, accel))
             way[:, 3] += first[3]
-        else:
-            b.add(way[:1], index)
+        else:                                      # run in from rest, spray off, reaching paint speed
+            run_in = lead_length(way, False, speed_cap, accel)
+            start = way[0].copy()
+            start[:2] -= start_t * run_in
+            b.add(np.vstack([start[None], _lead(start, way[0], run_in, grid_m)[:-1]]), -1)
+            b.add(way[:1], -1)
         prev = 0
         for c in corner_splits(way) + [len(way) - 1]:
             b.add(way[prev + 1:c + 1], index)
@@ -232,5 +238,16 @@ def batch_pieces(strokes: list[tuple[int, np.ndarray, np.ndarray]], standoff, pa
         end = way[-1]
         tangent = _unit(way[-1, :2] - way[-2, :2], start_t)
         lead_out = lead_length(way, True, speed_cap, accel)
+    if tangent is not None and b.way:              # run out to rest, spray off
+        stop = end.copy()
+        stop[:2] += tangent * lead_out
+        b.add(_lead(end, stop, lead_out, grid_m), -1)
     b.cut()
     return b.out
+
+
+def _lead(p: np.ndarray, q: np.ndarray, length: float, grid_m: float) -> np.ndarray:
+    """Waypoints (x, y, z, τ) about a grid step apart from just after p to q along a straight
+    run-in or run-out at p's standoff, τ held (none for length 0)."""
+    xy = _straight(p[:2], q[:2], length, grid_m)
+    return np.column_stack([xy, np.full(len(xy), p[2]), np.full(len(xy), p[3])])

@@ -163,7 +163,8 @@ def _speeds(t):
 
 def test_strokes_of_one_can_are_flown_through_at_paint_speed():
     """Within a can's batch the nozzle enters each stroke already at paint speed (even film from the
-    first millimetre) and never stops between strokes; it lifts to the safe standoff between them."""
+    first millimetre) — the first one too, after a run-in — leaves the last one at paint speed, and
+    never stops between strokes; it lifts to the safe standoff between them."""
     c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
     rows = [np.array([[0.2, y], [0.8, y]]) for y in (0.3, 0.5, 0.7)]
     job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline", color=(0, 0, 0))
@@ -172,9 +173,16 @@ def test_strokes_of_one_can_are_flown_through_at_paint_speed():
     t = timed.trajectory
     cfg = TimeConfig()
     v, v_paint = _speeds(t), 0.5e-6 / (40e-6 * 0.05)
-    for i in timed.plan.order[1:]:                     # strokes entered from a connector
+    for i in timed.plan.order:                         # strokes entered from a connector or the run-in
         on = np.flatnonzero(t.stroke == i)
         assert v[on[0]] == pytest.approx(v_paint, rel=0.05)
+    last = np.flatnonzero(t.stroke == timed.plan.order[-1])
+    assert v[last[-2]] == pytest.approx(v_paint, rel=0.05)   # and left at speed, into the run-out
+    from saypaint.compiler.toppra_timing import ACCELERATION_MARGIN
+    first = job.strokes[timed.plan.order[0]]
+    entry = first.points[-1] if timed.plan.reverse[0] else first.points[0]
+    run_in = v_paint ** 2 / (2 * cfg.max_acceleration[0] * ACCELERATION_MARGIN)
+    assert np.linalg.norm(t.position[0, :2] - entry) == pytest.approx(run_in, rel=0.02)   # starts behind it
     first_off = np.flatnonzero(t.stroke == timed.plan.order[0])[-1]
     last_on = np.flatnonzero(t.stroke == timed.plan.order[-1])[0]
     assert v[first_off:last_on].min() > 0.2 * v_paint    # no stop between the first stroke's end and the last's start

@@ -51,7 +51,6 @@ class StrokeEnds:
 
 
 def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
-    vmax, amax = np.array(cfg.max_velocity[:2]), np.array(cfg.max_acceleration[:2])
     n = len(job.strokes)
     out = StrokeEnds(np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)))
     for i, s in enumerate(job.strokes):

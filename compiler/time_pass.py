@@ -13,11 +13,11 @@ Motion. The strokes of one can (a run of the plan with one paint) are one contin
 joined by lifted, tangent-continuous connectors (``nozzle_paths``), time-parameterised by TOPPRA
 under the per-axis velocity and acceleration bounds and ds/dt ≤ v_paint on strokes
 (``toppra_timing``), so the nozzle enters and leaves strokes at speed with the spray switching at
-the stroke's ends instead of starting and stopping on the canvas (which pools paint). It stops
-only at sharp corners inside a stroke, at dots (a dwell laying the film over the spot) and for a
-can change: spray off, lift straight up to the safe standoff, wait ``can_change_s`` there, then a
-straight rest-to-rest move (trapezoidal, time-optimal under the same bounds) lowering onto the next
-can's first stroke.
+the stroke's ends instead of starting and stopping on the canvas (which pools paint); each run
+starts with a run-in and ends with a run-out, spray off. It stops only at cusps inside a stroke,
+at dots (a dwell laying the film over the spot) and for a can change: after the run-out, lift
+straight up to the safe standoff, wait ``can_change_s`` there, then a straight rest-to-rest move
+(trapezoidal, time-optimal under the same bounds) lowering to the next run-in's start.
 """
 from __future__ import annotations
 

@@ -11,8 +11,6 @@ breaks a bound there.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .nozzle_paths import lift_profile
@@ -71,7 +69,8 @@ class NozzlePath:
     x, y: a C² cubic spline through the waypoints (the centreline and connectors are smooth);
     z: the standoff, linear between stroke waypoints (exact, no ringing) and the connectors' C² lift
     profile, evaluated analytically; τ: paint time, its slope the spline's canvas speed |xy'| over
-    the interval's paint speed (held on connectors); s: the coordinate itself. A plain module-level class, so solved pieces pickle."""
+    the interval's paint speed (held on connectors); s: the coordinate itself. A plain module-level
+    class, so solved pieces pickle."""
 
     dof = 5
 

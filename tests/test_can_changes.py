@@ -143,7 +143,6 @@ def test_pruning_drops_a_batch_whose_strokes_fit_in_a_later_one():
     # 0 (paint 0) → 1 (paint 1); stroke 2 (paint 0) is free: the sequence 0 1 0 replays to batches
     # {0, 2}, {1}, {} — the last batch is empty and goes.
     colour = np.array([0, 1, 0])
-    edges = np.array([[0, 1]])
     rep = Replayer([np.zeros(0, dtype=np.int64), np.array([0]), np.zeros(0, dtype=np.int64)], colour, 2)
     assert prune(rep, np.array([0, 1, 0])).tolist() == [0, 1]
     assert prune(rep, np.array([1, 0, 1, 0])).tolist() == [0, 1]

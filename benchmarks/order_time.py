@@ -6,7 +6,7 @@ palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a)
 (c) saypaint's order pass, and saypaint with can changes free (``can_change_s=0``: travel alone).
 Also times both passes (median of ``--repeats`` runs) and the duration's ratio to its lower bound.
 
-    python benchmarks/order_time.py [--strokes 1024] [--json]
+    python benchmarks/order_time.py [--strokes 1024] [--init random|image] [--repeats 3] [--json]
 """
 from __future__ import annotations
 
@@ -27,9 +27,13 @@ from saypaint.compiler.renderer import render_strokes
 from saypaint.ir import Canvas, Job, Plan
 
 
-def fitted_job(n: int, width_m: float = 1.0) -> Job:
+def fitted_job(n: int, width_m: float = 1.0, init: str = "random") -> Job:
+    """The benchmark's job: ``init="random"`` is the quick default (40 iterations from a random
+    start, curly strokes); ``"image"`` is what `compile` makes (the vectorize pass's defaults)."""
     img = np.asarray(Image.fromarray(data.astronaut()).resize((256, 256), Image.Resampling.LANCZOS))
     job = Job(canvas=Canvas(width_m=width_m, height_m=width_m), target=img)
+    if init == "image":
+        return saypaint.run_pass("vectorize", job, strokes=n, segments=2, seed=0)
     return saypaint.run_pass("vectorize", job, strokes=n, iterations=40, init="random", segments=2, seed=0)
 
 
@@ -49,12 +53,14 @@ def pixels_changed(job: Job, plan: Plan) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--strokes", type=int, default=1024)
+    ap.add_argument("--init", choices=("random", "image"), default="random",
+                    help="random: 40 iterations from a random start (default); image: the vectorize defaults")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3, help="timed runs of each pass (the median is reported)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    job = fitted_job(args.strokes)
+    job = fitted_job(args.strokes, init=args.init)
     n = len(job.strokes)
     fit = Plan(order=np.arange(n), reverse=np.zeros(n, dtype=bool))
     greedy = nearest_neighbour(job)

@@ -92,7 +92,9 @@ class NozzlePath:
         if key not in self._memo:            # TOPPRA asks for the same grid once per constraint
             if len(self._memo) >= 6:
                 self._memo.pop(next(iter(self._memo)))
-            self._memo[key] = self._evaluate(s, order)
+            value = self._evaluate(s, order)
+            value.flags.writeable = False    # shared between callers: nobody may change it in place
+            self._memo[key] = value
         return self._memo[key]
 
     def __getstate__(self):

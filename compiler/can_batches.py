@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .change_bound import chain_counts, paint_ids
+from .change_bound import chain_counts, neighbour_lists, paint_ids
 from .paint_sequences import Replayer, shorten
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=64, dtype=np.int64) | 1
@@ -71,7 +71,8 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
         row = int(parent[row])
     colours.reverse()
     if rounds > 0:
-        colours = shorten(Replayer(_preds(edges, n), pid, n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
+        preds = neighbour_lists(edges, n, 1)
+        colours = shorten(Replayer(preds, pid, n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
     finished = np.zeros(n, dtype=bool)
     met1 = np.zeros(n, dtype=np.int32)
     batches = []
@@ -83,8 +84,3 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
             batches.append(b)
     return batches
 
-
-def _preds(edges: np.ndarray, n: int) -> list[np.ndarray]:
-    order = np.argsort(edges[:, 1], kind="stable")
-    bounds = np.searchsorted(edges[order, 1], np.arange(n + 1))
-    return [edges[order[bounds[j]:bounds[j + 1]], 0] for j in range(n)]

@@ -17,6 +17,15 @@ PAIR_FRONTIER_CAP = 4096  # states kept per level of a pair search before fallin
 PAIR_MAX_STROKES = 8000   # above this the n×n reachability table is too big: Σ m_c alone
 
 
+def neighbour_lists(edges: np.ndarray, n: int, column: int) -> list[np.ndarray]:
+    """Per stroke, the other end of the edges (E, 2) whose ``column`` end it is: successors for
+    column 0, predecessors for column 1."""
+    src, dst = edges[:, column], edges[:, 1 - column]
+    order = np.argsort(src, kind="stable")
+    bounds = np.searchsorted(src[order], np.arange(n + 1))
+    return [dst[order[bounds[i]:bounds[i + 1]]] for i in range(n)]
+
+
 def paint_ids(paints: np.ndarray) -> tuple[np.ndarray, int]:
     """Paint indices renumbered 0..P−1 over the paints in use."""
     _, pid = np.unique(paints, return_inverse=True)

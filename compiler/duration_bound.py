@@ -34,7 +34,7 @@ def fewest_paint_changes(job: Job) -> int:
     """Fewest can changes for the job's strokes under the order pass's precedences."""
     from .order_pass import OrderConfig, precedence
     cfg = config_from_provenance(job, "order", OrderConfig)
-    prec = precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance)
+    prec = precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance).reduced()   # same orders, cheaper
     return fewest_changes(prec.lists(0), stroke_paints(job.strokes))
 
 

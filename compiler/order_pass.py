@@ -31,7 +31,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext, config_from_provenance, register_pass
 
 from .can_batches import paint_sequence
-from .change_bound import reachability
+from .change_bound import neighbour_lists, reachability
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .renderer import footprints, render_strokes
 from .stroke_routes import nearest_neighbour, two_opt
@@ -73,10 +73,7 @@ class Precedence:
     edges: np.ndarray  # (E, 2)
 
     def lists(self, column: int) -> list[np.ndarray]:
-        src, dst = self.edges[:, column], self.edges[:, 1 - column]
-        order = np.argsort(src, kind="stable")
-        bounds = np.searchsorted(src[order], np.arange(self.n + 1))
-        return [dst[order[bounds[i]:bounds[i + 1]]] for i in range(self.n)]
+        return neighbour_lists(self.edges, self.n, column)
 
     def reduced(self) -> "Precedence":
         """The transitive reduction: the same orders are valid (an edge implied by a longer path is

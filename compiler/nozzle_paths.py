@@ -110,14 +110,15 @@ def _straight(p: np.ndarray, q: np.ndarray, length: float, grid_m: float) -> np.
 
 
 def connector(a: np.ndarray, ta: np.ndarray, b: np.ndarray, tb: np.ndarray, retract_m: float, grid_m: float,
-              lead_out: float = 0.0, lead_in: float = 0.0) -> np.ndarray:
+              lead_out: float, lead_in: float, lead_share: float) -> np.ndarray:
     """Waypoints strictly between stroke end ``a`` (leaving along unit ``ta``) and start ``b``
     (arriving along ``tb``), τ held (no paint laid): straight on along ``ta`` for ``lead_out``, a
     cubic Bézier turn, and straight along ``tb`` for ``lead_in`` — room to slow after a stroke and to
-    be back at paint speed before the next where the connector turns (each lead at most half the
-    gap, shortened by ``turn_share``) — lifted to ``retract_m`` above the higher standoff."""
+    be back at paint speed before the next where the connector turns (each lead at most
+    ``lead_share`` × the gap, shortened by ``turn_share``) — lifted to ``retract_m`` above the higher
+    standoff."""
     d = float(np.linalg.norm(b[:2] - a[:2]))
-    out_len, in_len = (min(lead, 0.5 * d) * turn_share(t, b[:2] - a[:2]) for lead, t in ((lead_out, ta), (lead_in, tb)))
+    out_len, in_len = (min(lead, lead_share * d) * turn_share(t, b[:2] - a[:2]) for lead, t in ((lead_out, ta), (lead_in, tb)))
     p_out, p_in = a[:2] + ta * out_len, b[:2] - tb * in_len
     h = min(max(0.4 * float(np.linalg.norm(p_in - p_out)), HANDLE_MIN_M), HANDLE_MAX_M)
     ctrl = np.array([p_out, p_out + ta * h, p_in - tb * h, p_in])
@@ -180,13 +181,14 @@ def lead_length(way: np.ndarray, at_end: bool, speed_cap: float, accel: float) -
 
 
 def batch_pieces(strokes: list[tuple[int, np.ndarray, np.ndarray]], standoff, paint_speed, film_m: float,
-                 flow_m3_s: float, retract_m: float, grid_m: float, speed_cap: float, accel: float) -> list:
+                 flow_m3_s: float, retract_m: float, grid_m: float, speed_cap: float, accel: float,
+                 lead_share: float) -> list:
     """Pieces and dwells for strokes (index, centreline points, widths) painted one after another
     with one can, in their painting directions. The first piece starts at rest a run-in behind the
     first stroke's start (long enough to reach its paint speed, spray off); the last ends at rest a
     run-out past the last stroke's end — so even a can's first and last strokes are sprayed at paint
-    speed from end to end. Connectors' straight leads are sized for
-    ``accel`` (m/s²) and paint speeds up to ``speed_cap`` (m/s)."""
+    speed from end to end. Connectors' straight leads are sized for ``accel`` (m/s²) and paint
+    speeds up to ``speed_cap`` (m/s), each at most ``lead_share`` × the gap it bridges."""
     b = _Builder()
     end, tangent = None, None                     # where the nozzle is and which way it heads
     lead_out = 0.0
@@ -200,7 +202,7 @@ def batch_pieces(strokes: list[tuple[int, np.ndarray, np.ndarray]], standoff, pa
         target[3] = b.tau
         a, first = b.way[-1][-1], b.count - 1
         b.add(connector(a, tangent if tangent is not None else arrive, target, arrive, retract_m, grid_m,
-                        lead_out if tangent is not None else 0.0, lead_in), -1)
+                        lead_out if tangent is not None else 0.0, lead_in, lead_share), -1)
         b.add(target[None], -1)
         b.lifts.append((first, b.count - 1, a[2], target[2], max(a[2], target[2]) + retract_m))
 

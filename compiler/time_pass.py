@@ -48,6 +48,8 @@ class TimeConfig:
     max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
     max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
     retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
+    lead_share: float = option(0.5, "longest straight lead into or out of a stroke, as a share of the gap "
+                               "between the strokes (larger: strokes entered nearer paint speed, more travel)")
     can_change_s: float = option(15.0, "time to change the spray can (s)")
     valve_on_lead_s: float = option(0.04, "valve opening latency: programs command it this much earlier (s)")
     valve_off_lead_s: float = option(0.02, "valve closing latency: programs command it this much earlier (s)")
@@ -67,6 +69,7 @@ class TimeConfig:
             if any(v <= 0 for v in getattr(self, name)):
                 raise SaypaintError(f"option '{name}' needs three positive values", f"use --set {name}=1,1,0.5")
         check_range("retract_m", self.retract_m, 0, None)
+        check_range("lead_share", self.lead_share, 0, 100)
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("valve_on_lead_s", self.valve_on_lead_s, 0, 5)
         check_range("valve_off_lead_s", self.valve_off_lead_s, 0, 5)
@@ -203,7 +206,7 @@ def time_run(args) -> list:
     strokes, cfg = args
     items = [(i, *stroke_points(s, rev, cfg.grid_m)) for i, s, rev in strokes]
     pieces = batch_pieces(items, cfg.standoff, cfg.paint_speed, cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6,
-                          cfg.retract_m, cfg.grid_m, *lead_limits(cfg))
+                          cfg.retract_m, cfg.grid_m, *lead_limits(cfg), cfg.lead_share)
     return [p if isinstance(p, Dwell) else timed_piece(p, cfg.max_velocity, cfg.max_acceleration, cfg.grid_m,
                                                        cfg.rate_hz) for p in pieces]
 

@@ -250,3 +250,21 @@ def test_stroke_speeds_stay_under_their_envelope():
         assert np.all(v[on] <= roof * 1.05 + 0.005)
         checked += len(on)
     assert checked > 100
+
+
+def test_longer_leads_let_a_tight_turn_enter_at_paint_speed():
+    """Two rows 1.5 cm apart, painted there and back: half the gap is too short a lead to get back
+    to paint speed after the U-turn; `lead_share` lets the leads run past it."""
+    c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    rows = [np.array([[0.2, 0.5], [0.8, 0.5]]), np.array([[0.8, 0.515], [0.2, 0.515]])]
+    job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline", color=(0, 0, 0))
+                                      for p in rows))
+    v_paint = 0.5e-6 / (40e-6 * 0.05)
+    entry = {}
+    for share in (0.5, 5.0):
+        out = _timed(job, lead_share=share)
+        t = out.trajectory
+        second = np.flatnonzero(t.stroke == out.plan.order[1])      # the stroke after the U-turn
+        entry[share] = _speeds(t)[second[0]]
+    assert entry[5.0] >= 0.95 * v_paint
+    assert entry[0.5] < 0.9 * v_paint

@@ -83,12 +83,11 @@ def stroke_envelope(stroke, cfg: TimeConfig) -> tuple[np.ndarray, np.ndarray]:
     return way, speed_envelope(way, v_pt, np.array(cfg.max_velocity[:2]), np.array(cfg.max_acceleration[:2]))
 
 
-def travel_bound_s(job: Job, cfg: TimeConfig, ends: StrokeEnds | None = None) -> float:
+def travel_bound_s(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> float:
     """Σ over the plan's gaps of the slowest axis's fewest seconds (see the module docstring)."""
     order, rev = job.plan.order, job.plan.reverse
     if len(order) < 2:
         return 0.0
-    ends = stroke_ends(job, cfg) if ends is None else ends
     vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     start, end = sequence_ends(job.strokes, order, rev)
     out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from
@@ -136,11 +135,6 @@ def plain_bound_s(job: Job, cfg: TimeConfig, changes: int) -> float:
         per_axis = np.column_stack([gap / vmax[:2], np.full(len(gap), 2 * cfg.retract_m / vmax[2])])
         total += float(per_axis.max(axis=1).sum())
     return total + changes * cfg.can_change_s
-
-
-def lower_bound_s(job: Job, cfg: TimeConfig, changes: int) -> float:
-    ends = stroke_ends(job, cfg)
-    return float(ends.time.sum()) + travel_bound_s(job, cfg, ends) + changes * cfg.can_change_s
 
 
 @register_figures

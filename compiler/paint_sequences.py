@@ -124,8 +124,9 @@ def shorten(rep: Replayer, seq: np.ndarray, rounds: int, seed: int = 0) -> np.nd
         if score[best] < current:
             continue
         seq = cands[np.flatnonzero(ok)[best]]
+        current = int(score[best])
         empty = sizes[best] == 0
         if empty.any() or step % PRUNE_EVERY == 0:
             seq = prune(rep, seq[~empty])
-        current = int((batch_sizes(rep.batches(seq[None]), len(seq)) ** 2).sum())
+            current = int((batch_sizes(rep.batches(seq[None]), len(seq)) ** 2).sum())
     return prune(rep, seq)

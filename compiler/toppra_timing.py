@@ -243,12 +243,13 @@ def resolve_windows(path, grid: np.ndarray, sd: np.ndarray, extra: np.ndarray, w
     spans = zip(lo[starts], np.r_[hi[np.flatnonzero(starts)[1:] - 1], hi[-1]])
     new_grid = np.union1d(grid, extra)
     new_sd = np.interp(new_grid, grid, sd)              # placeholder outside windows is exact: kept points
+    kept = np.isin(new_grid, grid)
     for a, b in spans:
         ia = int(np.searchsorted(new_grid, a, side="right") - 1)      # window ends on existing points
         ib = int(np.searchsorted(new_grid, b, side="left"))
-        while ia > 0 and not np.isin(new_grid[ia], grid):
+        while ia > 0 and not kept[ia]:
             ia -= 1
-        while ib < len(new_grid) - 1 and not np.isin(new_grid[ib], grid):
+        while ib < len(new_grid) - 1 and not kept[ib]:
             ib += 1
         sub = new_grid[ia:ib + 1]
         part = toppra_speeds(PathWindow(path, sub[0], sub[-1]), sub, vmax, amax, new_sd[ia], new_sd[ib])

@@ -9,15 +9,17 @@ Flux model. The cap delivers paint at a volume flow Q (mL/s); sweeping a band of
 lays Q / (v·w) of paint per unit area. To lay the target wet film h (µm), the nozzle may go at most
 v_paint = Q / (h·w) along the canvas; slower lays more (which the simulated canvas shows).
 
-Motion. The strokes of one can (a run of the plan with one paint) are one continuous motion: strokes
-joined by lifted, tangent-continuous connectors (``nozzle_paths``), time-parameterised by TOPPRA
-under the per-axis velocity and acceleration bounds and ds/dt ≤ v_paint on strokes
-(``toppra_timing``), so the nozzle enters and leaves strokes at speed with the spray switching at
-the stroke's ends instead of starting and stopping on the canvas (which pools paint); each run
-starts with a run-in and ends with a run-out, spray off. It stops only at cusps inside a stroke,
-at dots (a dwell laying the film over the spot) and for a can change: after the run-out, lift
-straight up to the safe standoff, wait ``can_change_s`` there, then a straight rest-to-rest move
-(trapezoidal, time-optimal under the same bounds) lowering to the next run-in's start.
+Motion. Each stroke is sprayed along its centreline, time-parameterised by TOPPRA under the per-axis
+velocity and acceleration bounds and ds/dt ≤ v_paint (``toppra_timing``), entered and left at the
+fastest speed from which the stroke stays controllable, so the film is even from its first
+millimetre and the spray switches at its ends instead of starting and stopping on the canvas
+(which pools paint). It stops only at cusps inside a stroke (spraying on through the stop) and
+for dots (a dwell laying the film over the spot). Between strokes the nozzle travels spray off
+(``axis_moves``): from the velocity one stroke ends with to the velocity the next starts with, x
+and y each time-optimal and synchronised, z rising to the safe standoff (``retract_m`` above the
+higher of the two standoffs, stopping there) and coming down. A can change brakes to rest at the
+safe standoff, waits ``can_change_s`` there, and starts again from rest; the job starts and ends at
+rest the same way.
 """
 from __future__ import annotations
 
@@ -31,11 +33,11 @@ from saypaint.ir import Job, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_pass
 
-from .motion_profiles import line_limits, move_profile, move_time
-from .nozzle_paths import Dwell, batch_pieces
+from .axis_moves import Move, plan_moves, stopping_point
+from .nozzle_paths import Dwell, stroke_pieces
 from .plan_metrics import stroke_paints
 from .process_pool import ordered_map
-from .toppra_timing import ACCELERATION_MARGIN, TimedPiece, prepare, timed_piece
+from .toppra_timing import TimedPiece, prepare, timed_piece
 
 
 @dataclass(frozen=True)
@@ -48,8 +50,6 @@ class TimeConfig:
     max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
     max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
     retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
-    lead_share: float = option(0.5, "longest straight lead into or out of a stroke, as a share of the gap "
-                               "between the strokes (larger: strokes entered nearer paint speed, more travel)")
     can_change_s: float = option(15.0, "time to change the spray can (s)")
     valve_on_lead_s: float = option(0.04, "valve opening latency: programs command it this much earlier (s)")
     valve_off_lead_s: float = option(0.02, "valve closing latency: programs command it this much earlier (s)")
@@ -69,7 +69,6 @@ class TimeConfig:
             if any(v <= 0 for v in getattr(self, name)):
                 raise SaypaintError(f"option '{name}' needs three positive values", f"use --set {name}=1,1,0.5")
         check_range("retract_m", self.retract_m, 0, None)
-        check_range("lead_share", self.lead_share, 0, 100)
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("valve_on_lead_s", self.valve_on_lead_s, 0, 5)
         check_range("valve_off_lead_s", self.valve_off_lead_s, 0, 5)
@@ -108,51 +107,16 @@ def still(position: np.ndarray, duration: float, paint: int, stroke: int) -> Seg
 
 def piece_segment(piece: TimedPiece, paint: int) -> Segment:
     def sample(t):
-        pos, stroke = piece.sample(t)
-        return pos, np.full(len(t), paint), stroke >= 0, stroke
+        n = len(t)
+        return piece.sample(t), np.full(n, paint), np.ones(n, dtype=bool), np.full(n, piece.stroke)
     return Segment(piece.duration, sample)
 
 
-def travel_segment(p0: np.ndarray, p1: np.ndarray, cfg: TimeConfig, dwell: float, paint_before: int,
-                   paint_after: int) -> Segment:
-    """Lift, cross, lower, with lift and lower overlapping the crossing. A can change first lifts
-    straight up, waits ``dwell`` there standing still (the can is swapped halfway), then crosses."""
-    vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
-    safe = max(p0[2], p1[2]) + cfg.retract_m
-    delta = p1[:2] - p0[:2]
-    dist = float(np.linalg.norm(delta))
-    u = delta / dist if dist > 0 else np.array([1.0, 0.0])
-    v_xy, a_xy = line_limits(np.r_[u, 0.0], vmax, amax)
-    t_xy = move_time(dist, v_xy, a_xy)
-    up, down = safe - p0[2], safe - p1[2]
-    t_up, t_down = move_time(up, vmax[2], amax[2]), move_time(down, vmax[2], amax[2])
-    if dwell > 0:
-        t_lift, t_cross = t_up, max(t_xy, t_down)     # lift alone, dwell, then cross and lower
-        lift_during_cross = 0.0
-    else:
-        t_lift, t_cross = 0.0, max(t_xy, t_up + t_down)
-        lift_during_cross = up
-    pre = t_lift + dwell
-    duration = pre + t_cross
-
+def move_segment(move: Move, paint: int) -> Segment:
     def sample(t):
-        tc = np.clip(t - pre, 0.0, t_cross)
-        if dist > 0:
-            s, _, _ = move_profile(tc, dist, t_cross, a_xy)
-        else:
-            s = np.zeros_like(t)
-        xy = p0[:2] + s[:, None] * u
-        if dwell > 0:
-            z_up, _, _ = move_profile(np.minimum(t, t_lift), up, t_lift, amax[2])
-        else:
-            z_up, _, _ = move_profile(np.minimum(tc, t_up), lift_during_cross, t_up, amax[2])
-        z_down, _, _ = move_profile(np.clip(tc - (t_cross - t_down), 0, t_down), down, t_down, amax[2])
-        z = p0[2] + z_up - z_down
-        paint = np.where(t < t_lift + dwell / 2, paint_before, paint_after) if dwell > 0 else \
-            np.full(len(t), paint_after)
         n = len(t)
-        return np.column_stack([xy, z]), paint, np.zeros(n, dtype=bool), np.full(n, -1)
-    return Segment(duration, sample)
+        return move(t), np.full(n, paint), np.zeros(n, dtype=bool), np.full(n, -1)
+    return Segment(move.duration, sample)
 
 
 def check_widths(job: Job, cfg: TimeConfig) -> None:
@@ -190,25 +154,20 @@ def stroke_points(stroke, reverse: bool, grid_m: float) -> tuple[np.ndarray, np.
     return (pts[::-1], widths[::-1]) if reverse else (pts, widths)
 
 
-def lead_limits(cfg: TimeConfig) -> tuple[float, float]:
-    """Fastest canvas speed (any direction) and the acceleration TOPPRA may use along any direction:
-    what connectors' straight leads are sized for."""
-    v, a = np.array(cfg.max_velocity[:2]), np.array(cfg.max_acceleration[:2])
-    return float(np.linalg.norm(v)), float(a.min() * ACCELERATION_MARGIN)
-
-
 PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)
 
 
-def time_run(args) -> list:
-    """One can's run of strokes, (index, stroke, reversed?) in painting order → its dwells and
-    TOPPRA-timed pieces. Pure, so runs can be timed in worker processes."""
+def time_run(args) -> list[list]:
+    """One can's run of strokes, (index, stroke, reversed?) in painting order → per stroke its
+    dwell or its TOPPRA-timed pieces. Pure, so runs can be timed in worker processes."""
     strokes, cfg = args
-    items = [(i, *stroke_points(s, rev, cfg.grid_m)) for i, s, rev in strokes]
-    pieces = batch_pieces(items, cfg.standoff, cfg.paint_speed, cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6,
-                          cfg.retract_m, cfg.grid_m, *lead_limits(cfg), cfg.lead_share)
-    return [p if isinstance(p, Dwell) else timed_piece(p, cfg.max_velocity, cfg.max_acceleration, cfg.grid_m,
-                                                       cfg.rate_hz) for p in pieces]
+    out = []
+    for i, s, rev in strokes:
+        items = stroke_pieces(i, *stroke_points(s, rev, cfg.grid_m), cfg.standoff, cfg.paint_speed,
+                              cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m)
+        out.append([p if isinstance(p, Dwell) else timed_piece(p, i, cfg.max_velocity, cfg.max_acceleration,
+                                                               cfg.grid_m, cfg.rate_hz) for p in items])
+    return out
 
 
 def can_runs(plan, paints: np.ndarray) -> list[list[tuple[int, bool]]]:
@@ -221,10 +180,48 @@ def can_runs(plan, paints: np.ndarray) -> list[list[tuple[int, bool]]]:
     return runs
 
 
-def ends_of(item) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(item, Dwell):
-        return item.position, item.position
-    return item.start, item.end
+def entry_state(items: list) -> tuple[np.ndarray, np.ndarray]:
+    """Where and how fast a stroke is entered (a dot: at rest on its spot)."""
+    first = items[0]
+    return (first.position, np.zeros(3)) if isinstance(first, Dwell) else (first.start, first.start_velocity)
+
+
+def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
+    last = items[-1]
+    return (last.position, np.zeros(3)) if isinstance(last, Dwell) else (last.end, last.end_velocity)
+
+
+def travel_plan(strokes: list[tuple[int, list]], cfg: TimeConfig) -> list[list[Move]]:
+    """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
+    first stroke and after each can change (which first brakes to rest at the safe standoff) —
+    and, last, the move to rest after the final stroke. All moves found in one vectorised search."""
+    amax = np.array(cfg.max_acceleration)
+    legs = []                    # (p0, v0, p1, v1, safe, gap) — gap: before stroke k, or len for the end
+    for k, (paint, items) in enumerate(strokes):
+        p1, v1 = entry_state(items)
+        if k == 0 or paint != strokes[k - 1][0]:
+            if k > 0:
+                p0, v0 = exit_state(strokes[k - 1][1])
+                safe = max(p0[2], p1[2]) + cfg.retract_m
+                rest = np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe]
+                legs.append((p0, v0, rest, np.zeros(3), safe, k))
+            else:
+                safe = p1[2] + cfg.retract_m
+                rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
+            legs.append((rest, np.zeros(3), p1, v1, safe, k))
+        else:
+            p0, v0 = exit_state(strokes[k - 1][1])
+            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + cfg.retract_m, k))
+    p0, v0 = exit_state(strokes[-1][1])
+    safe = p0[2] + cfg.retract_m
+    legs.append((p0, v0, np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe], np.zeros(3), safe, len(strokes)))
+    cols = list(zip(*legs))
+    moves = plan_moves(np.array(cols[0]), np.array(cols[1]), np.array(cols[2]), np.array(cols[3]),
+                       np.array(cols[4]), cfg.max_velocity, cfg.max_acceleration)
+    per_gap: list[list[Move]] = [[] for _ in range(len(strokes) + 1)]
+    for move, gap in zip(moves, cols[5]):
+        per_gap[gap].append(move)
+    return per_gap
 
 
 @register_pass("time", TimeConfig, requires=("plan",), provides=("trajectory",))
@@ -236,25 +233,25 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     runs = can_runs(job.plan, paints)
     prepare(cfg.max_velocity, cfg.max_acceleration)
     work = [([(i, job.strokes[i], rev) for i, rev in run], cfg) for run in runs]
-    planned = list(zip([int(paints[run[0][0]]) for run in runs],
-                       ctx.progress(ordered_map(time_run, work, cfg.workers, PARALLEL_MIN_RUNS), total=len(runs),
-                                    desc="time")))
+    solved = ctx.progress(ordered_map(time_run, work, cfg.workers, PARALLEL_MIN_RUNS), total=len(runs), desc="time")
+    strokes = [(int(paints[run[0][0]]), items) for run, timed in zip(runs, solved) for items in timed]
+    moves = travel_plan(strokes, cfg)
     segments: list[Segment] = []
-    prev_end, prev_paint = None, -1
-    for paint, pieces in planned:
-        start = ends_of(pieces[0])[0]
-        if prev_end is None:
-            # Wait at the first start, spray off, long enough for the valve to be opened in time.
-            segments.append(still(start, max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz), paint, -1))
-        else:
-            segments.append(travel_segment(prev_end, start, cfg, cfg.can_change_s if paint != prev_paint else 0.0,
-                                           prev_paint, paint))
-        for item in pieces:
-            if isinstance(item, Dwell):
-                segments.append(still(item.position, item.duration, paint, item.stroke))
-            else:
-                segments.append(piece_segment(item, paint))
-        prev_end, prev_paint = ends_of(pieces[-1])[1], paint
+    for k, (paint, items) in enumerate(strokes):
+        before = moves[k]
+        if k == 0:
+            # Wait at rest where the run-up starts, spray off, long enough for the valve to open in time.
+            segments.append(still(before[0](np.zeros(1))[0], max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz), paint, -1))
+        elif len(before) == 2:   # a can change: brake to rest, wait (the can swapped halfway), go
+            old = strokes[k - 1][0]
+            segments.append(move_segment(before[0], old))
+            spot = before[1](np.zeros(1))[0]
+            segments += [still(spot, cfg.can_change_s / 2, old, -1), still(spot, cfg.can_change_s / 2, paint, -1)]
+        segments.append(move_segment(before[-1], paint))
+        for item in items:
+            segments.append(still(item.position, item.duration, paint, item.stroke) if isinstance(item, Dwell)
+                            else piece_segment(item, paint))
+    segments.append(move_segment(moves[-1][0], strokes[-1][0]))
     traj = sample_segments(segments, cfg)
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
     # The lower bound and the ratio to it are figures of `saypaint inspect` (duration_bound): computing

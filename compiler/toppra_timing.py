@@ -1,9 +1,11 @@
-"""Time-optimal parameterisation of one rest-to-rest nozzle piece with TOPPRA (seidel solver).
+"""Time-optimal parameterisation of one sprayed piece of a stroke with TOPPRA (seidel solver).
 
 The path has five axes: x, y, z with per-axis velocity and acceleration bounds; τ, the paint time
-along the canvas (∫ ds / v_paint), whose velocity bound 1 is exactly ds/dt ≤ v_paint on strokes
-(connectors hold τ, so they are free of it); and s, the path coordinate itself, unbounded, carried
-so each sample knows which stroke — or travel — it is on.
+along the canvas (∫ ds / v_paint), whose velocity bound 1 is exactly ds/dt ≤ v_paint; and s, the
+path coordinate itself, unbounded, carried so samples can be evaluated along the path. A piece
+that ends at a stroke's end may pass it at speed: TOPPRA is then given the fastest speed there
+from which the rest of the piece is still controllable (the travel before or after brings or takes
+it); a cusp is passed at rest.
 
 TOPPRA enforces bounds at its grid points only; the result is checked between them (analytic
 derivatives at twice the control rate) and re-solved with the grid refined where a tight curve
@@ -13,14 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .nozzle_paths import lift_profile
-
 VELOCITY_MARGIN = 0.99      # fractions of the x, y, z bounds given to TOPPRA (it enforces them at grid
 ACCELERATION_MARGIN = 0.95  # points; the margins keep the samples in between inside on the first solve)
 FREE = 1e6                  # bound on axes that have none
 GRID_PER_RADIUS = 0.1       # grid step: this fraction of the local radius of curvature ...
 GRID_MAX_M = 0.02           # ... at most this (straight runs need few points: their bounds are constant)
-GRID_MIN_M = 0.00002        # ... and at least this (a tight connector turn can have a 0.1 mm radius)
+GRID_MIN_M = 0.00002        # ... and at least this (a curl of the centreline can have a 0.1 mm radius)
 CURVATURE_PROBES = 8        # curvature is probed this many times per waypoint interval: a spline's
                             # tightest bend can lie between waypoints
 
@@ -66,23 +66,20 @@ class NozzlePath:
     """The geometric path TOPPRA parameterises (its path interface: called with s and a derivative
     order, ``dof``, ``path_interval``): x, y, z, τ, s over the path coordinate s.
 
-    x, y: a C² cubic spline through the waypoints (the centreline and connectors are smooth);
-    z: the standoff, linear between stroke waypoints (exact, no ringing) and the connectors' C² lift
-    profile, evaluated analytically; τ: paint time, its slope the spline's canvas speed |xy'| over
-    the interval's paint speed (held on connectors); s: the coordinate itself. A plain module-level
+    x, y: a C² cubic spline through the waypoints (the centreline is smooth); z: the standoff,
+    linear between waypoints (exact, no ringing); τ: paint time, its slope the spline's canvas
+    speed |xy'| over the interval's paint speed; s: the coordinate itself. A plain module-level
     class, so solved pieces pickle."""
 
     dof = 5
 
-    def __init__(self, ss: np.ndarray, way: np.ndarray, lifts: np.ndarray):
+    def __init__(self, ss: np.ndarray, way: np.ndarray):
         from scipy.interpolate import CubicSpline
         self.ss, self.zt = ss, way[:, 2:4]
         self.xy = CubicSpline(ss, way[:, :2])
         self.slope = np.diff(self.zt, axis=0) / np.diff(ss)[:, None]
         chord = np.linalg.norm(np.diff(way[:, :2], axis=0), axis=1)
-        self.pace = np.diff(way[:, 3]) / np.maximum(chord, 1e-300)     # 1 / paint speed per interval (0: travel)
-        self.lifts = lifts
-        self.lift_s = np.column_stack([ss[lifts[:, 0].astype(int)], ss[lifts[:, 1].astype(int)]])
+        self.pace = np.diff(way[:, 3]) / np.maximum(chord, 1e-300)     # 1 / paint speed per interval
         self.path_interval = np.array([ss[0], ss[-1]])
         self._memo: dict = {}
 
@@ -112,15 +109,6 @@ class NozzlePath:
             d1 = xy if order == 1 else self.xy(s, 1)
             norm = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
             zt[:, 1] = self.pace[i] * (norm if order == 1 else np.einsum("ij,ij->i", d1, xy) / norm)
-        if len(self.lift_s):
-            k = np.searchsorted(self.lift_s[:, 0], s, side="right") - 1
-            inside = (k >= 0) & (s <= self.lift_s[np.maximum(k, 0), 1])
-            if inside.any():
-                k = k[inside]
-                lo, hi = self.lift_s[k, 0], self.lift_s[k, 1]
-                u = (s[inside] - lo) / (hi - lo)
-                lift = self.lifts[k]
-                zt[inside, 0] = lift_profile(u, lift[:, 2], lift[:, 3], lift[:, 4], order) / (hi - lo) ** order
         lin = s if order == 0 else np.full(len(s), 1.0 if order == 1 else 0.0)
         return np.column_stack([xy, zt, lin])
 
@@ -195,22 +183,72 @@ def broken_bounds(traj: ConstantAcceleration, bound_v: np.ndarray, bound_a: np.n
     return float(ratio.max()), traj._at(t[ratio > 1.001])[0]
 
 
+def speed_cap(path, s: float, vmax: tuple) -> float:
+    """Fastest path speed the velocity bounds (as given to TOPPRA) allow at s."""
+    d = np.abs(path(np.array([s]), 1)[0, :4])
+    v = np.r_[np.array(vmax) * VELOCITY_MARGIN, 1.0]
+    return float(np.min(np.where(d > 1e-12, v / np.maximum(d, 1e-300), np.inf)))
+
+
+_FREE_END: list = []
+
+
+def free_end_toppra():
+    """TOPPRA whose path may end at any speed up to ``end_cap`` rather than at one given speed:
+    its controllable sets are computed once, from that range, and reused by the forward pass (which
+    then ends as fast as the path allows). Built on first use: toppra is slow to import."""
+    if not _FREE_END:
+        import toppra.algorithm as algo
+
+        class FreeEndTOPPRA(algo.TOPPRA):
+            end_cap = 0.0
+            _sets = None
+
+            def compute_controllable_sets(self, sdmin, sdmax):
+                if self._sets is None:
+                    self._sets = super().compute_controllable_sets(0.0, self.end_cap)
+                return self._sets
+
+        _FREE_END.append(FreeEndTOPPRA)
+    return _FREE_END[0]
+
+
+def fastest_speeds(path, grid: np.ndarray, vmax: tuple, amax: tuple, free_start: bool,
+                   free_end: bool) -> np.ndarray | None:
+    """TOPPRA's path speeds passing the piece's ends at rest (a cusp) or, at a free end, as fast as
+    the rest of the piece allows: the top of the first controllable set (a hair under, so rounding
+    does not trip the solve), and wherever the forward pass arrives."""
+    inst = free_end_toppra()(constraints(tuple(vmax), tuple(amax)), path, gridpoints=grid, solver_wrapper="seidel")
+    inst.end_cap = speed_cap(path, grid[-1], vmax) if free_end else 0.0
+    top = inst.compute_controllable_sets(0.0, 0.0)[0, 1]
+    if not np.isfinite(top):
+        return None
+    _, sd, _ = inst.compute_parameterization(float(np.sqrt(top)) * (1 - 1e-6) if free_start else 0.0, 0.0)
+    return sd if sd is not None and np.all(np.isfinite(sd)) else None
+
+
+def solve_ends(path, grid: np.ndarray, vmax: tuple, amax: tuple, start: float, end: float) -> np.ndarray | None:
+    """TOPPRA from ``start`` to ``end``, easing both (at last to rest) if that has no solution."""
+    for f in (1.0, 0.97, 0.9, 0.7, 0.0):
+        sd = toppra_speeds(path, grid, vmax, amax, start * f, end * f)
+        if sd is not None:
+            return sd
+    return None
+
+
 def solve_piece(path: NozzlePath, ss: np.ndarray, vmax: tuple, amax: tuple, grid_m: float,
-                rate_hz: float) -> ConstantAcceleration:
-    """The time-optimal motion along one piece's path, re-solved until the motion between grid
-    points keeps every bound: each re-solve splits the grid intervals (and their neighbours) where
-    a check at twice the control rate found a bound broken, and solves again only a window around
-    them, between the speeds already found at its ends (the whole piece when that fails)."""
+                rate_hz: float, free_start: bool = False, free_end: bool = False) -> ConstantAcceleration:
+    """The time-optimal motion along one piece's path, passing its free ends at the fastest
+    controllable speed, re-solved until the motion between grid points keeps every bound: each
+    re-solve splits the grid intervals (and their neighbours) where a check at twice the control
+    rate found a bound broken, and solves again only a window around them, between the speeds
+    already found at its ends (the whole piece when that fails)."""
     bound_v, bound_a = np.array(vmax), np.array(amax)
     probes, step = curvature_steps(path, ss, grid_m)
-    # Grid points where spraying starts or stops: between grid points the speed follows the faster
-    # end, so a stroke entered from a fast connector needs its bound right at its first point.
-    spraying = path.pace > 0
-    edges = ss[1:-1][spraying[1:] != spraying[:-1]]
-    grid = np.union1d(gridpoints(probes, step), edges)
-    sd = toppra_speeds(path, grid, vmax, amax)
-    if sd is None:            # rare: TOPPRA finds no solution on this grid; try an even one
-        grid = np.union1d(np.linspace(0, ss[-1], max(13, min(4000, int(ss[-1] / step.min()) + 1))), edges)
+    grid = gridpoints(probes, step)
+    sd = fastest_speeds(path, grid, vmax, amax, free_start, free_end)
+    if sd is None:            # rare: TOPPRA finds no solution on this grid; try an even one, at rest
+        grid = np.linspace(0, ss[-1], max(13, min(4000, int(ss[-1] / step.min()) + 1)))
         sd = toppra_speeds(path, grid, vmax, amax)
         if sd is None:
             raise RuntimeError("TOPPRA found no parameterisation")
@@ -254,7 +292,7 @@ def resolve_windows(path, grid: np.ndarray, sd: np.ndarray, extra: np.ndarray, w
         sub = new_grid[ia:ib + 1]
         part = toppra_speeds(PathWindow(path, sub[0], sub[-1]), sub, vmax, amax, new_sd[ia], new_sd[ib])
         if part is None:                                 # the window's ends are out of reach: all again
-            full = toppra_speeds(path, new_grid, vmax, amax)
+            full = solve_ends(path, new_grid, vmax, amax, sd[0], sd[-1])
             return (new_grid, full) if full is not None else (grid, sd)
         new_sd[ia:ib + 1] = part
     return new_grid, new_sd
@@ -267,23 +305,26 @@ def prepare(vmax: tuple, amax: tuple) -> None:
     constraints(tuple(vmax), tuple(amax))
 
 
-def timed_piece(piece, vmax: tuple, amax: tuple, grid_m: float, rate_hz: float) -> "TimedPiece":
-    """A nozzle_paths.Piece solved (pure, so pieces can be solved in any process)."""
+def timed_piece(piece, index: int, vmax: tuple, amax: tuple, grid_m: float, rate_hz: float) -> "TimedPiece":
+    """A nozzle_paths.Piece of stroke ``index`` solved (pure, so pieces can be solved in any process)."""
     ss = path_coordinate(piece.way)
-    traj = solve_piece(NozzlePath(ss, piece.way, piece.lifts), ss, vmax, amax, grid_m, rate_hz)
-    return TimedPiece(piece.way, ss, piece.stroke, traj)
+    path = NozzlePath(ss, piece.way)
+    traj = solve_piece(path, ss, vmax, amax, grid_m, rate_hz, piece.free_start, piece.free_end)
+    return TimedPiece(index, traj)
 
 
 class TimedPiece:
-    """A solved piece: duration and samples of position and of the stroke under the nozzle."""
+    """A solved piece of one stroke: duration, samples, and position and velocity at both ends
+    (where the travel before and after it starts and ends)."""
 
-    def __init__(self, way: np.ndarray, ss: np.ndarray, stroke: np.ndarray, traj: ConstantAcceleration):
-        self.ss, self.stroke_of_interval, self.traj = ss, stroke, traj
+    def __init__(self, stroke: int, traj: ConstantAcceleration):
+        self.stroke, self.traj = stroke, traj
         self.duration = float(traj.duration)
-        self.start, self.end = way[0, :3], way[-1, :3]
+        ends = traj.grid[[0, -1]]
+        q, d1 = traj.path(ends), traj.path(ends, 1)
+        self.start, self.end = q[0, :3].copy(), q[1, :3].copy()
+        self.start_velocity, self.end_velocity = d1[0, :3] * traj.sd[0], d1[1, :3] * traj.sd[-1]
 
-    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions (N, 3) and stroke index (−1: travel) at times ``t`` from the piece's start."""
-        q = self.traj(np.clip(t, 0.0, self.duration))
-        interval = np.clip(np.searchsorted(self.ss, q[:, 4], side="right") - 1, 0, len(self.stroke_of_interval) - 1)
-        return q[:, :3], self.stroke_of_interval[interval]
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """Positions (N, 3) at times ``t`` from the piece's start."""
+        return self.traj(np.clip(t, 0.0, self.duration))[:, :3]

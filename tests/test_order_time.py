@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import saypaint
 from saypaint.compiler.order_pass import precedence, respects
-from saypaint.compiler.motion_profiles import move_profile, move_time
+from saypaint.compiler.axis_moves import feasible, plan_moves, sync_time
 from saypaint.compiler.time_pass import TimeConfig
 from saypaint.errors import SaypaintError
 from saypaint.invariants import check_invariants
@@ -138,13 +138,52 @@ def test_time_needs_a_plan():
         saypaint.run_pass("time", random_job(0, 3))
 
 
-@pytest.mark.parametrize("distance, vmax, amax", [(0.5, 1.0, 4.0), (0.05, 1.0, 4.0), (0.0, 1.0, 1.0)])
-def test_rest_to_rest_profile(distance, vmax, amax):
-    T = move_time(distance, vmax, amax)
-    t = np.linspace(0, T, 400)
-    s, sd, sdd = move_profile(t, distance, T, amax)
-    assert s[0] == 0 and s[-1] == pytest.approx(distance) and sd[0] == 0 and abs(sd[-1]) < 1e-9
-    assert np.all(sd <= vmax + 1e-9) and np.all(np.abs(sdd) <= amax + 1e-9)
+def _first_feasible_by_scan(d, v0, v1, vmax, amax, t_from=0.0, step=2e-5):
+    T = np.arange(0, 4, step)
+    ok = feasible(T, d, v0, v1, vmax, amax) & (T >= t_from)
+    return T[np.argmax(ok)]
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(d=st.floats(-0.3, 0.3), v0=st.floats(-0.6, 0.6), v1=st.floats(-0.6, 0.6), t_from=st.sampled_from([0.0, 0.3]))
+def test_sync_time_is_the_first_duration_an_axis_can_make(d, v0, v1, t_from):
+    """Against a scan of every duration on a 20 µs grid — including the gaps a fast short hop has."""
+    got = float(sync_time([[d]], [[v0]], [[v1]], [0.6], [3.0], [t_from])[0])
+    ref = _first_feasible_by_scan(d, v0, v1, 0.6, 3.0, t_from)
+    assert feasible(np.array([got]), d, v0, v1, 0.6, 3.0)[0] and got >= t_from - 1e-12
+    assert ref - 2e-5 <= got <= ref + 1e-9
+
+
+def test_a_short_hop_at_full_speed_takes_no_detour():
+    """Leaving and arriving at the speed bound 1 cm apart: 1/60 s straight on — the durations just
+    after it are infeasible (the gap), and the search must not step over the island."""
+    assert float(sync_time([[0.01]], [[0.6]], [[0.6]], [0.6], [3.0], [0.0])[0]) == pytest.approx(0.01 / 0.6)
+    assert not feasible(np.array([0.1]), 0.01, 0.6, 0.6, 0.6, 3.0)[0]
+
+
+def test_moves_keep_the_bounds_and_meet_both_states():
+    rng = np.random.default_rng(0)
+    g = 40
+    p0 = np.c_[rng.uniform(0, 1, (g, 2)), rng.uniform(0.02, 0.05, g)]
+    p1 = np.c_[p0[:, :2] + rng.normal(0, 0.05, (g, 2)), rng.uniform(0.02, 0.05, g)]
+    v0 = np.c_[rng.uniform(-0.6, 0.6, (g, 2)), rng.uniform(-0.05, 0.05, g)]
+    v1 = np.c_[rng.uniform(-0.6, 0.6, (g, 2)), rng.uniform(-0.05, 0.05, g)]
+    vmax, amax = np.array([0.6, 0.6, 0.4]), np.array([3.0, 3.0, 3.0])
+    safe = np.maximum(p0[:, 2], p1[:, 2]) + 0.01
+    for k, m in enumerate(plan_moves(p0, v0, p1, v1, safe, vmax, amax)):
+        t = np.linspace(0, m.duration, 4001)
+        q = m(t)
+        assert np.allclose(q[0], p0[k], atol=1e-9) and np.allclose(q[-1], p1[k], atol=1e-9)
+        _, v, a = m.xy(t)
+        assert np.allclose(v[0], v0[k, :2], atol=1e-9) and np.allclose(v[-1], v1[k, :2], atol=1e-6)
+        assert np.all(np.abs(v) <= vmax[:2] + 1e-9) and np.all(np.abs(a) <= amax[:2] + 1e-9)
+        assert q[:, 2].max() == pytest.approx(safe[k], abs=1e-7)            # the lift reaches the safe standoff
+        vz = np.diff(q[:, 2]) / np.diff(t)
+        assert np.all(np.abs(vz) <= vmax[2] + 1e-6)
+        # The slowest axis sets the duration: no axis (nor the lift) could have done it faster.
+        fastest = max(_first_feasible_by_scan(p1[k, i] - p0[k, i], v0[k, i], v1[k, i], vmax[i], amax[i], step=1e-4)
+                      for i in range(2))
+        assert m.duration >= fastest - 1e-4
 
 
 def test_inspect_reports_timing_figures(cli, tmp_path, examples):
@@ -163,8 +202,8 @@ def _speeds(t):
 
 def test_strokes_of_one_can_are_flown_through_at_paint_speed():
     """Within a can's batch the nozzle enters each stroke already at paint speed (even film from the
-    first millimetre) — the first one too, after a run-in — leaves the last one at paint speed, and
-    never stops between strokes; it lifts to the safe standoff between them."""
+    first millimetre) — the first one too, after a run-up from rest — leaves the last one at paint
+    speed, and never stops between strokes; it lifts to the safe standoff between them."""
     c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
     rows = [np.array([[0.2, y], [0.8, y]]) for y in (0.3, 0.5, 0.7)]
     job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline", color=(0, 0, 0))
@@ -173,16 +212,15 @@ def test_strokes_of_one_can_are_flown_through_at_paint_speed():
     t = timed.trajectory
     cfg = TimeConfig()
     v, v_paint = _speeds(t), 0.5e-6 / (40e-6 * 0.05)
-    for i in timed.plan.order:                         # strokes entered from a connector or the run-in
+    for i in timed.plan.order:                         # strokes entered from travel or the run-up
         on = np.flatnonzero(t.stroke == i)
         assert v[on[0]] == pytest.approx(v_paint, rel=0.05)
     last = np.flatnonzero(t.stroke == timed.plan.order[-1])
-    assert v[last[-2]] == pytest.approx(v_paint, rel=0.05)   # and left at speed, into the run-out
-    from saypaint.compiler.toppra_timing import ACCELERATION_MARGIN
+    assert v[last[-2]] == pytest.approx(v_paint, rel=0.05)   # and left at speed, braking to rest after it
     first = job.strokes[timed.plan.order[0]]
     entry = first.points[-1] if timed.plan.reverse[0] else first.points[0]
-    run_in = v_paint ** 2 / (2 * cfg.max_acceleration[0] * ACCELERATION_MARGIN)
-    assert np.linalg.norm(t.position[0, :2] - entry) == pytest.approx(run_in, rel=0.02)   # starts behind it
+    run_up = v_paint ** 2 / (2 * cfg.max_acceleration[0])    # flat out from rest to paint speed
+    assert np.linalg.norm(t.position[0, :2] - entry) == pytest.approx(run_up, rel=0.02)   # starts behind it
     first_off = np.flatnonzero(t.stroke == timed.plan.order[0])[-1]
     last_on = np.flatnonzero(t.stroke == timed.plan.order[-1])[0]
     assert v[first_off:last_on].min() > 0.2 * v_paint    # no stop between the first stroke's end and the last's start
@@ -219,7 +257,7 @@ def test_axis_travel_time_is_the_fastest_trapezoid(d, u0, u1):
     vmax, amax = 0.6, 3.0
     got = float(axis_travel_time(np.array([d]), np.array([u0]), np.array([u1]), vmax, amax)[0])
     if u0 == u1 == 0:
-        assert got == pytest.approx(move_time(d, vmax, amax), rel=1e-9)
+        assert got == pytest.approx(float(sync_time([[d]], [[0.0]], [[0.0]], [vmax], [amax], [0.0])[0]), rel=1e-9)
     best = np.inf
     for a in np.linspace(0, u0, 21):
         for b in np.linspace(0, u1, 21):
@@ -244,7 +282,7 @@ def test_stroke_speeds_stay_under_their_envelope():
         pts = way[:, :2]
         on = np.flatnonzero((t.stroke[:-1] == i) & (t.stroke[1:] == i))[1:-1]   # not the pairs at its ends,
         near = np.argmin(np.linalg.norm(t.position[on, None, :2] - pts[None], axis=2), axis=1)
-        # where the connector's free acceleration starts within a sample step. A sample lies between its
+        # where the travel's flat-out acceleration starts within a sample step. A sample lies between its
         # nearest waypoint and a neighbour: the larger envelope of the three.
         roof = np.maximum(env[near], np.maximum(env[np.maximum(near - 1, 0)], env[np.minimum(near + 1, len(env) - 1)]))
         assert np.all(v[on] <= roof * 1.05 + 0.005)
@@ -252,19 +290,20 @@ def test_stroke_speeds_stay_under_their_envelope():
     assert checked > 100
 
 
-def test_longer_leads_let_a_tight_turn_enter_at_paint_speed():
-    """Two rows 1.5 cm apart, painted there and back: half the gap is too short a lead to get back
-    to paint speed after the U-turn; `lead_share` lets the leads run past it."""
+def test_a_u_turn_between_strokes_still_enters_at_paint_speed():
+    """Two rows 1.5 cm apart, painted there and back: the travel loops round so the second row is
+    entered at paint speed too, and takes no longer than the slower axis needs."""
     c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
     rows = [np.array([[0.2, 0.5], [0.8, 0.5]]), np.array([[0.8, 0.515], [0.2, 0.515]])]
     job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline", color=(0, 0, 0))
                                       for p in rows))
     v_paint = 0.5e-6 / (40e-6 * 0.05)
-    entry = {}
-    for share in (0.5, 5.0):
-        out = _timed(job, lead_share=share)
-        t = out.trajectory
-        second = np.flatnonzero(t.stroke == out.plan.order[1])      # the stroke after the U-turn
-        entry[share] = _speeds(t)[second[0]]
-    assert entry[5.0] >= 0.95 * v_paint
-    assert entry[0.5] < 0.9 * v_paint
+    out = _timed(job)
+    t = out.trajectory
+    first, second = (np.flatnonzero(t.stroke == i) for i in out.plan.order)
+    assert _speeds(t)[second[0]] == pytest.approx(v_paint, rel=0.03)
+    gap = t.t[second[0]] - t.t[first[-1]]
+    # x turns round from +v_paint to −v_paint (2·v_paint/a) while z rises 1 cm and comes down, each
+    # rest to rest (2·√(0.01/a) apiece): the slower of the two, a sample step either side.
+    need = max(2 * v_paint / 3.0, 4 * np.sqrt(0.01 / 3.0))
+    assert need - 2 / t.rate_hz <= gap <= need + 2 / t.rate_hz

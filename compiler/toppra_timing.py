@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-VELOCITY_MARGIN = 0.99      # fractions of the x, y, z bounds given to TOPPRA (it enforces them at grid
-ACCELERATION_MARGIN = 0.95  # points; the margins keep the samples in between inside on the first solve)
+VELOCITY_MARGIN = 0.995     # fractions of the x, y, z bounds given to TOPPRA (it enforces them at grid
+ACCELERATION_MARGIN = 0.98  # points; the margins keep the samples in between inside on the first solve)
 FREE = 1e6                  # bound on axes that have none
 GRID_PER_RADIUS = 0.1       # grid step: this fraction of the local radius of curvature ...
 GRID_MAX_M = 0.02           # ... at most this (straight runs need few points: their bounds are constant)

@@ -3,7 +3,9 @@
 The job: 1024 strokes fitted to skimage's astronaut (1 m canvas, 256 px, random start, 40
 palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a) the fit's own order,
 (b) greedy nearest-neighbour with flipping that ignores precedence (and so changes the picture),
-(c) saypaint's order pass, and saypaint with can changes free (``can_change_s=0``: travel alone).
+the same greedy choosing by saypaint's objective (travel time + can-change time, still blind to
+precedence), (c) saypaint's order pass, and saypaint with can changes free (``can_change_s=0``:
+travel alone).
 Also times both passes (median of ``--repeats`` runs) and the duration's ratio to its lower bound.
 
     python benchmarks/order_time.py [--strokes 1024] [--init random|image] [--repeats 3] [--json]
@@ -44,6 +46,29 @@ def nearest_neighbour(job: Job) -> Plan:
     return Plan(order=order, reverse=reverse)
 
 
+def nearest_by_objective(job: Job) -> Plan:
+    """Greedy nearest stroke end by the order pass's objective — travel / travel_speed plus
+    can_change_s for a change (its defaults) — with flipping, blind to precedence."""
+    from saypaint.compiler.order_pass import OrderConfig
+    from saypaint.compiler.plan_metrics import stroke_paints
+    cfg = OrderConfig()
+    first, last = endpoints(job.strokes)
+    paints = stroke_paints(job.strokes)
+    left = np.ones(len(first), dtype=bool)
+    pos, paint = start_point(job), -1
+    order, reverse = [], []
+    for _ in range(len(first)):
+        d0, d1 = np.hypot(*(first - pos).T), np.hypot(*(last - pos).T)
+        cost = np.minimum(d0, d1) / cfg.travel_speed + np.where((paints != paint) & (paint >= 0), cfg.can_change_s, 0.0)
+        i = int(np.argmin(np.where(left, cost, np.inf)))
+        rev = bool(d1[i] < d0[i])
+        order.append(i)
+        reverse.append(rev)
+        left[i], paint = False, paints[i]
+        pos = first[i] if rev else last[i]
+    return Plan(order=np.array(order), reverse=np.array(reverse))
+
+
 def pixels_changed(job: Job, plan: Plan) -> int:
     a = render_strokes(job.strokes, job.canvas, profile="spray")
     b = render_strokes(job.strokes, job.canvas, order=plan.order, profile="spray")
@@ -64,6 +89,7 @@ def main() -> None:
     n = len(job.strokes)
     fit = Plan(order=np.arange(n), reverse=np.zeros(n, dtype=bool))
     greedy = nearest_neighbour(job)
+    greedy_objective = nearest_by_objective(job)
     order_s, time_s = [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
@@ -74,12 +100,14 @@ def main() -> None:
         order_s.append(t1 - t0)
         time_s.append(t2 - t1)
     travel_only = saypaint.run_pass("order", job, can_change_s=0.0)
-    plans = {"fit": fit, "greedy": greedy, "saypaint": ordered.plan, "saypaint_travel_only": travel_only.plan}
+    plans = {"fit": fit, "greedy": greedy, "greedy_objective": greedy_objective, "saypaint": ordered.plan,
+             "saypaint_travel_only": travel_only.plan}
     summary = saypaint.job_summary(timed)
     out = {
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
         "paint_changes": {k: paint_changes(job.strokes, p.order) for k, p in plans.items()},
         "greedy_pixels_changed": pixels_changed(job, greedy),
+        "greedy_objective_pixels_changed": pixels_changed(job, greedy_objective),
         "saypaint_pixels_changed": pixels_changed(job, ordered.plan),
         "order_s": float(np.median(order_s)), "time_s": float(np.median(time_s)),
         "order_runs_s": order_s, "time_runs_s": time_s,
@@ -101,7 +129,8 @@ def main() -> None:
           f"({out['paint_time_lower_bound_s']:.1f} + {out['travel_time_lower_bound_s']:.1f} s + at least "
           f"{summary['fewest_paint_changes']} can changes)")
     print(f"{'order':<22} {'travel m':>9} {'can changes':>12} {'pixels changed':>15}")
-    pixels = {"fit": 0, "greedy": out["greedy_pixels_changed"], "saypaint": out["saypaint_pixels_changed"],
+    pixels = {"fit": 0, "greedy": out["greedy_pixels_changed"],
+              "greedy_objective": out["greedy_objective_pixels_changed"], "saypaint": out["saypaint_pixels_changed"],
               "saypaint_travel_only": pixels_changed(job, travel_only.plan)}
     for k in plans:
         print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")

@@ -45,9 +45,11 @@ def surely_feasible(d, v0, v1, vmax, amax):
     return np.abs(v0) / amax + cross + np.abs(v1) / amax
 
 
-def _reach(T, v0, v1, vmax, amax, highest: bool):
+def _signed_reach(T, v0, v1, vmax, amax, sign: float):
+    """The most distance reachable in T (sign +1), or minus the least (sign −1): both then read
+    "too short" below the target and are convex in T."""
     lo, hi = _cruise_range(T, v0, v1, vmax, amax)
-    return _distance(hi if highest else lo, T, v0, v1, amax)
+    return sign * _distance(hi if sign > 0 else lo, T, v0, v1, amax)
 
 
 def _root(f, lo, hi, target, rising: bool):
@@ -63,21 +65,22 @@ def _root(f, lo, hi, target, rising: bool):
 def infeasible_spans(d, v0, v1, vmax, amax):
     """Durations one axis cannot make, beyond T₀ = |v1 − v0| / a: at most two open spans (lo, hi).
     The most distance reachable in T is convex in T (its slope is the highest cruise speed, which
-    grows with T) and the least is concave, so "too short" and "too long" are one span each."""
+    grows with T) and the least is concave, so "too short" and "too long" are one span each: where
+    the convex curve dips below the target, between its falling and its rising crossing."""
     d, v0, v1 = (np.asarray(x, float) for x in (d, v0, v1))
     t0 = np.abs(v1 - v0) / amax
     t_hi = np.maximum(surely_feasible(d, v0, v1, vmax, amax), t0)
+    tol = 1e-12 + 1e-9 * np.abs(d)
     spans = []
-    for highest in (True, False):
-        f = lambda T, h=highest: _reach(T, v0, v1, vmax, amax, h)   # noqa: E731
-        sign = 1.0 if highest else -1.0           # mirror the least reach so both read "too short"
-        g = lambda T, f=f, sign=sign: sign * f(T)  # noqa: E731
+    for sign in (1.0, -1.0):
+        def reach(T, sign=sign):
+            return _signed_reach(T, v0, v1, vmax, amax, sign)
         target = sign * d
-        turn = np.clip(-sign * (v0 + v1) / amax, t0, t_hi)      # where the cruise speed bound crosses 0
-        short = g(turn) < target - 1e-12 - 1e-9 * np.abs(d)
-        starts_short = g(t0) < target - 1e-12 - 1e-9 * np.abs(d)
-        lo = np.where(starts_short, t0 - 1.0, _root(g, t0.copy(), turn.copy(), target, rising=False))
-        hi = _root(g, turn.copy(), t_hi.copy(), target, rising=True)
+        bottom = np.clip(-sign * (v0 + v1) / amax, t0, t_hi)     # where the curve's slope crosses 0
+        short = reach(bottom) < target - tol
+        starts_short = reach(t0) < target - tol
+        lo = np.where(starts_short, t0 - 1.0, _root(reach, t0.copy(), bottom.copy(), target, rising=False))
+        hi = _root(reach, bottom.copy(), t_hi.copy(), target, rising=True)
         spans.append((np.where(short, lo, -np.inf), np.where(short, hi, -np.inf)))
     return t0, spans
 
@@ -146,9 +149,9 @@ class Move:
         return np.column_stack([xy, z])
 
 
-def plan_moves(p0, v0, p1, v1, safe, vmax, amax, at_least=None) -> list[Move]:
+def plan_moves(p0, v0, p1, v1, safe, vmax, amax) -> list[Move]:
     """Moves from states (p0, v0) to (p1, v1) (arrays (G, 3)), each over its safe height ``safe``
-    (G,) and lasting at least ``at_least`` (G,) seconds if given; vectorised over the G moves."""
+    (G,); vectorised over the G moves."""
     p0, v0, p1, v1 = (np.asarray(x, float).reshape(-1, 3) for x in (p0, v0, p1, v1))
     safe = np.maximum(np.asarray(safe, float), np.maximum(p0[:, 2], p1[:, 2]))
     vmax, amax = np.asarray(vmax, float), np.asarray(amax, float)
@@ -156,9 +159,8 @@ def plan_moves(p0, v0, p1, v1, safe, vmax, amax, at_least=None) -> list[Move]:
     rise, fall = (safe - p0[:, 2])[:, None], (p1[:, 2] - safe)[:, None]
     t_up = sync_time(rise, v0[:, 2:], zero, vmax[2:], amax[2:], zero[:, 0])
     t_down = sync_time(fall, zero, v1[:, 2:], vmax[2:], amax[2:], zero[:, 0])
-    floor = t_up + t_down if at_least is None else np.maximum(t_up + t_down, at_least)
     d = p1[:, :2] - p0[:, :2]
-    T = sync_time(d, v0[:, :2], v1[:, :2], vmax[:2], amax[:2], floor)
+    T = sync_time(d, v0[:, :2], v1[:, :2], vmax[:2], amax[:2], t_up + t_down)
     vc_xy = cruise_speed(d, T[:, None], v0[:, :2], v1[:, :2], vmax[:2], amax[:2])
     vc_up = cruise_speed(rise, t_up[:, None], v0[:, 2:], zero, vmax[2:], amax[2:])
     vc_down = cruise_speed(fall, t_down[:, None], zero, v1[:, 2:], vmax[2:], amax[2:])

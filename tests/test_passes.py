@@ -103,3 +103,17 @@ def test_device_resolution():
     assert passes.resolve_device("auto") in ("cpu", "cuda")
     with pytest.raises(SaypaintError, match="device"):
         passes.resolve_device("tpu")
+
+
+def test_a_retired_option_in_an_older_job_file_is_left_out():
+    """A job timed by an older saypaint records an option the time pass no longer has: its figures
+    still come from the options it does have."""
+    import dataclasses as dc
+
+    from saypaint.compiler.time_pass import TimeConfig
+    from saypaint.ir import Canvas, Job, PassRecord, Provenance
+    from saypaint.passes import config_from_provenance
+    old = PassRecord("time", {"retract_m": 0.02, "lead_share": 0.5, "max_velocity": [1.0, 1.0, 0.5]})
+    job = Job(canvas=Canvas(width_m=1, height_m=1), provenance=dc.replace(Provenance(), passes=(old,)))
+    cfg = config_from_provenance(job, "time", TimeConfig)
+    assert cfg.retract_m == 0.02 and cfg.max_velocity == (1.0, 1.0, 0.5)

@@ -17,9 +17,9 @@ millimetre and the spray switches at its ends instead of starting and stopping o
 for dots (a dwell laying the film over the spot). Between strokes the nozzle travels spray off
 (``axis_moves``): from the velocity one stroke ends with to the velocity the next starts with, x
 and y each time-optimal and synchronised, z rising to the safe standoff (``retract_m`` above the
-higher of the two standoffs, stopping there) and coming down. A can change brakes to rest at the
-safe standoff, waits ``can_change_s`` there, and starts again from rest; the job starts and ends at
-rest the same way.
+higher of the two standoffs, stopping there) and coming down. A can change comes to rest at the
+safe standoff (after braking, or where the next stroke's run-up starts: the quicker), waits
+``can_change_s`` there, and starts again from rest; the job starts and ends at rest the same way.
 """
 from __future__ import annotations
 
@@ -193,35 +193,39 @@ def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
 
 def travel_plan(strokes: list[tuple[int, list]], cfg: TimeConfig) -> list[list[Move]]:
     """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
-    first stroke and after each can change (which first brakes to rest at the safe standoff) —
-    and, last, the move to rest after the final stroke. All moves found in one vectorised search."""
+    first stroke and after each can change — and, last, the move to rest after the final stroke.
+    A can change stops at the safe standoff either where braking flat out after the last stroke
+    ends or where the run-up to the next one starts, whichever makes the two moves quicker. All
+    moves found in one vectorised search."""
     amax = np.array(cfg.max_acceleration)
-    legs = []                    # (p0, v0, p1, v1, safe, gap) — gap: before stroke k, or len for the end
+    legs = []        # (p0, v0, p1, v1, safe, gap, option) — gap: before stroke k, or len for the end
     for k, (paint, items) in enumerate(strokes):
         p1, v1 = entry_state(items)
-        if k == 0 or paint != strokes[k - 1][0]:
-            if k > 0:
-                p0, v0 = exit_state(strokes[k - 1][1])
-                safe = max(p0[2], p1[2]) + cfg.retract_m
-                rest = np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe]
-                legs.append((p0, v0, rest, np.zeros(3), safe, k))
-            else:
-                safe = p1[2] + cfg.retract_m
-                rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
-            legs.append((rest, np.zeros(3), p1, v1, safe, k))
+        if k == 0:
+            safe = p1[2] + cfg.retract_m
+            rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
+            legs.append((rest, np.zeros(3), p1, v1, safe, k, 0))
+        elif paint != strokes[k - 1][0]:
+            p0, v0 = exit_state(strokes[k - 1][1])
+            safe = max(p0[2], p1[2]) + cfg.retract_m
+            for option, xy in enumerate((stopping_point(p0[:2], v0[:2], amax[:2]),
+                                         stopping_point(p1[:2], -v1[:2], amax[:2]))):
+                rest = np.r_[xy, safe]
+                legs += [(p0, v0, rest, np.zeros(3), safe, k, option), (rest, np.zeros(3), p1, v1, safe, k, option)]
         else:
             p0, v0 = exit_state(strokes[k - 1][1])
-            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + cfg.retract_m, k))
+            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + cfg.retract_m, k, 0))
     p0, v0 = exit_state(strokes[-1][1])
     safe = p0[2] + cfg.retract_m
-    legs.append((p0, v0, np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe], np.zeros(3), safe, len(strokes)))
+    legs.append((p0, v0, np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe], np.zeros(3), safe,
+                 len(strokes), 0))
     cols = list(zip(*legs))
     moves = plan_moves(np.array(cols[0]), np.array(cols[1]), np.array(cols[2]), np.array(cols[3]),
                        np.array(cols[4]), cfg.max_velocity, cfg.max_acceleration)
-    per_gap: list[list[Move]] = [[] for _ in range(len(strokes) + 1)]
-    for move, gap in zip(moves, cols[5]):
-        per_gap[gap].append(move)
-    return per_gap
+    options: list[dict[int, list[Move]]] = [{} for _ in range(len(strokes) + 1)]
+    for move, gap, option in zip(moves, cols[5], cols[6]):
+        options[gap].setdefault(option, []).append(move)
+    return [min(o.values(), key=lambda ms: sum(m.duration for m in ms)) for o in options]
 
 
 @register_pass("time", TimeConfig, requires=("plan",), provides=("trajectory",))

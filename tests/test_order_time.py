@@ -307,3 +307,20 @@ def test_a_u_turn_between_strokes_still_enters_at_paint_speed():
     # rest to rest (2·√(0.01/a) apiece): the slower of the two, a sample step either side.
     need = max(2 * v_paint / 3.0, 4 * np.sqrt(0.01 / 3.0))
     assert need - 2 / t.rate_hz <= gap <= need + 2 / t.rate_hz
+
+
+def test_a_can_change_waits_where_the_two_moves_are_quickest():
+    """Two strokes of different paints on one line, the second straight ahead: flying on and
+    stopping where its run-up starts beats braking at once and setting off again from there."""
+    c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    parts = [np.array([[0.1, 0.5], [0.3, 0.5]]), np.array([[0.7, 0.5], [0.9, 0.5]])]
+    job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline",
+                                             color=PALETTE.paints[k].rgb, paint=k) for k, p in enumerate(parts)),
+              palette=PALETTE)
+    out = _timed(job)
+    t = out.trajectory
+    still = np.flatnonzero((t.paint == out.strokes[out.plan.order[1]].paint) & (t.stroke < 0))
+    wait = t.position[still[0], 0]                    # where the new can is loaded (standing still)
+    start = job.strokes[out.plan.order[1]].points[-1 if out.plan.reverse[1] else 0, 0]
+    v_paint = 0.5e-6 / (40e-6 * 0.05)
+    assert abs(wait - start) == pytest.approx(v_paint ** 2 / (2 * 3.0), abs=1e-3)   # the run-up's start

@@ -23,6 +23,9 @@ GRID_MAX_M = 0.02           # ... at most this (straight runs need few points: t
 GRID_MIN_M = 0.00002        # ... and at least this (a curl of the centreline can have a 0.1 mm radius)
 CURVATURE_PROBES = 8        # curvature is probed this many times per waypoint interval: a spline's
                             # tightest bend can lie between waypoints
+BEND_CHANGE = 0.3           # grid step: at most this share of the curvature (+ 1 / BEND_SCALE_M) per
+BEND_SCALE_M = 0.1          # the curvature's rate of change — where the bend tightens, the
+                            # acceleration between grid points drifts from what TOPPRA saw at them
 
 _CONSTRAINTS: dict = {}
 
@@ -43,12 +46,17 @@ def constraints(vmax: tuple, amax: tuple):
 
 def curvature_steps(path, ss: np.ndarray, grid_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Probe points along the path and the wanted grid step at each: GRID_PER_RADIUS of the radius
-    of curvature of the x, y, z path (s is close to arc length, so |q''| is the curvature), between
-    GRID_MIN_M and the larger of grid_m and GRID_MAX_M."""
+    of curvature of the x, y, z path (s is close to arc length, so |q''| is the curvature), and no
+    more than BEND_CHANGE × (curvature + 1/BEND_SCALE_M) / |dq''/ds|, between GRID_MIN_M and the
+    larger of grid_m and GRID_MAX_M."""
     u = np.arange(CURVATURE_PROBES) / CURVATURE_PROBES
     probes = np.r_[(ss[:-1, None] + np.diff(ss)[:, None] * u[None, :]).ravel(), ss[-1]]
-    curvature = np.linalg.norm(path(probes, 2)[:, :3], axis=1)
+    q2 = path(probes, 2)[:, :3]
+    curvature = np.linalg.norm(q2, axis=1)
     step = np.clip(GRID_PER_RADIUS / np.maximum(curvature, 1e-9), min(GRID_MIN_M, grid_m), max(GRID_MAX_M, grid_m))
+    drift = np.linalg.norm(np.diff(q2, axis=0), axis=1) / np.maximum(np.diff(probes), 1e-12)
+    bend = BEND_CHANGE * (np.maximum(curvature[:-1], curvature[1:]) + 1 / BEND_SCALE_M) / np.maximum(drift, 1e-12)
+    step = np.minimum(step, np.maximum(np.minimum(np.r_[bend, bend[-1]], np.r_[bend[0], bend]), GRID_MIN_M))
     # A probe's step holds for the stretch around it: take the smaller of each pair of neighbours.
     step = np.minimum(step, np.r_[step[1:], step[-1]])
     step = np.minimum(step, np.r_[step[0], step[:-1]])

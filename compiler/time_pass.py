@@ -246,7 +246,7 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
         if k == 0:
             # Wait at rest where the run-up starts, spray off, long enough for the valve to open in time.
             segments.append(still(before[0](np.zeros(1))[0], max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz), paint, -1))
-        elif len(before) == 2:   # a can change: brake to rest, wait (the can swapped halfway), go
+        elif len(before) == 2:   # a can change: come to rest, wait (the can swapped halfway), go
             old = strokes[k - 1][0]
             segments.append(move_segment(before[0], old))
             spot = before[1](np.zeros(1))[0]

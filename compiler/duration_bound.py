@@ -2,12 +2,13 @@
 
 The bound holds for any motion that obeys the time pass's model (the same centreline points,
 standoffs and bounds, at full rather than margined acceleration), so duration / bound says how much
-the timing and the can changes leave on the table. Its three terms (``speed_envelopes``):
-* paint: each stroke at its speed envelope — never above the paint speed Q / (h·w), the axis
-  velocity bounds along the tangent, nor the speed the acceleration box allows round its curves,
-  and changing speed no faster than the box allows along the tangent; a dot is its dwell;
+the timing and the can changes leave on the table. Its three terms:
+* paint: each stroke's pieces (cut at its cusps, where the time pass stops) as fast as the paint
+  speed Q / (h·w), the axis velocity bounds and the acceleration box allow — the box shared between
+  speeding up along the path and bending round it (``path_speed_bounds``); a dot is its dwell;
 * travel: between consecutive strokes the slowest axis — x and y cover their distance leaving and
-  arriving no faster than the strokes' ends allow; z rises to the safe standoff (``retract_m``
+  arriving no faster than the strokes' speed envelopes allow at their ends (``speed_envelopes``);
+  z rises to the safe standoff (``retract_m``
   above the higher standoff), stands still at the top, and comes back down;
 * can changes: the fewest any order that keeps the picture needs (``change_bound``) × can_change_s.
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
@@ -25,8 +26,9 @@ from saypaint.summary import register_figures
 
 from .change_bound import fewest_changes
 from .plan_metrics import sequence_ends, stroke_paints
-from .speed_envelopes import apex_time, axis_travel_time, envelope_time, speed_envelope
-from .nozzle_paths import stroke_waypoints
+from .nozzle_paths import Dwell, stroke_pieces, stroke_waypoints
+from .path_speed_bounds import pieces_time_bounds
+from .speed_envelopes import apex_time, axis_travel_time, speed_envelope
 from .time_pass import TimeConfig, stroke_points
 
 
@@ -40,8 +42,8 @@ def fewest_paint_changes(job: Job) -> int:
 
 @dataclass
 class StrokeEnds:
-    """Per stroke, in its own direction: the envelope's spray time, and at its first and last point
-    the fastest speed, unit tangent, standoff and standoff slope dz/ds."""
+    """Per stroke, in its own direction: the fewest seconds spraying it takes, and at its first and
+    last point the envelope's fastest speed, unit tangent, standoff and standoff slope dz/ds."""
 
     time: np.ndarray
     speed: np.ndarray     # (N, 2)
@@ -53,20 +55,33 @@ class StrokeEnds:
 def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
     n = len(job.strokes)
     out = StrokeEnds(np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)))
+    ways, caps, owner = [], [], []
     for i, s in enumerate(job.strokes):
+        # Spraying: the pieces the time pass flies, each at its fastest (path_speed_bounds), at rest
+        # at a cusp; a dot is its dwell.
+        for item in stroke_pieces(i, *stroke_points(s, False, cfg.grid_m), cfg.standoff, cfg.paint_speed,
+                                  cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m):
+            if isinstance(item, Dwell):
+                out.time[i] += item.duration
+            else:
+                ways.append(item.way)
+                caps.append((np.inf if item.free_start else 0.0, np.inf if item.free_end else 0.0))
+                owner.append(i)
         way, speed = stroke_envelope(s, cfg)
         out.standoff[i] = way[0, 2], way[-1, 2]
         seg = np.linalg.norm(np.diff(way[:, :2], axis=0), axis=1)
         moving = np.flatnonzero(seg > 1e-12)
-        if len(moving) == 0:          # a dot: the dwell that lays the film on its spot
-            out.time[i] = cfg.film_um * 1e-6 * np.pi * (float(np.max(s.widths)) / 2) ** 2 / (cfg.flow_ml_s * 1e-6)
+        if len(moving) == 0:
             continue
-        out.time[i] = envelope_time(way[:, :2], speed)
         out.speed[i] = speed[0], speed[-1]
         a, b = moving[0], moving[-1]
         out.tangent[i, 0] = (way[a + 1, :2] - way[a, :2]) / seg[a]
         out.tangent[i, 1] = (way[b + 1, :2] - way[b, :2]) / seg[b]
         out.slope[i] = (way[a + 1, 2] - way[a, 2]) / seg[a], (way[b + 1, 2] - way[b, 2]) / seg[b]
+    if ways:
+        caps = np.array(caps)
+        times = pieces_time_bounds(ways, cfg.max_velocity, cfg.max_acceleration, caps[:, 0], caps[:, 1])
+        out.time += np.bincount(np.array(owner), weights=times, minlength=n)
     return out
 
 

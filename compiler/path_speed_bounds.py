@@ -1,0 +1,234 @@
+"""The fastest any motion can spray a stroke's pieces: the paint term of the duration's lower bound.
+
+On a piece's path q(s) (the C² cubic spline the time pass flies, ``toppra_timing.NozzlePath``),
+every motion has, with x = ṡ² and u = s̈, per canvas axis k
+    |q'_k·u + q''_k·x| ≤ a_k,     |q'_k|·√x ≤ v_k,     |q'|·√x ≤ v_paint,
+so the acceleration along the path and the acceleration the bend needs share one box (the speed
+envelope of ``speed_envelopes`` lets each use the whole box: ~11 % optimistic on curly strokes).
+An upper bound X(s) on every real x(s) comes from a forward and a backward sweep. Each knot
+interval of the spline is cut into SUBSTEPS steps; at the sample points X is capped by the velocity,
+paint-speed and bend limits (the last exact: some u exists iff |q'_x·q''_y − q'_y·q''_x|·x ≤
+a_x·|q'_y| + a_y·|q'_x|); over a step X grows by at most 2·Δ·Û, Û the largest u the step allows.
+Rigour: on a knot interval the spline's q'' is linear and q' quadratic, so their exact ranges over
+a step are known; Û is taken over those ranges and over a band of x that provably holds the
+comparison ODE X' = 2·U(s, X) through the step (|U| ≤ G there, band = 2·Δ·G). By the comparison
+principle every real profile stays under X; the time is at least ∫ ds / √min(forward line,
+backward line) over each step, integrated over chords (which lie above the lines clamped at 0).
+All pieces are swept at once, padded to the longest.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .toppra_timing import NozzlePath, path_coordinate
+
+SUBSTEPS = 4          # sweep steps per knot interval of the spline
+FLOOR = 1e-12         # (m/s)² below which a bound on ṡ² counts as this (it only shortens the bound)
+
+
+@dataclass
+class PieceSteps:
+    """One piece's sample points as the sweeps see them: the ṡ² limit at each point (N); per step
+    its length, a limit on ṡ² all along it (the velocity and paint-speed bounds at the least |q'|
+    there), and the ranges of q' and q'' (x, y) over it ((N − 1) and (N − 1, 2)); |q'| at both ends
+    (canvas speed = |q'|·ṡ)."""
+
+    limit: np.ndarray
+    length: np.ndarray
+    step_limit: np.ndarray
+    p_lo: np.ndarray
+    p_hi: np.ndarray
+    c_lo: np.ndarray
+    c_hi: np.ndarray
+    end_norms: np.ndarray
+
+    def reversed(self) -> "PieceSteps":
+        """The piece flown backwards (s ↦ S − s: q' changes sign, q'' does not)."""
+        return PieceSteps(self.limit[::-1], self.length[::-1], self.step_limit[::-1], -self.p_hi[::-1],
+                          -self.p_lo[::-1], self.c_lo[::-1], self.c_hi[::-1], self.end_norms[::-1])
+
+
+def piece_steps(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> PieceSteps:
+    """Sample points and step ranges of the piece with waypoints ``way`` (x, y, z, τ)."""
+    ss = path_coordinate(way)
+    path = NozzlePath(ss, way)
+    m = len(ss) - 1
+    s = np.r_[(ss[:-1, None] + np.diff(ss)[:, None] * (np.arange(SUBSTEPS) / SUBSTEPS)[None, :]).ravel(), ss[-1]]
+    q1, q2 = path.xy(s, 1), path.xy(s, 2)
+    length = np.diff(s)
+    q3 = path.xy(0.5 * (s[1:] + s[:-1]), 3)                           # constant on each knot interval
+    lo, hi = np.minimum(q1[:-1], q1[1:]), np.maximum(q1[:-1], q1[1:])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        turn = -q2[:-1] / q3                                             # where q''_k = 0: q'_k's extreme
+        inside = (turn > 0) & (turn < length[:, None])
+        vertex = q1[:-1] - 0.5 * q2[:-1] ** 2 / q3
+    p_lo, p_hi = np.where(inside, np.minimum(lo, vertex), lo), np.where(inside, np.maximum(hi, vertex), hi)
+    # Limits at the points; a knot takes the tighter of the two intervals meeting there.
+    point = np.arange(len(s))
+    starting, ending = np.minimum(point // SUBSTEPS, m - 1), np.maximum(point - 1, 0) // SUBSTEPS
+    chord = np.linalg.norm(np.diff(way[:, :2], axis=0), axis=1)
+    pace = np.diff(way[:, 3]) / np.maximum(chord, 1e-300)              # 1 / paint speed
+    dz = np.abs(np.diff(way[:, 2])) / np.maximum(np.diff(ss), 1e-300)
+    pace_pt, dz_pt = np.maximum(pace[starting], pace[ending]), np.maximum(dz[starting], dz[ending])
+    norm = np.linalg.norm(q1, axis=1)
+    bend = np.abs(q1[:, 0] * q2[:, 1] - q1[:, 1] * q2[:, 0])
+    room = amax[0] * np.abs(q1[:, 1]) + amax[1] * np.abs(q1[:, 0])
+    with np.errstate(divide="ignore"):
+        limit = np.min(np.column_stack([
+            1 / (pace_pt * norm) ** 2, (vmax[0] / np.abs(q1[:, 0])) ** 2, (vmax[1] / np.abs(q1[:, 1])) ** 2,
+            (vmax[2] / dz_pt) ** 2, room / bend]), axis=1)
+    least = np.where(p_lo > 0, p_lo, np.where(p_hi < 0, -p_hi, 0.0))          # least |q'_k| on a step
+    step = np.arange(len(length)) // SUBSTEPS
+    with np.errstate(divide="ignore"):
+        step_limit = np.min(np.column_stack([
+            1 / (pace[step] ** 2 * (least ** 2).sum(axis=1)), (vmax[0] / least[:, 0]) ** 2,
+            (vmax[1] / least[:, 1]) ** 2, (vmax[2] / dz[step]) ** 2]), axis=1)
+    return PieceSteps(limit, length, step_limit, p_lo, p_hi, np.minimum(q2[:-1], q2[1:]),
+                      np.maximum(q2[:-1], q2[1:]), norm[[0, -1]])
+
+
+@dataclass
+class Stack:
+    """Many pieces' steps padded to one length (padding: steps of length 0, limits +inf)."""
+
+    limit: np.ndarray    # (P, N)
+    length: np.ndarray   # (P, N − 1)
+    step_limit: np.ndarray
+    p_lo: np.ndarray     # (P, N − 1, 2), and alike
+    p_hi: np.ndarray
+    c_lo: np.ndarray
+    c_hi: np.ndarray
+    points: np.ndarray   # (P,) real sample points per piece
+
+
+def stack(pieces: list[PieceSteps]) -> Stack:
+    """Pad pieces given longest first (so the pieces still going at any step are a leading block)."""
+    n = len(pieces[0].limit)
+    points = np.array([len(p.limit) for p in pieces])
+    if np.any(np.diff(points) > 0):
+        raise ValueError("pieces must come longest first")
+
+    def pad(name, width, fill):
+        arrays = [getattr(p, name) for p in pieces]
+        out = np.full((len(arrays), width) + arrays[0].shape[1:], fill, dtype=float)
+        for i, a in enumerate(arrays):
+            out[i, :len(a)] = a
+        return out
+
+    return Stack(pad("limit", n, np.inf), pad("length", n - 1, 0.0), pad("step_limit", n - 1, np.inf),
+                 pad("p_lo", n - 1, 1.0),
+                 pad("p_hi", n - 1, 1.0), pad("c_lo", n - 1, 0.0), pad("c_hi", n - 1, 0.0), points)
+
+
+def largest_acceleration(st: Stack, rows: int, j: int, x: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    """Û: the slope of a line V = x + 2·Û·σ over step j of the first ``rows`` pieces that no real profile with
+    ṡ² ≤ ``x`` at the step's start can cross — V' ≥ 2·U(s, V) all along it, so the comparison
+    principle keeps X ≤ V (+inf where no axis gives such a line).
+
+    Per axis, u ≤ (a − c·y) / p with c the least q''_k and p = |q'_k| (c = −(largest q''_k) where
+    q'_k < 0), maximised over the step's ranges: the numerator over c, the divisor over p (its least
+    value for a positive numerator, its largest for a negative one). Along V, y runs from x to
+    x + 2·ℓ·Û, so Û solves one linear equation: where c ≥ 0 the numerator peaks at V's lower end."""
+    a = amax[:2]
+    p_lo, p_hi, c_lo, c_hi = st.p_lo[:rows, j], st.p_hi[:rows, j], st.c_lo[:rows, j], st.c_hi[:rows, j]
+    length = st.length[:rows, j][:, None]
+    pos, neg = p_lo > 0, p_hi < 0
+    c = np.where(pos, c_lo, -c_hi)
+    p_small = np.where(pos, p_lo, np.where(neg, -p_hi, 1.0))
+    p_large = np.where(pos, p_hi, np.where(neg, -p_lo, 1.0))
+    y = x[:, None]
+    num = a - c * y
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slowing = num / (p_large + 2 * length * c)                  # c ≥ 0 and a negative numerator
+        falls_to_rest = y + 2 * length * slowing < 0                # V would reach ṡ² = 0: rise instead
+        bent = np.where(num >= 0, num / p_small, np.where(falls_to_rest, a / p_small, slowing))
+        growing = np.where(p_small + 2 * length * c > 0, num / (p_small + 2 * length * c), np.inf)
+    bound = np.where(c >= 0, bent, growing)
+    return np.min(np.where(pos | neg, bound, np.inf), axis=1)
+
+
+def sweep(st: Stack, start: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward sweep of every piece from ṡ² ≤ ``start``: the bound at each sample point (P, N) and
+    the slope Û of each step's line (P, N − 1); padding keeps the last value."""
+    n = st.limit.shape[1]
+    x = np.empty((len(st.points), n))
+    slope = np.zeros((len(st.points), n - 1))
+    x[:, 0] = np.minimum(start, st.limit[:, 0])
+    for j in range(n - 1):
+        rows = int(np.count_nonzero(st.points > j + 1))        # pieces with a step j (a leading block)
+        x[rows:, j + 1] = x[rows:, j]
+        u = largest_acceleration(st, rows, j, x[:rows, j], amax)
+        slope[:rows, j] = u
+        with np.errstate(invalid="ignore"):
+            grown = np.where(np.isfinite(u), np.maximum(x[:rows, j] + 2 * st.length[:rows, j] * u, 0.0), np.inf)
+        x[:rows, j + 1] = np.minimum(st.limit[:rows, j + 1], grown)
+    return x, slope
+
+
+def chord_time(length, g0, g1) -> np.ndarray:
+    """Time over a stretch where ṡ² lies under the chord from g0 to g1 (each clamped up to FLOOR:
+    the chord lies above a line clamped at 0, which is convex)."""
+    return 2 * length / (np.sqrt(np.maximum(g0, FLOOR)) + np.sqrt(np.maximum(g1, FLOOR)))
+
+
+def capped_line_time(length, g0, g1, cap) -> np.ndarray:
+    """Time over a stretch where ṡ² is under min(the line from g0 to g1, cap): the line's part
+    under the cap, and the rest at the cap."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = np.clip(np.where(g1 != g0, (cap - g0) / (g1 - g0), 0.0), 0.0, 1.0) * length   # where it meets the cap
+    rises = g1 > g0
+    under = np.where(rises, at, length - at)                      # length of the part under the cap
+    under = np.where((g0 <= cap) & (g1 <= cap), length, np.where((g0 >= cap) & (g1 >= cap), 0.0, under))
+    low_end = np.where(rises, g0, g1)
+    return chord_time(under, low_end, np.minimum(np.maximum(g0, g1), cap)) + (length - under) / np.sqrt(
+        np.maximum(cap, FLOOR))
+
+
+def step_times(length, f0, fu, b1, bu, cap) -> np.ndarray:
+    """Per step, ∫ ds / √min(F, B, cap): F = f0 + 2·fu·σ the forward line from the step's start,
+    B = b1 + 2·bu·(ℓ − σ) the backward line from its end (an infinite slope: no line)."""
+    big = 1e30
+    cap = np.minimum(cap, big)
+    f0, fu = np.where(np.isfinite(fu), f0, big), np.where(np.isfinite(fu), fu, 0.0)
+    b1, bu = np.where(np.isfinite(bu), b1, big), np.where(np.isfinite(bu), bu, 0.0)
+    # F − B = d0 + rate·σ changes sign at most once.
+    d0, rate = f0 - b1 - 2 * bu * length, 2 * (fu + bu)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = -d0 / rate
+    cross = np.clip(np.where((rate != 0) & (at >= 0), at, np.inf), 0.0, length)
+    f_first = d0 <= 0                                 # F is the lower line at σ = 0
+    f = lambda sig: f0 + 2 * fu * sig                 # noqa: E731
+    b = lambda sig: b1 + 2 * bu * (length - sig)      # noqa: E731
+    first = np.where(f_first, capped_line_time(cross, f(0.0), f(cross), cap),
+                     capped_line_time(cross, b(0.0), b(cross), cap))
+    rest = np.where(f_first, capped_line_time(length - cross, b(cross), b(length), cap),
+                    capped_line_time(length - cross, f(cross), f(length), cap))
+    return first + rest
+
+
+def pieces_time_bounds(ways: list[np.ndarray], vmax, amax, start_speed, end_speed) -> np.ndarray:
+    """Fewest seconds any motion can spray each piece (waypoints x, y, z, τ), entering it no faster
+    than ``start_speed`` and leaving no faster than ``end_speed`` (canvas m/s per piece; inf:
+    free)."""
+    if not ways:
+        return np.zeros(0)
+    vmax, amax = np.asarray(vmax, dtype=float), np.asarray(amax, dtype=float)
+    order = np.argsort([-len(w) for w in ways], kind="stable")
+    steps = [piece_steps(ways[i], vmax, amax) for i in order]
+    ahead, behind = stack(steps), stack([p.reversed() for p in steps])
+    norms = np.array([p.end_norms for p in steps])
+    start = np.broadcast_to(np.asarray(start_speed, dtype=float), len(ways))[order]
+    end = np.broadcast_to(np.asarray(end_speed, dtype=float), len(ways))[order]
+    fx, fu = sweep(ahead, (start / norms[:, 0]) ** 2, amax)
+    bx, bu = sweep(behind, (end / norms[:, 1]) ** 2, amax)
+    # The backward sweep in forward order: point j is its point n − 1 − j, step j its step n − 2 − j.
+    n = ahead.points[:, None]
+    j = np.arange(ahead.limit.shape[1])[None, :]
+    bx_f = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1)
+    bu_f = np.take_along_axis(bu, np.clip(n - 2 - j[:, :-1], 0, None), axis=1)
+    times = step_times(ahead.length, fx[:, :-1], fu, bx_f[:, 1:], bu_f, ahead.step_limit).sum(axis=1)
+    out = np.empty(len(ways))
+    out[order] = times
+    return out

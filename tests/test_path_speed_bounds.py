@@ -1,0 +1,78 @@
+"""The paint term of the duration's lower bound: never above what a real motion takes, and close."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from saypaint.compiler import toppra_timing
+from saypaint.compiler.nozzle_paths import Piece, stroke_pieces, stroke_waypoints
+from saypaint.compiler.path_speed_bounds import pieces_time_bounds
+from saypaint.compiler.time_pass import TimeConfig, stroke_points
+from saypaint.ir import Stroke
+
+CFG = TimeConfig()
+
+
+def straight(length: float, width: float) -> np.ndarray:
+    pts = np.array([[0.1, 0.3], [0.1 + length, 0.3]])
+    return stroke_waypoints(pts, np.full(2, width), CFG.standoff, CFG.paint_speed, CFG.grid_m)
+
+
+def test_a_straight_piece_takes_exactly_its_trapezoid():
+    """Straight along x from rest to rest: accelerate at a_x to min(v_paint, v_x), cruise, brake."""
+    for length, width in ((0.2, 0.02), (0.2, 0.05), (0.01, 0.05)):
+        v = min(float(CFG.paint_speed(width)), CFG.max_velocity[0])
+        a = CFG.max_acceleration[0]
+        exact = length / v + v / a if length >= v * v / a else 2 * np.sqrt(length / a)
+        got = pieces_time_bounds([straight(length, width)], CFG.max_velocity, CFG.max_acceleration, [0.0], [0.0])
+        assert got[0] == pytest.approx(exact, rel=2e-3)
+        free = pieces_time_bounds([straight(length, width)], CFG.max_velocity, CFG.max_acceleration,
+                                  [np.inf], [np.inf])
+        assert free[0] == pytest.approx(length / v, rel=2e-3)
+
+
+def _fine_toppra(piece: Piece) -> float:
+    """TOPPRA at the full bounds on a 0.2 mm grid: as near the true fastest motion as it gets."""
+    ss = toppra_timing.path_coordinate(piece.way)
+    path = toppra_timing.NozzlePath(ss, piece.way)
+    grid = np.linspace(0, ss[-1], int(ss[-1] / 0.0002) + 2)
+    sd = toppra_timing.fastest_speeds(path, grid, CFG.max_velocity, CFG.max_acceleration,
+                                      piece.free_start, piece.free_end)
+    return toppra_timing.ConstantAcceleration(path, grid, sd).duration
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000))
+def test_no_motion_beats_the_bound_and_the_best_comes_close(seed):
+    """Curly strokes: TOPPRA at the full bounds on a fine grid (where it is all but exact) never
+    takes less than the bound, and takes at most 12 % more in all."""
+    rng = np.random.default_rng(seed)
+    pieces = []
+    for i in range(4):
+        pts = 0.5 + np.cumsum(rng.uniform(-0.05, 0.05, (4, 2)), 0)
+        s = Stroke(points=pts, widths=np.full(4, rng.uniform(0.01, 0.05)), kind="bezier", color=(0, 0, 0))
+        pieces += stroke_pieces(i, *stroke_points(s, bool(i % 2), CFG.grid_m), CFG.standoff, CFG.paint_speed,
+                                CFG.film_um * 1e-6, CFG.flow_ml_s * 1e-6, CFG.grid_m)
+    pieces = [p for p in pieces if isinstance(p, Piece)]
+    caps = np.array([(np.inf if p.free_start else 0.0, np.inf if p.free_end else 0.0) for p in pieces])
+    bound = pieces_time_bounds([p.way for p in pieces], CFG.max_velocity, CFG.max_acceleration, caps[:, 0], caps[:, 1])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(toppra_timing, "VELOCITY_MARGIN", 1.0)
+        mp.setattr(toppra_timing, "ACCELERATION_MARGIN", 1.0)
+        mp.setattr(toppra_timing, "_CONSTRAINTS", {})
+        best = np.array([_fine_toppra(p) for p in pieces])
+    assert np.all(bound <= best * (1 + 1e-6))
+    assert bound.sum() >= best.sum() / 1.12
+
+
+def test_slower_ends_take_longer():
+    """Capping the entry and exit speed (as a can change's stop does) only adds time, and from rest
+    a 20 cm straight takes the braking distance's extra v/a at each end."""
+    way = straight(0.2, 0.05)
+    caps = np.array([np.inf, 0.2, 0.1, 0.0])      # the paint speed is 0.25 m/s
+    got = pieces_time_bounds([way] * 4, CFG.max_velocity, CFG.max_acceleration, caps, caps)
+    assert np.all(np.diff(got) > 0)
+    v, a = float(CFG.paint_speed(0.05)), CFG.max_acceleration[0]
+    assert got[-1] - got[0] == pytest.approx(v / a, rel=5e-3)

@@ -2,14 +2,17 @@
 
 The bound holds for any motion that obeys the time pass's model (the same centreline points,
 standoffs and bounds, at full rather than margined acceleration), so duration / bound says how much
-the timing and the can changes leave on the table. Its three terms:
+the timing and the can changes leave on the table. Its terms:
 * paint: each stroke's pieces (cut at its cusps, where the time pass stops) as fast as the paint
   speed Q / (h·w), the axis velocity bounds and the acceleration box allow — the box shared between
   speeding up along the path and bending round it (``path_speed_bounds``); a dot is its dwell;
-* travel: between consecutive strokes the slowest axis — x and y cover their distance leaving and
-  arriving no faster than the strokes' speed envelopes allow at their ends (``speed_envelopes``);
-  z rises to the safe standoff (``retract_m``
-  above the higher standoff), stands still at the top, and comes back down;
+* travel: between consecutive strokes the slowest axis — x and y a double integrator between the
+  velocities the strokes are left and entered with, no faster than their speed envelopes allow
+  (``speed_envelopes``); z rises to the safe standoff (``retract_m`` above the higher standoff),
+  stands still at the top, and comes back down;
+  paint and travel are minimised together: every stroke's entry and exit speed is chosen from
+  SPEED_CELLS cells by dynamic programming (ending slower shortens a U-turn but costs braking
+  while spraying);
 * can changes: the fewest any order that keeps the picture needs (``change_bound``) × can_change_s.
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
 distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
@@ -28,7 +31,7 @@ from .change_bound import fewest_changes
 from .plan_metrics import sequence_ends, stroke_paints
 from .nozzle_paths import Dwell, stroke_pieces, stroke_waypoints
 from .path_speed_bounds import pieces_time_bounds
-from .speed_envelopes import apex_time, axis_travel_time, speed_envelope
+from .speed_envelopes import axis_gap_time, speed_envelope
 from .time_pass import TimeConfig, stroke_points
 
 
@@ -40,32 +43,40 @@ def fewest_paint_changes(job: Job) -> int:
     return fewest_changes(prec.lists(0), stroke_paints(job.strokes))
 
 
+SPEED_CELLS = 4   # a stroke's entry and exit speed, 0 to its envelope's, is split into this many cells
+
+
 @dataclass
 class StrokeEnds:
-    """Per stroke, in its own direction: the fewest seconds spraying it takes, and at its first and
-    last point the envelope's fastest speed, unit tangent, standoff and standoff slope dz/ds."""
+    """Per stroke, in its own direction: at its first and last point the envelope's fastest speed,
+    unit tangent, standoff and standoff slope dz/ds; and ``table[i, a, b]``, the fewest seconds
+    spraying it takes when entered no faster than the top of speed cell a and left no faster
+    than the top of cell b (cell c: c/SPEED_CELLS to (c + 1)/SPEED_CELLS of the envelope's speed)."""
 
-    time: np.ndarray
     speed: np.ndarray     # (N, 2)
     tangent: np.ndarray   # (N, 2, 2)
     standoff: np.ndarray  # (N, 2)
     slope: np.ndarray     # (N, 2)
+    table: np.ndarray     # (N, SPEED_CELLS, SPEED_CELLS)
+
+
+def speed_levels() -> np.ndarray:
+    return np.linspace(0.0, 1.0, SPEED_CELLS + 1)
 
 
 def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
-    n = len(job.strokes)
-    out = StrokeEnds(np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)))
-    ways, caps, owner = [], [], []
+    n, cells = len(job.strokes), SPEED_CELLS
+    out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
+                     np.zeros((n, cells, cells)))
+    pieces, owner = [], []
     for i, s in enumerate(job.strokes):
-        # Spraying: the pieces the time pass flies, each at its fastest (path_speed_bounds), at rest
-        # at a cusp; a dot is its dwell.
+        # Spraying: the pieces the time pass flies (path_speed_bounds), at rest at a cusp; a dot is its dwell.
         for item in stroke_pieces(i, *stroke_points(s, False, cfg.grid_m), cfg.standoff, cfg.paint_speed,
                                   cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m):
             if isinstance(item, Dwell):
-                out.time[i] += item.duration
+                out.table[i] += item.duration
             else:
-                ways.append(item.way)
-                caps.append((np.inf if item.free_start else 0.0, np.inf if item.free_end else 0.0))
+                pieces.append(item)
                 owner.append(i)
         way, speed = stroke_envelope(s, cfg)
         out.standoff[i] = way[0, 2], way[-1, 2]
@@ -78,10 +89,18 @@ def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
         out.tangent[i, 0] = (way[a + 1, :2] - way[a, :2]) / seg[a]
         out.tangent[i, 1] = (way[b + 1, :2] - way[b, :2]) / seg[b]
         out.slope[i] = (way[a + 1, 2] - way[a, 2]) / seg[a], (way[b + 1, 2] - way[b, 2]) / seg[b]
-    if ways:
-        caps = np.array(caps)
-        times = pieces_time_bounds(ways, cfg.max_velocity, cfg.max_acceleration, caps[:, 0], caps[:, 1])
-        out.time += np.bincount(np.array(owner), weights=times, minlength=n)
+    tops = speed_levels()[1:]
+    for free_start in (False, True):           # a cusp end is at rest: one speed, not a cell each
+        for free_end in (False, True):
+            group = [k for k, p in enumerate(pieces) if (p.free_start, p.free_end) == (free_start, free_end)]
+            if not group:
+                continue
+            who = np.array([owner[k] for k in group])
+            start = tops * out.speed[who, :1] if free_start else np.zeros((len(group), 1))
+            end = tops * out.speed[who, 1:] if free_end else np.zeros((len(group), 1))
+            times = pieces_time_bounds([pieces[k].way for k in group], cfg.max_velocity, cfg.max_acceleration,
+                                       start, end)
+            np.add.at(out.table, who, times)      # (cells or 1) × (cells or 1), broadcast
     return out
 
 
@@ -98,11 +117,13 @@ def stroke_envelope(stroke, cfg: TimeConfig) -> tuple[np.ndarray, np.ndarray]:
     return way, speed_envelope(way, v_pt, np.array(cfg.max_velocity[:2]), np.array(cfg.max_acceleration[:2]))
 
 
-def travel_bound_s(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> float:
-    """Σ over the plan's gaps of the slowest axis's fewest seconds (see the module docstring)."""
+def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
+    """(gaps, cells, cells): per gap of the plan, the fewest seconds travelling it takes when the
+    stroke before is left in speed cell a and the next entered in cell b — the slowest axis, x and
+    y a double integrator between the end velocities (a component heading away first stops:
+    ``axis_gap_time``), z rising to the safe standoff (``retract_m`` above the higher standoff),
+    standing still at the top, and coming back down."""
     order, rev = job.plan.order, job.plan.reverse
-    if len(order) < 2:
-        return 0.0
     vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     start, end = sequence_ends(job.strokes, order, rev)
     out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from
@@ -113,18 +134,64 @@ def travel_bound_s(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> float:
     t_out = ends.tangent[a, out_end[:-1]] * sign[:-1, None]
     t_in = ends.tangent[b, in_end[1:]] * sign[1:, None]
     gap = start[1:] - end[:-1]
-    times = []
-    for k in range(2):
-        toward = np.sign(gap[:, k])
-        leave = np.maximum(t_out[:, k] * toward, 0.0) * v_out
-        arrive = np.maximum(t_in[:, k] * toward, 0.0) * v_in
-        times.append(axis_travel_time(np.abs(gap[:, k]), leave, arrive, vmax[k], amax[k]))
     z_out, z_in = ends.standoff[a, out_end[:-1]], ends.standoff[b, in_end[1:]]
     safe = np.maximum(z_out, z_in) + cfg.retract_m
-    rising = np.maximum(ends.slope[a, out_end[:-1]] * sign[:-1], 0.0) * v_out     # dz/dt leaving, upwards
-    falling = np.maximum(-ends.slope[b, in_end[1:]] * sign[1:], 0.0) * v_in       # dz/dt arriving, downwards
-    times.append(apex_time(safe - z_out, rising, vmax[2], amax[2]) + apex_time(safe - z_in, falling, vmax[2], amax[2]))
-    return float(np.max(times, axis=0).sum())
+    rising = ends.slope[a, out_end[:-1]] * sign[:-1] * v_out       # dz/dt leaving at full speed, upwards
+    falling = -ends.slope[b, in_end[1:]] * sign[1:] * v_in         # dz/dt arriving at full speed, downwards
+    levels = speed_levels()
+
+    def most(rate, cell):
+        """The most a velocity component ``rate`` (at full speed) can be with speed in ``cell``."""
+        return np.where(rate >= 0, rate * levels[cell + 1], rate * levels[cell])
+
+    out = np.empty((len(gap), SPEED_CELLS, SPEED_CELLS))
+    for ca in range(SPEED_CELLS):
+        for cb in range(SPEED_CELLS):
+            times = []
+            for k in range(2):
+                d = gap[:, k]
+                ways = []
+                for toward in (np.where(d < 0, -1.0, 1.0), np.where(d < 0, 1.0, -1.0)):
+                    ways.append(axis_gap_time(np.abs(d), most(t_out[:, k] * toward * v_out, ca),
+                                              most(t_in[:, k] * toward * v_in, cb), vmax[k], amax[k]))
+                times.append(np.where(d == 0, np.minimum(*ways), ways[0]))   # at d = 0 either way is towards
+            times.append(axis_gap_time(safe - z_out, most(rising, ca), np.zeros(len(gap)), vmax[2], amax[2])
+                         + axis_gap_time(safe - z_in, most(falling, cb), np.zeros(len(gap)), vmax[2], amax[2]))
+            out[:, ca, cb] = np.max(times, axis=0)
+    return out
+
+
+def motion_bound(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> tuple[float, float]:
+    """Fewest seconds spraying and travelling the plan can take together, split into its two parts:
+    each stroke's speed cells at both ends chosen jointly (leaving a stroke slowly saves a U-turn's
+    time but costs braking while spraying) by dynamic programming over the plan."""
+    order, rev = job.plan.order, job.plan.reverse
+    if len(order) == 0:
+        return 0.0, 0.0
+    strokes = ends.table[order]
+    strokes[rev] = np.transpose(strokes[rev], (0, 2, 1))             # (entry cell, exit cell) when painted
+    gaps = gap_tables(job, cfg, ends) if len(order) > 1 else np.zeros((0, SPEED_CELLS, SPEED_CELLS))
+    best = strokes[0].min(axis=0)                                   # by the exit cell of the stroke so far
+    came = []
+    for k in range(1, len(order)):
+        via = best[:, None] + gaps[k - 1]                          # (exit cell before, entry cell)
+        entry_from = via.argmin(axis=0)
+        total = via.min(axis=0)[:, None] + strokes[k]              # (entry cell, exit cell)
+        exit_entry = total.argmin(axis=0)
+        came.append((entry_from, exit_entry))
+        best = total.min(axis=0)
+    # Walk back to split the minimum into its spraying and travelling parts.
+    exit_cell = int(best.argmin())
+    paint = travel = 0.0
+    for k in range(len(order) - 1, 0, -1):
+        entry_from, exit_entry = came[k - 1]
+        entry = int(exit_entry[exit_cell])
+        before = int(entry_from[entry])
+        paint += float(strokes[k, entry, exit_cell])
+        travel += float(gaps[k - 1, before, entry])
+        exit_cell = before
+    paint += float(strokes[0, :, exit_cell].min())
+    return paint, travel
 
 
 def plain_bound_s(job: Job, cfg: TimeConfig, changes: int) -> float:
@@ -164,8 +231,7 @@ def time_figures(job: Job) -> dict:
     if job.plan is not None and any(r.name == "time" for r in job.provenance.passes):
         cfg = config_from_provenance(job, "time", TimeConfig)
         fewest = fewest_paint_changes(job)
-        ends = stroke_ends(job, cfg)
-        paint, travel = float(ends.time.sum()), travel_bound_s(job, cfg, ends)
+        paint, travel = motion_bound(job, cfg, stroke_ends(job, cfg))
         bound = paint + travel + fewest * cfg.can_change_s
         out["can_change_time_s"] = changes * cfg.can_change_s
         out["fewest_paint_changes"] = fewest

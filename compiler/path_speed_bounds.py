@@ -118,13 +118,13 @@ def stack(pieces: list[PieceSteps]) -> Stack:
         return out
 
     return Stack(pad("limit", n, np.inf), pad("length", n - 1, 0.0), pad("step_limit", n - 1, np.inf),
-                 pad("p_lo", n - 1, 1.0),
-                 pad("p_hi", n - 1, 1.0), pad("c_lo", n - 1, 0.0), pad("c_hi", n - 1, 0.0), points)
+                 pad("p_lo", n - 1, 1.0), pad("p_hi", n - 1, 1.0), pad("c_lo", n - 1, 0.0), pad("c_hi", n - 1, 0.0),
+                 points)
 
 
-def largest_acceleration(st: Stack, rows: int, j: int, x: np.ndarray, amax: np.ndarray) -> np.ndarray:
-    """Û: the slope of a line V = x + 2·Û·σ over step j of the first ``rows`` pieces that no real profile with
-    ṡ² ≤ ``x`` at the step's start can cross — V' ≥ 2·U(s, V) all along it, so the comparison
+def largest_acceleration(st: Stack, rows: np.ndarray, j: int, x: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    """Û: the slope of a line V = x + 2·Û·σ over step j of pieces ``rows`` that no real profile
+    with ṡ² ≤ ``x`` at the step's start can cross — V' ≥ 2·U(s, V) all along it, so the comparison
     principle keeps X ≤ V (+inf where no axis gives such a line).
 
     Per axis, u ≤ (a − c·y) / p with c the least q''_k and p = |q'_k| (c = −(largest q''_k) where
@@ -132,8 +132,8 @@ def largest_acceleration(st: Stack, rows: int, j: int, x: np.ndarray, amax: np.n
     value for a positive numerator, its largest for a negative one). Along V, y runs from x to
     x + 2·ℓ·Û, so Û solves one linear equation: where c ≥ 0 the numerator peaks at V's lower end."""
     a = amax[:2]
-    p_lo, p_hi, c_lo, c_hi = st.p_lo[:rows, j], st.p_hi[:rows, j], st.c_lo[:rows, j], st.c_hi[:rows, j]
-    length = st.length[:rows, j][:, None]
+    p_lo, p_hi, c_lo, c_hi = st.p_lo[rows, j], st.p_hi[rows, j], st.c_lo[rows, j], st.c_hi[rows, j]
+    length = st.length[rows, j][:, None]
     pos, neg = p_lo > 0, p_hi < 0
     c = np.where(pos, c_lo, -c_hi)
     p_small = np.where(pos, p_lo, np.where(neg, -p_hi, 1.0))
@@ -149,21 +149,22 @@ def largest_acceleration(st: Stack, rows: int, j: int, x: np.ndarray, amax: np.n
     return np.min(np.where(pos | neg, bound, np.inf), axis=1)
 
 
-def sweep(st: Stack, start: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Forward sweep of every piece from ṡ² ≤ ``start``: the bound at each sample point (P, N) and
-    the slope Û of each step's line (P, N − 1); padding keeps the last value."""
+def sweep(st: Stack, rows: np.ndarray, start: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward sweeps of pieces ``rows`` (longest first) from ṡ² ≤ ``start``: the bound at each
+    sample point (R, N) and the slope Û of each step's line (R, N − 1); padding keeps the last value."""
     n = st.limit.shape[1]
-    x = np.empty((len(st.points), n))
-    slope = np.zeros((len(st.points), n - 1))
-    x[:, 0] = np.minimum(start, st.limit[:, 0])
+    x = np.empty((len(rows), n))
+    slope = np.zeros((len(rows), n - 1))
+    x[:, 0] = np.minimum(start, st.limit[rows, 0])
+    points = st.points[rows]
     for j in range(n - 1):
-        rows = int(np.count_nonzero(st.points > j + 1))        # pieces with a step j (a leading block)
-        x[rows:, j + 1] = x[rows:, j]
-        u = largest_acceleration(st, rows, j, x[:rows, j], amax)
-        slope[:rows, j] = u
+        k = int(np.count_nonzero(points > j + 1))              # rows with a step j: a leading block
+        x[k:, j + 1] = x[k:, j]
+        u = largest_acceleration(st, rows[:k], j, x[:k, j], amax)
+        slope[:k, j] = u
         with np.errstate(invalid="ignore"):
-            grown = np.where(np.isfinite(u), np.maximum(x[:rows, j] + 2 * st.length[:rows, j] * u, 0.0), np.inf)
-        x[:rows, j + 1] = np.minimum(st.limit[:rows, j + 1], grown)
+            grown = np.where(np.isfinite(u), np.maximum(x[:k, j] + 2 * st.length[rows[:k], j] * u, 0.0), np.inf)
+        x[:k, j + 1] = np.minimum(st.limit[rows[:k], j + 1], grown)
     return x, slope
 
 
@@ -208,27 +209,44 @@ def step_times(length, f0, fu, b1, bu, cap) -> np.ndarray:
     return first + rest
 
 
+CHUNK = 1 << 20       # (entry, exit) pairs × steps integrated at once
+
+
 def pieces_time_bounds(ways: list[np.ndarray], vmax, amax, start_speed, end_speed) -> np.ndarray:
     """Fewest seconds any motion can spray each piece (waypoints x, y, z, τ), entering it no faster
-    than ``start_speed`` and leaving no faster than ``end_speed`` (canvas m/s per piece; inf:
-    free)."""
+    than each of ``start_speed`` and leaving no faster than each of ``end_speed`` (canvas m/s,
+    (P,) or (P, K) per piece; inf: free): (P,) or (P, K_start, K_end) seconds."""
+    start = np.asarray(start_speed, dtype=float)
+    end = np.asarray(end_speed, dtype=float)
+    single = start.ndim == 1
+    start, end = start.reshape(len(ways), -1), end.reshape(len(ways), -1)
     if not ways:
-        return np.zeros(0)
+        return np.zeros((0,) if single else (0, start.shape[1], end.shape[1]))
     vmax, amax = np.asarray(vmax, dtype=float), np.asarray(amax, dtype=float)
     order = np.argsort([-len(w) for w in ways], kind="stable")
     steps = [piece_steps(ways[i], vmax, amax) for i in order]
     ahead, behind = stack(steps), stack([p.reversed() for p in steps])
     norms = np.array([p.end_norms for p in steps])
-    start = np.broadcast_to(np.asarray(start_speed, dtype=float), len(ways))[order]
-    end = np.broadcast_to(np.asarray(end_speed, dtype=float), len(ways))[order]
-    fx, fu = sweep(ahead, (start / norms[:, 0]) ** 2, amax)
-    bx, bu = sweep(behind, (end / norms[:, 1]) ** 2, amax)
-    # The backward sweep in forward order: point j is its point n − 1 − j, step j its step n − 2 − j.
-    n = ahead.points[:, None]
+    ks, ke = start.shape[1], end.shape[1]
+    fx, fu = sweep(ahead, np.repeat(np.arange(len(ways)), ks), ((start[order] / norms[:, :1]) ** 2).ravel(), amax)
+    bx, bu = sweep(behind, np.repeat(np.arange(len(ways)), ke), ((end[order] / norms[:, 1:]) ** 2).ravel(), amax)
+    # The backward sweeps in forward order: point j is their point n − 1 − j, step j their step n − 2 − j.
+    n = np.repeat(ahead.points, ke)[:, None]
     j = np.arange(ahead.limit.shape[1])[None, :]
-    bx_f = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1)
-    bu_f = np.take_along_axis(bu, np.clip(n - 2 - j[:, :-1], 0, None), axis=1)
-    times = step_times(ahead.length, fx[:, :-1], fu, bx_f[:, 1:], bu_f, ahead.step_limit).sum(axis=1)
-    out = np.empty(len(ways))
+    bx = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1)
+    bu = np.take_along_axis(bu, np.clip(n - 2 - j[:, :-1], 0, None), axis=1)
+    fx, fu = fx.reshape(len(ways), ks, 1, -1), fu.reshape(len(ways), ks, 1, -1)
+    bx, bu = bx.reshape(len(ways), 1, ke, -1), bu.reshape(len(ways), 1, ke, -1)
+    times = np.empty((len(ways), ks, ke))
+    lo = 0
+    while lo < len(ways):                  # longest first: each chunk is cut to its own longest piece
+        steps_here = int(ahead.points[lo]) - 1
+        sl = slice(lo, lo + max(1, CHUNK // (ks * ke * max(steps_here, 1))))
+        cut = slice(0, steps_here)
+        times[sl] = step_times(ahead.length[sl, None, None, cut], fx[sl, ..., cut], fu[sl, ..., cut],
+                               bx[sl, ..., 1:steps_here + 1], bu[sl, ..., cut],
+                               ahead.step_limit[sl, None, None, cut]).sum(axis=-1)
+        lo = sl.stop
+    out = np.empty_like(times)
     out[order] = times
-    return out
+    return out[:, 0, 0] if single else out

@@ -1,4 +1,4 @@
-"""Speeds no motion can beat: the relaxations behind the duration's lower bound.
+"""Speeds no motion can beat at a stroke's ends, and the fewest seconds a gap between strokes takes.
 
 Along a stroke, every motion that sprays it obeys, at each point,
 * ds/dt ≤ the paint speed Q / (h·w) and ≤ the per-axis velocity bounds' limit along the tangent t;
@@ -7,9 +7,10 @@ Along a stroke, every motion that sprays it obeys, at each point,
 * the tangential acceleration is at most a_x·|t_x| + a_y·|t_y|, so v² changes along the arc by at
   most twice that per metre.
 The largest speed profile meeting those (a forward and a backward sweep over the arc, free at both
-ends) is an upper bound on any real one, so its time is a lower bound on the stroke's spray time.
-Between strokes each axis is a double integrator with velocity and acceleration bounds; the fewest
-seconds it needs for the distance, leaving and arriving no faster than the strokes' ends allow,
+ends) is an upper bound on any real one — in particular on the speed a stroke can be entered and
+left at. (It treats the two accelerations apart; ``path_speed_bounds`` couples them for the time
+spent spraying.) Between strokes each axis is a double integrator with velocity and acceleration
+bounds; the fewest seconds it needs for the distance, leaving and arriving no faster than given,
 bound the travel from below.
 """
 from __future__ import annotations
@@ -59,15 +60,6 @@ def speed_envelope(way: np.ndarray, paint_speed: np.ndarray, vmax: np.ndarray, a
     return out[np.maximum.accumulate(np.where(keep, np.arange(len(keep)), 0))]
 
 
-def envelope_time(points: np.ndarray, speed: np.ndarray) -> float:
-    """Seconds to cover the polyline at the envelope's speeds (constant acceleration per segment:
-    the mean of the end speeds)."""
-    ds = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    mean = 0.5 * (speed[1:] + speed[:-1])
-    moving = ds > 1e-12
-    return float(np.sum(ds[moving] / np.maximum(mean[moving], 1e-12)))
-
-
 def axis_travel_time(distance: np.ndarray, leave: np.ndarray, arrive: np.ndarray, vmax: float,
                      amax: float) -> np.ndarray:
     """Fewest seconds for one axis to cover ``distance`` ≥ 0, leaving at most ``leave`` and arriving
@@ -86,7 +78,15 @@ def axis_travel_time(distance: np.ndarray, leave: np.ndarray, arrive: np.ndarray
     return np.maximum(t, d / vmax)
 
 
-def apex_time(rise: np.ndarray, leave: np.ndarray, vmax: float, amax: float) -> np.ndarray:
-    """Fewest seconds to rise by ``rise`` ≥ 0 and stand still there (the top of a lift), leaving at
-    most ``leave`` upwards."""
-    return axis_travel_time(rise, leave, np.zeros_like(np.asarray(rise, dtype=float)), vmax, amax)
+def axis_gap_time(distance: np.ndarray, leave: np.ndarray, arrive: np.ndarray, vmax: float,
+                  amax: float) -> np.ndarray:
+    """Fewest seconds for one axis to cover ``distance`` ≥ 0 when its velocity towards the goal is at
+    most ``leave`` at the start and at most ``arrive`` on arrival, either negative (heading away:
+    the start of a U-turn, or arriving from beyond the goal). Heading away at w, it first stops —
+    w / a at least, at least w² / 2a further back — and likewise before arriving, so the rest is the
+    longer distance from rest (``axis_travel_time``)."""
+    leave, arrive = np.asarray(leave, dtype=float), np.asarray(arrive, dtype=float)
+    back_out, back_in = np.maximum(-leave, 0.0), np.maximum(-arrive, 0.0)
+    longer = np.asarray(distance, dtype=float) + (back_out ** 2 + back_in ** 2) / (2 * amax)
+    return (back_out + back_in) / amax + axis_travel_time(longer, np.maximum(leave, 0.0), np.maximum(arrive, 0.0),
+                                                          vmax, amax)

@@ -76,3 +76,47 @@ def test_slower_ends_take_longer():
     assert np.all(np.diff(got) > 0)
     v, a = float(CFG.paint_speed(0.05)), CFG.max_acceleration[0]
     assert got[-1] - got[0] == pytest.approx(v / a, rel=5e-3)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(d=st.floats(1e-4, 0.3), v0=st.floats(-0.5, 0.5), v1=st.floats(-0.5, 0.5))
+def test_a_gap_never_beats_its_axis_bound(d, v0, v1):
+    """Leaving at v0 and arriving at v1 (towards the goal; negative: heading away), the exact
+    fastest move (``axis_moves``) is never quicker than the bound, which is exact when arriving at
+    rest after heading away."""
+    from saypaint.compiler.axis_moves import sync_time
+    from saypaint.compiler.speed_envelopes import axis_gap_time
+    vmax, amax = 0.6, 3.0
+    exact = float(sync_time([[d]], [[v0]], [[v1]], np.array([vmax]), np.array([amax]), [0.0])[0])
+    bound = float(axis_gap_time(np.array([d]), np.array([v0]), np.array([v1]), vmax, amax)[0])
+    assert bound <= exact + 1e-9
+    if v0 <= 0 and v1 == 0:
+        assert bound == pytest.approx(exact, rel=1e-6, abs=1e-9)
+
+
+def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
+    """Three strokes painted there and back: dynamic programming over the speed cells finds the
+    cheapest choice of every stroke's entry and exit cell (checked against all of them), and its
+    two parts add up to it."""
+    import itertools
+
+    import saypaint
+    from saypaint.compiler.duration_bound import SPEED_CELLS, gap_tables, motion_bound, stroke_ends
+    from saypaint.ir import Canvas, Job
+    rows = [np.array([[0.2, 0.5 + 0.02 * k], [0.6, 0.5 + 0.02 * k]])[::(-1) ** k] for k in range(3)]
+    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64),
+              strokes=tuple(Stroke(points=p, widths=np.full(2, 0.02), kind="polyline", color=(0, 0, 0)) for p in rows))
+    job = saypaint.run_pass("order", job)
+    ends = stroke_ends(job, CFG)
+    paint, travel = motion_bound(job, CFG, ends)
+    tables = ends.table[job.plan.order]
+    tables[job.plan.reverse] = np.transpose(tables[job.plan.reverse], (0, 2, 1))
+    gaps = gap_tables(job, CFG, ends)
+    best = min(sum(tables[k, c[2 * k], c[2 * k + 1]] for k in range(3))
+               + sum(gaps[k, c[2 * k + 1], c[2 * k + 2]] for k in range(2))
+               for c in itertools.product(range(SPEED_CELLS), repeat=6))
+    assert paint + travel == pytest.approx(best, rel=1e-12)
+    # Turning round between rows takes longer at full speed than the lift, so slowing down for it
+    # costs spraying time: more than the bound that lets strokes end slowly for free.
+    free = tables[:, -1, -1].sum() + gaps.min(axis=(1, 2)).sum()
+    assert paint + travel > free + 0.01

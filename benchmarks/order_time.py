@@ -117,6 +117,7 @@ def main() -> None:
         "travel_time_s": summary["travel_time_s"] - summary["can_change_time_s"],
         "paint_time_lower_bound_s": summary["paint_time_lower_bound_s"],
         "travel_time_lower_bound_s": summary["travel_time_lower_bound_s"],
+        "end_speed_tradeoff_s": summary["end_speed_tradeoff_s"],
         "fewest_paint_changes": summary["fewest_paint_changes"],
         "duration_over_plain_bound": summary["duration_s"] / summary["duration_lower_bound_plain_s"],
     }
@@ -126,7 +127,8 @@ def main() -> None:
     print(f"{n} strokes, {len(job.palette.paints)} cans; duration {summary['duration_s']:.1f} s "
           f"({summary['paint_time_s']:.1f} s spraying, {out['travel_time_s']:.1f} s travelling, "
           f"{summary['can_change_time_s']:.0f} s changing cans), lower bound {summary['duration_lower_bound_s']:.1f} s "
-          f"({out['paint_time_lower_bound_s']:.1f} + {out['travel_time_lower_bound_s']:.1f} s + at least "
+          f"({out['paint_time_lower_bound_s']:.1f} + {out['travel_time_lower_bound_s']:.1f} + "
+          f"{out['end_speed_tradeoff_s']:.1f} s + at least "
           f"{summary['fewest_paint_changes']} can changes)")
     print(f"{'order':<22} {'travel m':>9} {'can changes':>12} {'pixels changed':>15}")
     pixels = {"fit": 0, "greedy": out["greedy_pixels_changed"],

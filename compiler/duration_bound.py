@@ -10,9 +10,9 @@ the timing and the can changes leave on the table. Its terms:
   velocities the strokes are left and entered with, no faster than their speed envelopes allow
   (``speed_envelopes``); z rises to the safe standoff (``retract_m`` above the higher standoff),
   stands still at the top, and comes back down;
-  paint and travel are minimised together: every stroke's entry and exit speed is chosen from
-  SPEED_CELLS cells by dynamic programming (ending slower shortens a U-turn but costs braking
-  while spraying);
+* both together (the bound uses this): every stroke's entry and exit speed is chosen from
+  SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
+  while spraying, so the two take ``end_speed_tradeoff_s`` more together than apart;
 * can changes: the fewest any order that keeps the picture needs (``change_bound``) × can_change_s.
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
 distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
@@ -161,37 +161,21 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     return out
 
 
-def motion_bound(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> tuple[float, float]:
-    """Fewest seconds spraying and travelling the plan can take together, split into its two parts:
-    each stroke's speed cells at both ends chosen jointly (leaving a stroke slowly saves a U-turn's
-    time but costs braking while spraying) by dynamic programming over the plan."""
+def motion_bound(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> tuple[float, float, float]:
+    """Fewest seconds the plan's spraying takes, its travelling takes, and both take together: each
+    stroke's entry and exit speed cell chosen jointly by dynamic programming over the plan (ending
+    a stroke slower shortens a U-turn after it but costs braking while spraying)."""
     order, rev = job.plan.order, job.plan.reverse
     if len(order) == 0:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     strokes = ends.table[order]
     strokes[rev] = np.transpose(strokes[rev], (0, 2, 1))             # (entry cell, exit cell) when painted
     gaps = gap_tables(job, cfg, ends) if len(order) > 1 else np.zeros((0, SPEED_CELLS, SPEED_CELLS))
     best = strokes[0].min(axis=0)                                   # by the exit cell of the stroke so far
-    came = []
     for k in range(1, len(order)):
-        via = best[:, None] + gaps[k - 1]                          # (exit cell before, entry cell)
-        entry_from = via.argmin(axis=0)
-        total = via.min(axis=0)[:, None] + strokes[k]              # (entry cell, exit cell)
-        exit_entry = total.argmin(axis=0)
-        came.append((entry_from, exit_entry))
-        best = total.min(axis=0)
-    # Walk back to split the minimum into its spraying and travelling parts.
-    exit_cell = int(best.argmin())
-    paint = travel = 0.0
-    for k in range(len(order) - 1, 0, -1):
-        entry_from, exit_entry = came[k - 1]
-        entry = int(exit_entry[exit_cell])
-        before = int(entry_from[entry])
-        paint += float(strokes[k, entry, exit_cell])
-        travel += float(gaps[k - 1, before, entry])
-        exit_cell = before
-    paint += float(strokes[0, :, exit_cell].min())
-    return paint, travel
+        entry = (best[:, None] + gaps[k - 1]).min(axis=0)
+        best = (entry[:, None] + strokes[k]).min(axis=0)
+    return float(strokes.min(axis=(1, 2)).sum()), float(gaps.min(axis=(1, 2)).sum()), float(best.min())
 
 
 def plain_bound_s(job: Job, cfg: TimeConfig, changes: int) -> float:
@@ -231,12 +215,13 @@ def time_figures(job: Job) -> dict:
     if job.plan is not None and any(r.name == "time" for r in job.provenance.passes):
         cfg = config_from_provenance(job, "time", TimeConfig)
         fewest = fewest_paint_changes(job)
-        paint, travel = motion_bound(job, cfg, stroke_ends(job, cfg))
-        bound = paint + travel + fewest * cfg.can_change_s
+        paint, travel, together = motion_bound(job, cfg, stroke_ends(job, cfg))
+        bound = together + fewest * cfg.can_change_s
         out["can_change_time_s"] = changes * cfg.can_change_s
         out["fewest_paint_changes"] = fewest
         out["paint_time_lower_bound_s"] = paint
         out["travel_time_lower_bound_s"] = travel
+        out["end_speed_tradeoff_s"] = together - paint - travel
         out["duration_lower_bound_s"] = bound
         out["duration_over_bound"] = t.duration_s / bound if bound > 0 else None
         out["duration_lower_bound_plain_s"] = plain_bound_s(job, cfg, fewest)

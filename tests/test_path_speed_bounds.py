@@ -34,20 +34,24 @@ def test_a_straight_piece_takes_exactly_its_trapezoid():
 
 
 def _fine_toppra(piece: Piece) -> float:
-    """TOPPRA at the full bounds on a 0.2 mm grid: as near the true fastest motion as it gets."""
+    """A motion that keeps every bound, as quick as TOPPRA at the full bounds gets on a 0.2 mm grid:
+    between grid points it may break a bound by a factor r, and slowed by r it keeps them all."""
     ss = toppra_timing.path_coordinate(piece.way)
     path = toppra_timing.NozzlePath(ss, piece.way)
     grid = np.linspace(0, ss[-1], int(ss[-1] / 0.0002) + 2)
     sd = toppra_timing.fastest_speeds(path, grid, CFG.max_velocity, CFG.max_acceleration,
                                       piece.free_start, piece.free_end)
-    return toppra_timing.ConstantAcceleration(path, grid, sd).duration
+    traj = toppra_timing.ConstantAcceleration(path, grid, sd)
+    over, _ = toppra_timing.broken_bounds(traj, np.array(CFG.max_velocity), np.array(CFG.max_acceleration), 4000)
+    return traj.duration * max(over, 1.0)
 
 
 @settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000))
 def test_no_motion_beats_the_bound_and_the_best_comes_close(seed):
-    """Curly strokes: TOPPRA at the full bounds on a fine grid (where it is all but exact) never
-    takes less than the bound, and takes at most 12 % more in all."""
+    """Curly strokes: a motion keeping every bound (TOPPRA at the full bounds on a fine grid, slowed
+    by what it breaks between grid points) never takes less than the bound, and at most 12 % more
+    in all."""
     rng = np.random.default_rng(seed)
     pieces = []
     for i in range(4):
@@ -96,8 +100,7 @@ def test_a_gap_never_beats_its_axis_bound(d, v0, v1):
 
 def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
     """Three strokes painted there and back: dynamic programming over the speed cells finds the
-    cheapest choice of every stroke's entry and exit cell (checked against all of them), and its
-    two parts add up to it."""
+    cheapest choice of every stroke's entry and exit cell (checked against all of them)."""
     import itertools
 
     import saypaint
@@ -108,15 +111,15 @@ def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
               strokes=tuple(Stroke(points=p, widths=np.full(2, 0.02), kind="polyline", color=(0, 0, 0)) for p in rows))
     job = saypaint.run_pass("order", job)
     ends = stroke_ends(job, CFG)
-    paint, travel = motion_bound(job, CFG, ends)
+    paint, travel, together = motion_bound(job, CFG, ends)
     tables = ends.table[job.plan.order]
     tables[job.plan.reverse] = np.transpose(tables[job.plan.reverse], (0, 2, 1))
     gaps = gap_tables(job, CFG, ends)
     best = min(sum(tables[k, c[2 * k], c[2 * k + 1]] for k in range(3))
                + sum(gaps[k, c[2 * k + 1], c[2 * k + 2]] for k in range(2))
                for c in itertools.product(range(SPEED_CELLS), repeat=6))
-    assert paint + travel == pytest.approx(best, rel=1e-12)
+    assert together == pytest.approx(best, rel=1e-12)
     # Turning round between rows takes longer at full speed than the lift, so slowing down for it
-    # costs spraying time: more than the bound that lets strokes end slowly for free.
-    free = tables[:, -1, -1].sum() + gaps.min(axis=(1, 2)).sum()
-    assert paint + travel > free + 0.01
+    # costs spraying time: together they take longer than each at its own fastest.
+    assert paint == pytest.approx(tables[:, -1, -1].sum()) and travel == pytest.approx(gaps.min(axis=(1, 2)).sum())
+    assert together > paint + travel + 0.01

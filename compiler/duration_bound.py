@@ -7,8 +7,8 @@ the timing and the can changes leave on the table. Its terms:
   speed Q / (h·w), the axis velocity bounds and the acceleration box allow — the box shared between
   speeding up along the path and bending round it (``path_speed_bounds``); a dot is its dwell;
 * travel: between consecutive strokes the slowest axis — x and y a double integrator between the
-  velocities the strokes are left and entered with, no faster than their speed envelopes allow
-  (``speed_envelopes``); z rises to the safe standoff (``retract_m`` above the higher standoff),
+  velocities the strokes are left and entered with, no faster than their ends allow
+  (``travel_bounds.axis_gap_time``); z rises to the safe standoff (``retract_m`` above the higher standoff),
   stands still at the top, and comes back down;
 * both together (the bound uses this): every stroke's entry and exit speed is chosen from
   SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
@@ -29,9 +29,9 @@ from saypaint.summary import register_figures
 
 from .change_bound import fewest_changes
 from .plan_metrics import sequence_ends, stroke_paints
-from .nozzle_paths import Dwell, stroke_pieces, stroke_waypoints
-from .path_speed_bounds import pieces_time_bounds
-from .speed_envelopes import axis_gap_time, speed_envelope
+from .nozzle_paths import Dwell, stroke_pieces
+from .path_speed_bounds import piece_steps, pieces_time_bounds
+from .travel_bounds import axis_gap_time
 from .time_pass import TimeConfig, stroke_points
 
 
@@ -43,15 +43,16 @@ def fewest_paint_changes(job: Job) -> int:
     return fewest_changes(prec.lists(0), stroke_paints(job.strokes))
 
 
-SPEED_CELLS = 4   # a stroke's entry and exit speed, 0 to its envelope's, is split into this many cells
+SPEED_CELLS = 4   # a stroke's entry and exit speed, 0 to the fastest there, is split into this many cells
 
 
 @dataclass
 class StrokeEnds:
-    """Per stroke, in its own direction: at its first and last point the envelope's fastest speed,
-    unit tangent, standoff and standoff slope dz/ds; and ``table[i, a, b]``, the fewest seconds
-    spraying it takes when entered no faster than the top of speed cell a and left no faster
-    than the top of cell b (cell c: c/SPEED_CELLS to (c + 1)/SPEED_CELLS of the envelope's speed)."""
+    """Per stroke, in its own direction: at its first and last point the fastest speed the nozzle
+    can have there, the unit direction of travel, the standoff and dz per canvas metre; and
+    ``table[i, a, b]``, the fewest seconds spraying it takes when entered no faster than the top of
+    speed cell a and left no faster than the top of cell b (cell c: c/SPEED_CELLS to
+    (c + 1)/SPEED_CELLS of that fastest speed)."""
 
     speed: np.ndarray     # (N, 2)
     tangent: np.ndarray   # (N, 2, 2)
@@ -65,56 +66,40 @@ def speed_levels() -> np.ndarray:
 
 
 def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
+    """The strokes as the time pass flies them: pieces cut at cusps (at rest there; bounded by
+    ``path_speed_bounds``), a dot a dwell on its spot."""
     n, cells = len(job.strokes), SPEED_CELLS
+    vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
     pieces, owner = [], []
     for i, s in enumerate(job.strokes):
-        # Spraying: the pieces the time pass flies (path_speed_bounds), at rest at a cusp; a dot is its dwell.
-        for item in stroke_pieces(i, *stroke_points(s, False, cfg.grid_m), cfg.standoff, cfg.paint_speed,
-                                  cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m):
-            if isinstance(item, Dwell):
-                out.table[i] += item.duration
-            else:
-                pieces.append(item)
-                owner.append(i)
-        way, speed = stroke_envelope(s, cfg)
-        out.standoff[i] = way[0, 2], way[-1, 2]
-        seg = np.linalg.norm(np.diff(way[:, :2], axis=0), axis=1)
-        moving = np.flatnonzero(seg > 1e-12)
-        if len(moving) == 0:
+        items = stroke_pieces(i, *stroke_points(s, False, cfg.grid_m), cfg.standoff, cfg.paint_speed,
+                              cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m)
+        if isinstance(items[0], Dwell):
+            out.table[i] += items[0].duration
+            out.standoff[i] = items[0].position[2]
             continue
-        out.speed[i] = speed[0], speed[-1]
-        a, b = moving[0], moving[-1]
-        out.tangent[i, 0] = (way[a + 1, :2] - way[a, :2]) / seg[a]
-        out.tangent[i, 1] = (way[b + 1, :2] - way[b, :2]) / seg[b]
-        out.slope[i] = (way[a + 1, 2] - way[a, 2]) / seg[a], (way[b + 1, 2] - way[b, 2]) / seg[b]
+        steps = [piece_steps(p.way, vmax, amax) for p in items]
+        first, last = steps[0], steps[-1]
+        out.speed[i] = first.end_speeds[0], last.end_speeds[1]
+        out.tangent[i] = first.end_tangents[0], last.end_tangents[1]
+        out.slope[i] = first.end_rise[0], last.end_rise[1]
+        out.standoff[i] = items[0].way[0, 2], items[-1].way[-1, 2]
+        pieces += list(zip(items, steps))
+        owner += [i] * len(items)
     tops = speed_levels()[1:]
     for free_start in (False, True):           # a cusp end is at rest: one speed, not a cell each
         for free_end in (False, True):
-            group = [k for k, p in enumerate(pieces) if (p.free_start, p.free_end) == (free_start, free_end)]
+            group = [k for k, (p, _) in enumerate(pieces) if (p.free_start, p.free_end) == (free_start, free_end)]
             if not group:
                 continue
             who = np.array([owner[k] for k in group])
             start = tops * out.speed[who, :1] if free_start else np.zeros((len(group), 1))
             end = tops * out.speed[who, 1:] if free_end else np.zeros((len(group), 1))
-            times = pieces_time_bounds([pieces[k].way for k in group], cfg.max_velocity, cfg.max_acceleration,
-                                       start, end)
+            times = pieces_time_bounds([pieces[k][1] for k in group], amax, start, end)
             np.add.at(out.table, who, times)      # (cells or 1) × (cells or 1), broadcast
     return out
-
-
-def stroke_envelope(stroke, cfg: TimeConfig) -> tuple[np.ndarray, np.ndarray]:
-    """The time pass's waypoints of a stroke (x, y, standoff, τ) in its own direction, and the speed
-    envelope at each."""
-    pts, w = stroke_points(stroke, False, cfg.grid_m)
-    way = stroke_waypoints(pts, w, cfg.standoff, cfg.paint_speed, cfg.grid_m)
-    if len(way) < 2:
-        return way, np.zeros(len(way))
-    seg = np.linalg.norm(np.diff(way[:, :2], axis=0), axis=1)
-    v_int = seg / np.maximum(np.diff(way[:, 3]), 1e-300)          # the paint speed on each interval
-    v_pt = np.r_[v_int[0], np.minimum(v_int[:-1], v_int[1:]), v_int[-1]]
-    return way, speed_envelope(way, v_pt, np.array(cfg.max_velocity[:2]), np.array(cfg.max_acceleration[:2]))
 
 
 def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:

@@ -3,8 +3,8 @@
 On a piece's path q(s) (the C² cubic spline the time pass flies, ``toppra_timing.NozzlePath``),
 every motion has, with x = ṡ² and u = s̈, per canvas axis k
     |q'_k·u + q''_k·x| ≤ a_k,     |q'_k|·√x ≤ v_k,     |q'|·√x ≤ v_paint,
-so the acceleration along the path and the acceleration the bend needs share one box (the speed
-envelope of ``speed_envelopes`` lets each use the whole box: ~11 % optimistic on curly strokes).
+so the acceleration along the path and the acceleration the bend needs share one box (letting
+each use the whole box would be ~9 % optimistic on curly strokes).
 An upper bound X(s) on every real x(s) comes from a forward and a backward sweep. Each knot
 interval of the spline is cut into SUBSTEPS steps; at the sample points X is capped by the velocity,
 paint-speed and bend limits (the last exact: some u exists iff |q'_x·q''_y − q'_y·q''_x|·x ≤
@@ -43,11 +43,19 @@ class PieceSteps:
     c_lo: np.ndarray
     c_hi: np.ndarray
     end_norms: np.ndarray
+    end_tangents: np.ndarray   # (2, 2): unit direction of travel on the canvas at the first and last point
+    end_rise: np.ndarray       # (2,): dz per canvas metre travelled there
 
     def reversed(self) -> "PieceSteps":
         """The piece flown backwards (s ↦ S − s: q' changes sign, q'' does not)."""
         return PieceSteps(self.limit[::-1], self.length[::-1], self.step_limit[::-1], -self.p_hi[::-1],
-                          -self.p_lo[::-1], self.c_lo[::-1], self.c_hi[::-1], self.end_norms[::-1])
+                          -self.p_lo[::-1], self.c_lo[::-1], self.c_hi[::-1], self.end_norms[::-1],
+                          -self.end_tangents[::-1], -self.end_rise[::-1])
+
+    @property
+    def end_speeds(self) -> np.ndarray:
+        """The fastest the nozzle can be at the first and last point (canvas m/s)."""
+        return np.sqrt(self.limit[[0, -1]]) * self.end_norms
 
 
 def piece_steps(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> PieceSteps:
@@ -85,8 +93,10 @@ def piece_steps(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> PieceSte
         step_limit = np.min(np.column_stack([
             1 / (pace[step] ** 2 * (least ** 2).sum(axis=1)), (vmax[0] / least[:, 0]) ** 2,
             (vmax[1] / least[:, 1]) ** 2, (vmax[2] / dz[step]) ** 2]), axis=1)
+    ends = norm[[0, -1]]
+    rise = (np.diff(way[:, 2]) / np.maximum(np.diff(ss), 1e-300))[[0, -1]] / np.maximum(ends, 1e-300)
     return PieceSteps(limit, length, step_limit, p_lo, p_hi, np.minimum(q2[:-1], q2[1:]),
-                      np.maximum(q2[:-1], q2[1:]), norm[[0, -1]])
+                      np.maximum(q2[:-1], q2[1:]), ends, q1[[0, -1]] / np.maximum(ends, 1e-300)[:, None], rise)
 
 
 @dataclass
@@ -212,34 +222,34 @@ def step_times(length, f0, fu, b1, bu, cap) -> np.ndarray:
 CHUNK = 1 << 20       # (entry, exit) pairs × steps integrated at once
 
 
-def pieces_time_bounds(ways: list[np.ndarray], vmax, amax, start_speed, end_speed) -> np.ndarray:
-    """Fewest seconds any motion can spray each piece (waypoints x, y, z, τ), entering it no faster
-    than each of ``start_speed`` and leaving no faster than each of ``end_speed`` (canvas m/s,
-    (P,) or (P, K) per piece; inf: free): (P,) or (P, K_start, K_end) seconds."""
+def pieces_time_bounds(pieces: list[PieceSteps], amax, start_speed, end_speed) -> np.ndarray:
+    """Fewest seconds any motion can spray each piece (``piece_steps``), entering it no faster than
+    each of ``start_speed`` and leaving no faster than each of ``end_speed`` (canvas m/s, (P,) or
+    (P, K) per piece; inf: free): (P,) or (P, K_start, K_end) seconds."""
     start = np.asarray(start_speed, dtype=float)
     end = np.asarray(end_speed, dtype=float)
     single = start.ndim == 1
-    start, end = start.reshape(len(ways), -1), end.reshape(len(ways), -1)
-    if not ways:
-        return np.zeros((0,) if single else (0, start.shape[1], end.shape[1]))
-    vmax, amax = np.asarray(vmax, dtype=float), np.asarray(amax, dtype=float)
-    order = np.argsort([-len(w) for w in ways], kind="stable")
-    steps = [piece_steps(ways[i], vmax, amax) for i in order]
+    if not pieces:
+        return np.zeros((0,) if single else (0, start.shape[-1], end.shape[-1]))
+    start, end = start.reshape(len(pieces), -1), end.reshape(len(pieces), -1)
+    amax = np.asarray(amax, dtype=float)
+    order = np.argsort([-len(p.limit) for p in pieces], kind="stable")
+    steps = [pieces[i] for i in order]
     ahead, behind = stack(steps), stack([p.reversed() for p in steps])
     norms = np.array([p.end_norms for p in steps])
     ks, ke = start.shape[1], end.shape[1]
-    fx, fu = sweep(ahead, np.repeat(np.arange(len(ways)), ks), ((start[order] / norms[:, :1]) ** 2).ravel(), amax)
-    bx, bu = sweep(behind, np.repeat(np.arange(len(ways)), ke), ((end[order] / norms[:, 1:]) ** 2).ravel(), amax)
+    fx, fu = sweep(ahead, np.repeat(np.arange(len(pieces)), ks), ((start[order] / norms[:, :1]) ** 2).ravel(), amax)
+    bx, bu = sweep(behind, np.repeat(np.arange(len(pieces)), ke), ((end[order] / norms[:, 1:]) ** 2).ravel(), amax)
     # The backward sweeps in forward order: point j is their point n − 1 − j, step j their step n − 2 − j.
     n = np.repeat(ahead.points, ke)[:, None]
     j = np.arange(ahead.limit.shape[1])[None, :]
     bx = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1)
     bu = np.take_along_axis(bu, np.clip(n - 2 - j[:, :-1], 0, None), axis=1)
-    fx, fu = fx.reshape(len(ways), ks, 1, -1), fu.reshape(len(ways), ks, 1, -1)
-    bx, bu = bx.reshape(len(ways), 1, ke, -1), bu.reshape(len(ways), 1, ke, -1)
-    times = np.empty((len(ways), ks, ke))
+    fx, fu = fx.reshape(len(pieces), ks, 1, -1), fu.reshape(len(pieces), ks, 1, -1)
+    bx, bu = bx.reshape(len(pieces), 1, ke, -1), bu.reshape(len(pieces), 1, ke, -1)
+    times = np.empty((len(pieces), ks, ke))
     lo = 0
-    while lo < len(ways):                  # longest first: each chunk is cut to its own longest piece
+    while lo < len(pieces):                  # longest first: each chunk is cut to its own longest piece
         steps_here = int(ahead.points[lo]) - 1
         sl = slice(lo, lo + max(1, CHUNK // (ks * ke * max(steps_here, 1))))
         cut = slice(0, steps_here)

@@ -253,7 +253,7 @@ def test_parallel_solving_gives_the_same_trajectory(monkeypatch):
 def test_axis_travel_time_is_the_fastest_trapezoid(d, u0, u1):
     """Leaving at most u0 and arriving at most u1: no accelerate–cruise–brake profile (searched over
     its peak speed and entry/exit speeds) beats the closed form, and the best comes within 0.5 %."""
-    from saypaint.compiler.speed_envelopes import axis_travel_time
+    from saypaint.compiler.travel_bounds import axis_travel_time
     vmax, amax = 0.6, 3.0
     got = float(axis_travel_time(np.array([d]), np.array([u0]), np.array([u1]), vmax, amax)[0])
     if u0 == u1 == 0:
@@ -268,26 +268,18 @@ def test_axis_travel_time_is_the_fastest_trapezoid(d, u0, u1):
     assert got <= best + 1e-9 and got >= 0.995 * best - 1e-9
 
 
-def test_stroke_speeds_stay_under_their_envelope():
-    """The time pass never sprays faster than the speed envelope the lower bound assumes."""
-    from saypaint.compiler.duration_bound import stroke_envelope
+def test_no_stroke_is_sprayed_quicker_than_its_bound():
+    """The time pass sprays every stroke for at least the spraying time the lower bound allows it
+    (whatever its entry and exit speed), to within a sample at either end."""
+    from saypaint.compiler.duration_bound import stroke_ends
     job = random_job(11, 10, kinds=("bezier", "polyline"))
-    out = _timed(job)
-    cfg = TimeConfig()
-    t = out.trajectory
-    v = _speeds(t)
-    checked = 0
-    for i, s in enumerate(job.strokes):
-        way, env = stroke_envelope(s, cfg)
-        pts = way[:, :2]
-        on = np.flatnonzero((t.stroke[:-1] == i) & (t.stroke[1:] == i))[1:-1]   # not the pairs at its ends,
-        near = np.argmin(np.linalg.norm(t.position[on, None, :2] - pts[None], axis=2), axis=1)
-        # where the travel's flat-out acceleration starts within a sample step. A sample lies between its
-        # nearest waypoint and a neighbour: the larger envelope of the three.
-        roof = np.maximum(env[near], np.maximum(env[np.maximum(near - 1, 0)], env[np.minimum(near + 1, len(env) - 1)]))
-        assert np.all(v[on] <= roof * 1.05 + 0.005)
-        checked += len(on)
-    assert checked > 100
+    t = _timed(job).trajectory
+    least = stroke_ends(job, TimeConfig()).table.min(axis=(1, 2))
+    dt = np.diff(t.t)
+    on = t.spray[:-1] & (t.stroke[:-1] >= 0)
+    sprayed = np.bincount(t.stroke[:-1][on], weights=dt[on], minlength=len(job.strokes))
+    assert np.all(sprayed >= least - 2 / t.rate_hz)
+    assert sprayed.sum() <= 1.1 * least.sum()
 
 
 def test_a_u_turn_between_strokes_still_enters_at_paint_speed():

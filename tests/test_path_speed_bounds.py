@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from saypaint.compiler import toppra_timing
 from saypaint.compiler.nozzle_paths import Piece, stroke_pieces, stroke_waypoints
-from saypaint.compiler.path_speed_bounds import pieces_time_bounds
+from saypaint.compiler.path_speed_bounds import piece_steps, pieces_time_bounds
 from saypaint.compiler.time_pass import TimeConfig, stroke_points
 from saypaint.ir import Stroke
 
@@ -20,16 +20,20 @@ def straight(length: float, width: float) -> np.ndarray:
     return stroke_waypoints(pts, np.full(2, width), CFG.standoff, CFG.paint_speed, CFG.grid_m)
 
 
+def bounds(ways, start, end) -> np.ndarray:
+    steps = [piece_steps(w, np.array(CFG.max_velocity), np.array(CFG.max_acceleration)) for w in ways]
+    return pieces_time_bounds(steps, CFG.max_acceleration, start, end)
+
+
 def test_a_straight_piece_takes_exactly_its_trapezoid():
     """Straight along x from rest to rest: accelerate at a_x to min(v_paint, v_x), cruise, brake."""
     for length, width in ((0.2, 0.02), (0.2, 0.05), (0.01, 0.05)):
         v = min(float(CFG.paint_speed(width)), CFG.max_velocity[0])
         a = CFG.max_acceleration[0]
         exact = length / v + v / a if length >= v * v / a else 2 * np.sqrt(length / a)
-        got = pieces_time_bounds([straight(length, width)], CFG.max_velocity, CFG.max_acceleration, [0.0], [0.0])
+        got = bounds([straight(length, width)], [0.0], [0.0])
         assert got[0] == pytest.approx(exact, rel=2e-3)
-        free = pieces_time_bounds([straight(length, width)], CFG.max_velocity, CFG.max_acceleration,
-                                  [np.inf], [np.inf])
+        free = bounds([straight(length, width)], [np.inf], [np.inf])
         assert free[0] == pytest.approx(length / v, rel=2e-3)
 
 
@@ -61,7 +65,7 @@ def test_no_motion_beats_the_bound_and_the_best_comes_close(seed):
                                 CFG.film_um * 1e-6, CFG.flow_ml_s * 1e-6, CFG.grid_m)
     pieces = [p for p in pieces if isinstance(p, Piece)]
     caps = np.array([(np.inf if p.free_start else 0.0, np.inf if p.free_end else 0.0) for p in pieces])
-    bound = pieces_time_bounds([p.way for p in pieces], CFG.max_velocity, CFG.max_acceleration, caps[:, 0], caps[:, 1])
+    bound = bounds([p.way for p in pieces], caps[:, 0], caps[:, 1])
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(toppra_timing, "VELOCITY_MARGIN", 1.0)
         mp.setattr(toppra_timing, "ACCELERATION_MARGIN", 1.0)
@@ -76,7 +80,7 @@ def test_slower_ends_take_longer():
     a 20 cm straight takes the braking distance's extra v/a at each end."""
     way = straight(0.2, 0.05)
     caps = np.array([np.inf, 0.2, 0.1, 0.0])      # the paint speed is 0.25 m/s
-    got = pieces_time_bounds([way] * 4, CFG.max_velocity, CFG.max_acceleration, caps, caps)
+    got = bounds([way] * 4, caps, caps)
     assert np.all(np.diff(got) > 0)
     v, a = float(CFG.paint_speed(0.05)), CFG.max_acceleration[0]
     assert got[-1] - got[0] == pytest.approx(v / a, rel=5e-3)
@@ -89,7 +93,7 @@ def test_a_gap_never_beats_its_axis_bound(d, v0, v1):
     fastest move (``axis_moves``) is never quicker than the bound, which is exact when arriving at
     rest after heading away."""
     from saypaint.compiler.axis_moves import sync_time
-    from saypaint.compiler.speed_envelopes import axis_gap_time
+    from saypaint.compiler.travel_bounds import axis_gap_time
     vmax, amax = 0.6, 3.0
     exact = float(sync_time([[d]], [[v0]], [[v1]], np.array([vmax]), np.array([amax]), [0.0])[0])
     bound = float(axis_gap_time(np.array([d]), np.array([v0]), np.array([v1]), vmax, amax)[0])

@@ -1,15 +1,16 @@
 """Timing figures of `saypaint inspect`, and a lower bound on how long the plan can take.
 
-The bound holds for any motion that obeys the time pass's model (the same centreline points,
-standoffs and bounds, at full rather than margined acceleration), so duration / bound says how much
-the timing and the can changes leave on the table. Its terms:
+The bound holds for any motion that obeys the time pass's model (the same centreline points, cut
+into the same pieces at cusps where the nozzle stops, the same standoffs and bounds, at full rather
+than margined velocity and acceleration), so duration / bound says how much the timing and the can
+changes leave on the table. Its terms:
 * paint: each stroke's pieces (cut at its cusps, where the time pass stops) as fast as the paint
   speed Q / (h·w), the axis velocity bounds and the acceleration box allow — the box shared between
   speeding up along the path and bending round it (``path_speed_bounds``); a dot is its dwell;
 * travel: between consecutive strokes the slowest axis — x and y a double integrator between the
   velocities the strokes are left and entered with, no faster than their ends allow
-  (``travel_bounds.axis_gap_time``); z rises to the safe standoff (``retract_m`` above the higher standoff),
-  stands still at the top, and comes back down;
+  (``travel_bounds.axis_gap_time``); z rises to the safe standoff (``retract_m`` above the higher
+  standoff), stands still at the top, and comes back down;
 * both together (the bound uses this): every stroke's entry and exit speed is chosen from
   SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
   while spraying, so the two take ``end_speed_tradeoff_s`` more together than apart;

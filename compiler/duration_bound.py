@@ -11,6 +11,8 @@ changes leave on the table. Its terms:
   velocities the strokes are left and entered with, no faster than their ends allow
   (``travel_bounds.axis_gap_time``); z rises to the safe standoff (``retract_m`` above the higher
   standoff), stands still at the top, and comes back down;
+* the job's ends: the wait for the valve and z coming down from rest at the safe standoff before
+  the first stroke, coming to rest and z back up after the last;
 * both together (the bound uses this): every stroke's entry and exit speed is chosen from
   SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
   while spraying, so the two take ``end_speed_tradeoff_s`` more together than apart;
@@ -103,6 +105,37 @@ def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
     return out
 
 
+def most_in_cell(rate, cell: int):
+    """The most a velocity component that is ``rate`` at full speed can be at a speed in ``cell``."""
+    levels = speed_levels()
+    return np.where(rate >= 0, rate * levels[cell + 1], rate * levels[cell])
+
+
+def job_ends(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> tuple[np.ndarray, np.ndarray]:
+    """(cells,) each: the fewest seconds before the first stroke when it is entered in cell b — the
+    wait for the valve, then z coming down from rest at the safe standoff (x and y may start
+    anywhere) — and after the last stroke when it is left in cell a: coming to rest, z back up at
+    the safe standoff."""
+    first, last = job.plan.order[0], job.plan.order[-1]
+    rev_first, rev_last = bool(job.plan.reverse[0]), bool(job.plan.reverse[-1])
+    amax, vmax = np.array(cfg.max_acceleration), np.array(cfg.max_velocity)
+    e_in, s_in = (1, -1.0) if rev_first else (0, 1.0)
+    e_out, s_out = (0, -1.0) if rev_last else (1, 1.0)
+    falling = -ends.slope[first, e_in] * s_in * ends.speed[first, e_in]
+    rising = ends.slope[last, e_out] * s_out * ends.speed[last, e_out]
+    wait = max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz)
+    before, after = np.empty(SPEED_CELLS), np.empty(SPEED_CELLS)
+    rest = np.zeros(1)
+    for c in range(SPEED_CELLS):
+        before[c] = wait + axis_gap_time(np.array([cfg.retract_m]), rest, most_in_cell(np.array([falling]), c),
+                                         vmax[2], amax[2])[0]
+        least = np.abs(ends.tangent[last, e_out]) * ends.speed[last, e_out] * speed_levels()[c]
+        after[c] = max(float(np.max(least / amax[:2])),
+                       float(axis_gap_time(np.array([cfg.retract_m]), most_in_cell(np.array([rising]), c), rest,
+                                           vmax[2], amax[2])[0]))
+    return before, after
+
+
 def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     """(gaps, cells, cells): per gap of the plan, the fewest seconds travelling it takes when the
     stroke before is left in speed cell a and the next entered in cell b — the slowest axis, x and
@@ -124,12 +157,7 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     safe = np.maximum(z_out, z_in) + cfg.retract_m
     rising = ends.slope[a, out_end[:-1]] * sign[:-1] * v_out       # dz/dt leaving at full speed, upwards
     falling = -ends.slope[b, in_end[1:]] * sign[1:] * v_in         # dz/dt arriving at full speed, downwards
-    levels = speed_levels()
-
-    def most(rate, cell):
-        """The most a velocity component ``rate`` (at full speed) can be with speed in ``cell``."""
-        return np.where(rate >= 0, rate * levels[cell + 1], rate * levels[cell])
-
+    most = most_in_cell
     out = np.empty((len(gap), SPEED_CELLS, SPEED_CELLS))
     for ca in range(SPEED_CELLS):
         for cb in range(SPEED_CELLS):
@@ -157,11 +185,13 @@ def motion_bound(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> tuple[float, fl
     strokes = ends.table[order]
     strokes[rev] = np.transpose(strokes[rev], (0, 2, 1))             # (entry cell, exit cell) when painted
     gaps = gap_tables(job, cfg, ends) if len(order) > 1 else np.zeros((0, SPEED_CELLS, SPEED_CELLS))
-    best = strokes[0].min(axis=0)                                   # by the exit cell of the stroke so far
+    before, after = job_ends(job, cfg, ends)
+    best = (before[:, None] + strokes[0]).min(axis=0)               # by the exit cell of the stroke so far
     for k in range(1, len(order)):
         entry = (best[:, None] + gaps[k - 1]).min(axis=0)
         best = (entry[:, None] + strokes[k]).min(axis=0)
-    return float(strokes.min(axis=(1, 2)).sum()), float(gaps.min(axis=(1, 2)).sum()), float(best.min())
+    travel = float(gaps.min(axis=(1, 2)).sum() + before.min() + after.min())
+    return float(strokes.min(axis=(1, 2)).sum()), travel, float((best + after).min())
 
 
 def plain_bound_s(job: Job, cfg: TimeConfig, changes: int) -> float:
@@ -200,7 +230,8 @@ def time_figures(job: Job) -> dict:
     out = {"paint_time_s": spraying, "travel_time_s": t.duration_s - spraying, "trajectory_paint_changes": changes}
     if job.plan is not None and any(r.name == "time" for r in job.provenance.passes):
         cfg = config_from_provenance(job, "time", TimeConfig)
-        fewest = fewest_paint_changes(job)
+        # Without a palette the time pass loads one can for everything (time_pass), so no changes.
+        fewest = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else 0
         paint, travel, together = motion_bound(job, cfg, stroke_ends(job, cfg))
         bound = together + fewest * cfg.can_change_s
         out["can_change_time_s"] = changes * cfg.can_change_s

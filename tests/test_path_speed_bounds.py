@@ -104,11 +104,12 @@ def test_a_gap_never_beats_its_axis_bound(d, v0, v1):
 
 def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
     """Three strokes painted there and back: dynamic programming over the speed cells finds the
-    cheapest choice of every stroke's entry and exit cell (checked against all of them)."""
+    cheapest choice of every stroke's entry and exit cell, the job's start and end included
+    (checked against all of them)."""
     import itertools
 
     import saypaint
-    from saypaint.compiler.duration_bound import SPEED_CELLS, gap_tables, motion_bound, stroke_ends
+    from saypaint.compiler.duration_bound import SPEED_CELLS, gap_tables, job_ends, motion_bound, stroke_ends
     from saypaint.ir import Canvas, Job
     rows = [np.array([[0.2, 0.5 + 0.02 * k], [0.6, 0.5 + 0.02 * k]])[::(-1) ** k] for k in range(3)]
     job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64),
@@ -119,11 +120,32 @@ def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
     tables = ends.table[job.plan.order]
     tables[job.plan.reverse] = np.transpose(tables[job.plan.reverse], (0, 2, 1))
     gaps = gap_tables(job, CFG, ends)
-    best = min(sum(tables[k, c[2 * k], c[2 * k + 1]] for k in range(3))
-               + sum(gaps[k, c[2 * k + 1], c[2 * k + 2]] for k in range(2))
+    before, after = job_ends(job, CFG, ends)
+    best = min(before[c[0]] + sum(tables[k, c[2 * k], c[2 * k + 1]] for k in range(3))
+               + sum(gaps[k, c[2 * k + 1], c[2 * k + 2]] for k in range(2)) + after[c[5]]
                for c in itertools.product(range(SPEED_CELLS), repeat=6))
     assert together == pytest.approx(best, rel=1e-12)
     # Turning round between rows takes longer at full speed than the lift, so slowing down for it
     # costs spraying time: together they take longer than each at its own fastest.
-    assert paint == pytest.approx(tables[:, -1, -1].sum()) and travel == pytest.approx(gaps.min(axis=(1, 2)).sum())
+    assert paint == pytest.approx(tables[:, -1, -1].sum())
+    assert travel == pytest.approx(gaps.min(axis=(1, 2)).sum() + before.min() + after.min())
     assert together > paint + travel + 0.01
+
+
+def test_small_jobs_come_close_to_their_bound():
+    """A dot, a stroke with a right-angle corner, and both with a dot of another colour: the
+    duration (with its start from rest and end at rest) is never below the bound and within 5 % of
+    it. Without a palette the time pass loads one can for everything, so the bound counts no can
+    change either."""
+    import saypaint
+    from saypaint.ir import Canvas, Job
+    dot = Stroke(points=np.array([[0.3, 0.3], [0.3, 0.3]]), widths=np.full(2, 0.03), kind="polyline", color=(0, 0, 0))
+    corner = Stroke(points=np.array([[0.5, 0.5], [0.7, 0.5], [0.7, 0.7]]), widths=np.full(3, 0.03), kind="polyline",
+                    color=(0, 0, 0))
+    red = Stroke(points=np.array([[0.6, 0.3]] * 2), widths=np.full(2, 0.02), kind="polyline", color=(1, 0, 0))
+    canvas = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    for strokes in ((dot,), (corner,), (dot, corner, red)):
+        s = saypaint.job_summary(saypaint.run_pass("time", saypaint.run_pass("order", Job(canvas=canvas,
+                                                                                          strokes=strokes))))
+        assert s["fewest_paint_changes"] == 0
+        assert 1.0 <= s["duration_over_bound"] <= 1.05

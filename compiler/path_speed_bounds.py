@@ -8,12 +8,12 @@ each use the whole box would be ~9 % optimistic on curly strokes).
 An upper bound X(s) on every real x(s) comes from a forward and a backward sweep. Each knot
 interval of the spline is cut into SUBSTEPS steps; at the sample points X is capped by the velocity,
 paint-speed and bend limits (the last exact: some u exists iff |q'_x·q''_y − q'_y·q''_x|·x ≤
-a_x·|q'_y| + a_y·|q'_x|); over a step X grows by at most 2·Δ·Û, Û the largest u the step allows.
-Rigour: on a knot interval the spline's q'' is linear and q' quadratic, so their exact ranges over
-a step are known; Û is taken over those ranges and over a band of x that provably holds the
-comparison ODE X' = 2·U(s, X) through the step (|U| ≤ G there, band = 2·Δ·G). By the comparison
-principle every real profile stays under X; the time is at least ∫ ds / √min(forward line,
-backward line) over each step, integrated over chords (which lie above the lines clamped at 0).
+a_x·|q'_y| + a_y·|q'_x|); over a step it follows a line X + 2·Û·σ that no real profile can cross:
+Û bounds u at every point of the line — over the exact ranges of q'' (linear on a knot interval of
+the spline) and q' (quadratic) on the step, and over the speeds along the line itself (one linear
+equation) — so the line is a super-solution of X' = 2·U(s, X) and, by the comparison principle,
+every real profile stays under it. The time is at least ∫ ds / √min(forward line, backward line,
+the step's velocity limits), integrated over chords (which lie above the lines clamped at 0).
 All pieces are swept at once, padded to the longest.
 """
 from __future__ import annotations

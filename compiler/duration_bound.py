@@ -157,7 +157,6 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     safe = np.maximum(z_out, z_in) + cfg.retract_m
     rising = ends.slope[a, out_end[:-1]] * sign[:-1] * v_out       # dz/dt leaving at full speed, upwards
     falling = -ends.slope[b, in_end[1:]] * sign[1:] * v_in         # dz/dt arriving at full speed, downwards
-    most = most_in_cell
     out = np.empty((len(gap), SPEED_CELLS, SPEED_CELLS))
     for ca in range(SPEED_CELLS):
         for cb in range(SPEED_CELLS):
@@ -166,11 +165,12 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
                 d = gap[:, k]
                 ways = []
                 for toward in (np.where(d < 0, -1.0, 1.0), np.where(d < 0, 1.0, -1.0)):
-                    ways.append(axis_gap_time(np.abs(d), most(t_out[:, k] * toward * v_out, ca),
-                                              most(t_in[:, k] * toward * v_in, cb), vmax[k], amax[k]))
+                    ways.append(axis_gap_time(np.abs(d), most_in_cell(t_out[:, k] * toward * v_out, ca),
+                                              most_in_cell(t_in[:, k] * toward * v_in, cb), vmax[k], amax[k]))
                 times.append(np.where(d == 0, np.minimum(*ways), ways[0]))   # at d = 0 either way is towards
-            times.append(axis_gap_time(safe - z_out, most(rising, ca), np.zeros(len(gap)), vmax[2], amax[2])
-                         + axis_gap_time(safe - z_in, most(falling, cb), np.zeros(len(gap)), vmax[2], amax[2]))
+            rest = np.zeros(len(gap))
+            times.append(axis_gap_time(safe - z_out, most_in_cell(rising, ca), rest, vmax[2], amax[2])
+                         + axis_gap_time(safe - z_in, most_in_cell(falling, cb), rest, vmax[2], amax[2]))
             out[:, ca, cb] = np.max(times, axis=0)
     return out
 

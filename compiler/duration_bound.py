@@ -32,10 +32,10 @@ from saypaint.summary import register_figures
 
 from .change_bound import fewest_changes
 from .plan_metrics import sequence_ends, stroke_paints
-from .nozzle_paths import Dwell, stroke_pieces
+from .nozzle_paths import Dwell
 from .path_speed_bounds import piece_steps, pieces_time_bounds
 from .travel_bounds import axis_gap_time
-from .time_pass import TimeConfig, stroke_points
+from .time_pass import TimeConfig, pieces_of
 
 
 def fewest_paint_changes(job: Job) -> int:
@@ -77,8 +77,7 @@ def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
                      np.zeros((n, cells, cells)))
     pieces, owner = [], []
     for i, s in enumerate(job.strokes):
-        items = stroke_pieces(i, *stroke_points(s, False, cfg.grid_m), cfg.standoff, cfg.paint_speed,
-                              cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m)
+        items = pieces_of(i, s, False, cfg)
         if isinstance(items[0], Dwell):
             out.table[i] += items[0].duration
             out.standoff[i] = items[0].position[2]

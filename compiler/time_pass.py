@@ -154,6 +154,13 @@ def stroke_points(stroke, reverse: bool, grid_m: float) -> tuple[np.ndarray, np.
     return (pts[::-1], widths[::-1]) if reverse else (pts, widths)
 
 
+def pieces_of(index: int, stroke, reverse: bool, cfg: TimeConfig) -> list:
+    """What the nozzle does over one stroke in painting direction: a dwell (a dot) or the pieces
+    between its cusps (``nozzle_paths``). The lower bound (``duration_bound``) uses the same."""
+    return stroke_pieces(index, *stroke_points(stroke, reverse, cfg.grid_m), cfg.standoff, cfg.paint_speed,
+                         cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m)
+
+
 PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)
 
 
@@ -163,8 +170,7 @@ def time_run(args) -> list[list]:
     strokes, cfg = args
     out = []
     for i, s, rev in strokes:
-        items = stroke_pieces(i, *stroke_points(s, rev, cfg.grid_m), cfg.standoff, cfg.paint_speed,
-                              cfg.film_um * 1e-6, cfg.flow_ml_s * 1e-6, cfg.grid_m)
+        items = pieces_of(i, s, rev, cfg)
         out.append([p if isinstance(p, Dwell) else timed_piece(p, i, cfg.max_velocity, cfg.max_acceleration,
                                                                cfg.grid_m, cfg.rate_hz) for p in items])
     return out
@@ -198,7 +204,7 @@ def travel_plan(strokes: list[tuple[int, list]], cfg: TimeConfig) -> list[list[M
     ends or where the run-up to the next one starts, whichever makes the two moves quicker. All
     moves found in one vectorised search."""
     amax = np.array(cfg.max_acceleration)
-    legs = []        # (p0, v0, p1, v1, safe, gap, option) — gap: before stroke k, or len for the end
+    legs = []        # (p0, v0, p1, v1, safe, gap, choice) — gap: before stroke k, or len for the end
     for k, (paint, items) in enumerate(strokes):
         p1, v1 = entry_state(items)
         if k == 0:
@@ -208,10 +214,10 @@ def travel_plan(strokes: list[tuple[int, list]], cfg: TimeConfig) -> list[list[M
         elif paint != strokes[k - 1][0]:
             p0, v0 = exit_state(strokes[k - 1][1])
             safe = max(p0[2], p1[2]) + cfg.retract_m
-            for option, xy in enumerate((stopping_point(p0[:2], v0[:2], amax[:2]),
+            for choice, xy in enumerate((stopping_point(p0[:2], v0[:2], amax[:2]),
                                          stopping_point(p1[:2], -v1[:2], amax[:2]))):
                 rest = np.r_[xy, safe]
-                legs += [(p0, v0, rest, np.zeros(3), safe, k, option), (rest, np.zeros(3), p1, v1, safe, k, option)]
+                legs += [(p0, v0, rest, np.zeros(3), safe, k, choice), (rest, np.zeros(3), p1, v1, safe, k, choice)]
         else:
             p0, v0 = exit_state(strokes[k - 1][1])
             legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + cfg.retract_m, k, 0))
@@ -222,10 +228,10 @@ def travel_plan(strokes: list[tuple[int, list]], cfg: TimeConfig) -> list[list[M
     cols = list(zip(*legs))
     moves = plan_moves(np.array(cols[0]), np.array(cols[1]), np.array(cols[2]), np.array(cols[3]),
                        np.array(cols[4]), cfg.max_velocity, cfg.max_acceleration)
-    options: list[dict[int, list[Move]]] = [{} for _ in range(len(strokes) + 1)]
-    for move, gap, option in zip(moves, cols[5], cols[6]):
-        options[gap].setdefault(option, []).append(move)
-    return [min(o.values(), key=lambda ms: sum(m.duration for m in ms)) for o in options]
+    choices: list[dict[int, list[Move]]] = [{} for _ in range(len(strokes) + 1)]
+    for move, gap, choice in zip(moves, cols[5], cols[6]):
+        choices[gap].setdefault(choice, []).append(move)
+    return [min(c.values(), key=lambda ms: sum(m.duration for m in ms)) for c in choices]
 
 
 @register_pass("time", TimeConfig, requires=("plan",), provides=("trajectory",))

@@ -7,9 +7,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from saypaint.compiler import toppra_timing
-from saypaint.compiler.nozzle_paths import Piece, stroke_pieces, stroke_waypoints
+from saypaint.compiler.nozzle_paths import Piece, stroke_waypoints
 from saypaint.compiler.path_speed_bounds import piece_steps, pieces_time_bounds
-from saypaint.compiler.time_pass import TimeConfig, stroke_points
+from saypaint.compiler.time_pass import TimeConfig, pieces_of
 from saypaint.ir import Stroke
 
 CFG = TimeConfig()
@@ -61,8 +61,7 @@ def test_no_motion_beats_the_bound_and_the_best_comes_close(seed):
     for i in range(4):
         pts = 0.5 + np.cumsum(rng.uniform(-0.05, 0.05, (4, 2)), 0)
         s = Stroke(points=pts, widths=np.full(4, rng.uniform(0.01, 0.05)), kind="bezier", color=(0, 0, 0))
-        pieces += stroke_pieces(i, *stroke_points(s, bool(i % 2), CFG.grid_m), CFG.standoff, CFG.paint_speed,
-                                CFG.film_um * 1e-6, CFG.flow_ml_s * 1e-6, CFG.grid_m)
+        pieces += pieces_of(i, s, bool(i % 2), CFG)
     pieces = [p for p in pieces if isinstance(p, Piece)]
     caps = np.array([(np.inf if p.free_start else 0.0, np.inf if p.free_end else 0.0) for p in pieces])
     bound = bounds([p.way for p in pieces], caps[:, 0], caps[:, 1])

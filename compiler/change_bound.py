@@ -6,12 +6,14 @@ sit in different c-batches: paint c needs at least m_c batches, m_c = the most c
 path. Batches partition the strokes by paint, so batches ≥ Σ_c m_c. Pairs of paints sharpen it:
 the batches of paints {c, d} form a valid order of the c- and d-strokes alone (precedences through
 other paints kept as reachability), whose fewest batches b_cd is found exactly by a search over
-maximal batches with dominance pruning; over a matching of pairs, batches ≥ Σ b_cd + Σ m_rest.
-Can changes ≥ batches − 1.
+maximal batches with dominance pruning. So the batches r_c of each paint obey r_c ≥ m_c and
+r_c + r_d ≥ b_cd together, and batches ≥ the least Σ r_c over integers that do (a small integer
+program, never below the best matching of pairs). Can changes ≥ batches − 1.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, milp
 
 PAIR_FRONTIER_CAP = 4096  # states kept per level of a pair search before falling back to m_c + m_d
 PAIR_MAX_STROKES = 8000   # above this the n×n reachability table is too big: Σ m_c alone
@@ -92,18 +94,28 @@ def fewest_batches(succ: list[np.ndarray], paints: np.ndarray) -> int:
     if len(paints) > PAIR_MAX_STROKES:
         return int(m.sum())
     reach = reachability(succ)
-    gains = []
+    pairs = []
     for c in range(n_paints):
         for d in range(c + 1, n_paints):
             b = pair_batches(reach, pid, c, d)
             if b is not None and b > m[c] + m[d]:
-                gains.append((b - m[c] - m[d], c, d))
-    used, extra = set(), 0
-    for gain, c, d in sorted(gains, key=lambda g: (-g[0], g[1], g[2])):   # greedy matching of pairs
-        if c not in used and d not in used:
-            used |= {c, d}
-            extra += gain
-    return int(m.sum() + extra)
+                pairs.append((c, d, b))
+    return fewest_total(m, pairs)
+
+
+def fewest_total(m: np.ndarray, pairs: list[tuple[int, int, int]]) -> int:
+    """The least Σ r_c over integers with r_c ≥ m_c and r_c + r_d ≥ b for every (c, d, b)."""
+    if not pairs:
+        return int(m.sum())
+    rows = np.zeros((len(pairs), len(m)))
+    for k, (c, d, _) in enumerate(pairs):
+        rows[k, [c, d]] = 1.0
+    need = np.array([b for _, _, b in pairs], dtype=float)
+    res = milp(np.ones(len(m)), constraints=LinearConstraint(rows, need, np.inf), bounds=Bounds(m.astype(float)),
+               integrality=np.ones(len(m)))
+    if not res.success:        # cannot happen (r = m + the largest gain is feasible); stay a bound anyway
+        return int(m.sum())
+    return int(round(res.fun))
 
 
 def fewest_changes(succ: list[np.ndarray], paints: np.ndarray) -> int:

@@ -9,7 +9,8 @@ changes leave on the table. Its terms:
   speeding up along the path and bending round it (``path_speed_bounds``); a dot is its dwell;
 * travel: between consecutive strokes the slowest axis — x and y a double integrator between the
   velocities the strokes are left and entered with, no faster than their ends allow
-  (``travel_bounds.axis_gap_time``); z rises to the safe standoff (``retract_m`` above the higher
+  (``travel_bounds.axis_gap_time``), at a can change also coming to rest on the way
+  (``axis_rest_gap_time``); z rises to the safe standoff (``retract_m`` above the higher
   standoff), stands still at the top, and comes back down;
 * the job's ends: the wait for the valve and z coming down from rest at the safe standoff before
   the first stroke, coming to rest and z back up after the last;
@@ -34,7 +35,7 @@ from .change_bound import fewest_changes
 from .plan_metrics import sequence_ends, stroke_paints
 from .nozzle_paths import Dwell
 from .path_speed_bounds import piece_steps, pieces_time_bounds
-from .travel_bounds import axis_gap_time
+from .travel_bounds import axis_gap_time, axis_rest_gap_time
 from .time_pass import TimeConfig, pieces_of
 
 
@@ -135,13 +136,23 @@ def job_ends(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> tuple[np.ndarray, n
     return before, after
 
 
+def cell_range(rate, cell: int) -> tuple:
+    """The least and most a velocity component that is ``rate`` at full speed can be in ``cell``."""
+    levels = speed_levels()
+    low, high = rate * levels[cell], rate * levels[cell + 1]
+    return np.minimum(low, high), np.maximum(low, high)
+
+
 def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     """(gaps, cells, cells): per gap of the plan, the fewest seconds travelling it takes when the
     stroke before is left in speed cell a and the next entered in cell b — the slowest axis, x and
     y a double integrator between the end velocities (a component heading away first stops:
-    ``axis_gap_time``), z rising to the safe standoff (``retract_m`` above the higher standoff),
-    standing still at the top, and coming back down."""
+    ``axis_gap_time``; at a can change all of it comes to rest on the way, ``axis_rest_gap_time``),
+    z rising to the safe standoff (``retract_m`` above the higher standoff), standing still at the
+    top, and coming back down."""
     order, rev = job.plan.order, job.plan.reverse
+    paints = stroke_paints(job.strokes) if all(s.paint is not None for s in job.strokes) else np.zeros(len(order))
+    change = paints[order[:-1]] != paints[order[1:]]     # the time pass's can changes (one can without a palette)
     vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     start, end = sequence_ends(job.strokes, order, rev)
     out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from
@@ -166,7 +177,14 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
                 for toward in (np.where(d < 0, -1.0, 1.0), np.where(d < 0, 1.0, -1.0)):
                     ways.append(axis_gap_time(np.abs(d), most_in_cell(t_out[:, k] * toward * v_out, ca),
                                               most_in_cell(t_in[:, k] * toward * v_in, cb), vmax[k], amax[k]))
-                times.append(np.where(d == 0, np.minimum(*ways), ways[0]))   # at d = 0 either way is towards
+                free = np.where(d == 0, np.minimum(*ways), ways[0])          # at d = 0 either way is towards
+                if change.any():
+                    toward = np.where(d < 0, -1.0, 1.0)[change]
+                    leave = cell_range(t_out[change, k] * toward * v_out[change], ca)
+                    arrive = cell_range(t_in[change, k] * toward * v_in[change], cb)
+                    stopping = axis_rest_gap_time(np.abs(d[change]), leave, arrive, vmax[k], amax[k])
+                    free[change] = np.maximum(free[change], stopping)
+                times.append(free)
             rest = np.zeros(len(gap))
             times.append(axis_gap_time(safe - z_out, most_in_cell(rising, ca), rest, vmax[2], amax[2])
                          + axis_gap_time(safe - z_in, most_in_cell(falling, cb), rest, vmax[2], amax[2]))

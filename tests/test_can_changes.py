@@ -63,6 +63,18 @@ def test_pair_bound_sees_interleaving_the_chains_miss():
     assert fewest_batches(succ, colour) == 3
 
 
+def test_pair_bounds_combine_beyond_a_matching():
+    # Every pair of three paints crosses (c → d and d → c, as above): each pair needs 3 batches,
+    # so r_a + r_b ≥ 3 for all three pairs and Σ r ≥ 4.5, i.e. 5 (a b c b a), where one matched
+    # pair only adds 1 to Σ m_c = 3.
+    colour = np.array([0, 1, 1, 0, 1, 2, 2, 1, 0, 2, 2, 0])
+    edges = np.array([[k, k + 1] for k in range(0, 12, 2)])
+    succ = [edges[edges[:, 0] == i, 1] for i in range(12)]
+    assert fewest_batches(succ, colour) == 5
+    found = paint_sequence(succ, edges, colour, width=8)
+    assert batches_respect(found, edges, 12) and len(found) == 5
+
+
 def test_a_chain_of_alternating_paints_needs_a_batch_per_stroke():
     colour = np.array([0, 1, 0, 1, 0])
     edges = np.array([[i, i + 1] for i in range(4)])

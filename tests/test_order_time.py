@@ -316,3 +316,16 @@ def test_a_can_change_waits_where_the_two_moves_are_quickest():
     start = job.strokes[out.plan.order[1]].points[-1 if out.plan.reverse[1] else 0, 0]
     v_paint = 0.5e-6 / (40e-6 * 0.05)
     assert abs(wait - start) == pytest.approx(v_paint ** 2 / (2 * 3.0), abs=1e-3)   # the run-up's start
+
+
+def test_the_bound_sees_the_stop_for_a_can_change():
+    """Two strokes of different paints on one line: the arm must come to rest for the change, and
+    the bound counts that stop (flying through it, it was 1 % under the duration)."""
+    c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    parts = [np.array([[0.1, 0.5], [0.3, 0.5]]), np.array([[0.7, 0.5], [0.9, 0.5]])]
+    job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline",
+                                             color=PALETTE.paints[k].rgb, paint=k) for k, p in enumerate(parts)),
+              palette=PALETTE)
+    s = saypaint.job_summary(_timed(job))
+    assert s["fewest_paint_changes"] == 1
+    assert 1.0 <= s["duration_over_bound"] <= 1.007

@@ -101,6 +101,33 @@ def test_a_gap_never_beats_its_axis_bound(d, v0, v1):
         assert bound == pytest.approx(exact, rel=1e-6, abs=1e-9)
 
 
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(p=st.floats(-0.3, 0.3), u=st.floats(-0.6, 0.6))
+def test_coming_to_rest_at_a_point_takes_the_fastest_such_move(p, u):
+    from saypaint.compiler.axis_moves import sync_time
+    from saypaint.compiler.travel_bounds import axis_stop_time
+    exact = float(sync_time([[p]], [[u]], [[0.0]], np.array([0.6]), np.array([3.0]), [0.0])[0])
+    assert float(axis_stop_time(p, u, 0.6, 3.0)) == pytest.approx(exact, rel=1e-9, abs=1e-12)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(d=st.floats(0.0, 0.3), u=st.tuples(st.floats(-0.6, 0.6), st.floats(-0.6, 0.6)),
+       w=st.tuples(st.floats(-0.6, 0.6), st.floats(-0.6, 0.6)))
+def test_a_stop_on_the_way_never_beats_the_rest_bound_and_the_best_meets_it(d, u, w):
+    """Over every place to stop and every end speed in the ranges (a dense grid, with the goal and
+    the start on it where the time has a cusp), no move with a stop is quicker than the bound, and
+    the quickest is within 5 ms of it (the grid's spacing near a cusp)."""
+    from saypaint.compiler.travel_bounds import axis_rest_gap_time, axis_stop_time
+    (u_lo, u_hi), (w_lo, w_hi) = sorted(u), sorted(w)
+    bound = float(axis_rest_gap_time(np.array(d), (u_lo, u_hi), (w_lo, w_hi), 0.6, 3.0))
+    stops = np.r_[np.linspace(-0.4, 0.7, 4401), 0.0, d][:, None]
+    first = axis_stop_time(stops, np.linspace(u_lo, u_hi, 201)[None], 0.6, 3.0).min(axis=1)
+    second = axis_stop_time(stops - d, -np.linspace(w_lo, w_hi, 201)[None], 0.6, 3.0).min(axis=1)
+    best = float((first + second).min())
+    assert bound <= best + 1e-12
+    assert best - bound <= 5e-3
+
+
 def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
     """Three strokes painted there and back: dynamic programming over the speed cells finds the
     cheapest choice of every stroke's entry and exit cell, the job's start and end included

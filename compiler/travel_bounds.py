@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .axis_moves import stopping_point
+
 
 def axis_travel_time(distance: np.ndarray, leave: np.ndarray, arrive: np.ndarray, vmax: float,
                      amax: float) -> np.ndarray:
@@ -42,18 +44,13 @@ def axis_gap_time(distance: np.ndarray, leave: np.ndarray, arrive: np.ndarray, v
                                                           vmax, amax)
 
 
-def braking_stop(speed, amax: float):
-    """How far (signed) an axis at ``speed`` goes braking flat out at once."""
-    return speed * np.abs(speed) / (2 * amax)
-
-
 def axis_stop_time(target: np.ndarray, speed: np.ndarray, vmax: float, amax: float) -> np.ndarray:
     """Fewest seconds for one axis moving at ``speed`` (signed) to come to rest at ``target``
     (signed, from where it is now): flat out one way to a peak, flat out back to rest (cruising at
     vmax if the peak would pass it). Going on past where braking at once stops (σ = +1) or turning
     back short of it (σ = −1), the peak is √(u²/2 + aσp)."""
     p, u = np.asarray(target, dtype=float), np.asarray(speed, dtype=float)
-    sigma = np.where(p >= braking_stop(u, amax), 1.0, -1.0)
+    sigma = np.where(p >= stopping_point(0.0, u, amax), 1.0, -1.0)
     peak2 = np.maximum(u ** 2 / 2 + amax * sigma * p, 0.0)
     peak = np.sqrt(peak2)
     capped = (2 * vmax - sigma * u) / amax + (peak2 - vmax ** 2) / (amax * vmax)
@@ -79,8 +76,9 @@ def axis_rest_gap_time(distance: np.ndarray, leave: tuple, arrive: tuple, vmax: 
     d = np.asarray(distance, dtype=float)
     u_lo, u_hi = (np.clip(np.asarray(x, dtype=float), -vmax, vmax) for x in leave)
     w_lo, w_hi = (np.clip(-np.asarray(x, dtype=float), -vmax, vmax) for x in arrive[::-1])  # reversed time
-    candidates = [braking_stop(u_lo, amax), braking_stop(u_hi, amax), np.where((u_lo <= 0) & (u_hi >= 0), 0.0, np.nan),
-                  d + braking_stop(w_lo, amax), d + braking_stop(w_hi, amax),
+    candidates = [stopping_point(0.0, u_lo, amax), stopping_point(0.0, u_hi, amax),
+                  np.where((u_lo <= 0) & (u_hi >= 0), 0.0, np.nan),
+                  stopping_point(d, w_lo, amax), stopping_point(d, w_hi, amax),
                   np.where((w_lo <= 0) & (w_hi >= 0), d, np.nan)]
     best = np.full(d.shape, np.inf)
     for p in candidates:

@@ -36,7 +36,7 @@ from .plan_metrics import sequence_ends, stroke_paints
 from .nozzle_paths import Dwell
 from .path_speed_bounds import piece_steps, pieces_time_bounds
 from .travel_bounds import axis_gap_time, axis_rest_gap_time
-from .time_pass import TimeConfig, pieces_of
+from .time_pass import TimeConfig, pieces_of, stroke_cans
 
 
 def fewest_paint_changes(job: Job) -> int:
@@ -151,8 +151,8 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     z rising to the safe standoff (``retract_m`` above the higher standoff), standing still at the
     top, and coming back down."""
     order, rev = job.plan.order, job.plan.reverse
-    paints = stroke_paints(job.strokes) if all(s.paint is not None for s in job.strokes) else np.zeros(len(order))
-    change = paints[order[:-1]] != paints[order[1:]]     # the time pass's can changes (one can without a palette)
+    cans = stroke_cans(job.strokes)
+    change = cans[order[:-1]] != cans[order[1:]]         # where the time pass changes cans
     vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     start, end = sequence_ends(job.strokes, order, rev)
     out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from

@@ -176,6 +176,13 @@ def time_run(args) -> list[list]:
     return out
 
 
+def stroke_cans(strokes) -> np.ndarray:
+    """The can each stroke is sprayed from: its paint, or one can for all without a palette."""
+    if all(s.paint is not None for s in strokes):
+        return stroke_paints(strokes)
+    return np.zeros(len(strokes), dtype=np.int64)
+
+
 def can_runs(plan, paints: np.ndarray) -> list[list[tuple[int, bool]]]:
     """The plan split into runs of consecutive strokes with one paint."""
     runs: list[list[tuple[int, bool]]] = []
@@ -238,8 +245,7 @@ def travel_plan(strokes: list[tuple[int, list]], cfg: TimeConfig) -> list[list[M
 def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     """Plan → nozzle trajectory: standoff from width, TOPPRA under paint-speed and axis bounds, travel moves."""
     check_widths(job, cfg)
-    paints = stroke_paints(job.strokes) if all(s.paint is not None for s in job.strokes) else \
-        np.zeros(len(job.strokes), dtype=np.int64)
+    paints = stroke_cans(job.strokes)
     runs = can_runs(job.plan, paints)
     prepare(cfg.max_velocity, cfg.max_acceleration)
     work = [([(i, job.strokes[i], rev) for i, rev in run], cfg) for run in runs]

@@ -32,25 +32,33 @@ from saypaint.passes import PassContext, config_from_provenance, register_pass
 
 from .can_batches import paint_sequence
 from .change_bound import neighbour_lists, reachability
+from .motion_model import MotionModel
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .renderer import footprints, render_strokes
 from .stroke_routes import nearest_neighbour, two_opt
+from .timed_routes import polish, route_cost
+from .travel_times import EndStates, braking_times, end_states, from_rest_times, hop_times
 
 
 @dataclass(frozen=True)
-class OrderConfig:
+class OrderConfig(MotionModel):
+    travel_model: str = option("time", "what travel the order minimises: time (as the time pass flies it, with "
+                               "the motion options above) or distance (length / travel_speed)")
     can_change_s: float = option(15.0, "time to change the spray can (s), weighed against travel")
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
     beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
     sequence_rounds: int = option(160, "rounds of local search that shorten the beam's paint sequence (0: none)")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
-    sweeps: int = option(3, "most improvement sweeps")
+    sweeps: int = option(1, "most improvement sweeps")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
     overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
                                       "at some pixel (swapping them changes it by at most that); 0: any shared pixel")
 
     def __post_init__(self):
+        super().__post_init__()
+        if self.travel_model not in ("time", "distance"):
+            raise SaypaintError(f"option 'travel_model' is {self.travel_model!r}", "use time or distance")
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
         check_range("beam_width", self.beam_width, 0, 4096)
@@ -333,6 +341,58 @@ def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray
     return order, reverse, moved
 
 
+WINDOW = 256   # strokes polished together by travel time (the hop table is (2·WINDOW)² seconds)
+
+
+def _run_costs(ends: EndStates, strokes: np.ndarray, before, after, change_after: bool, model: MotionModel):
+    """Hop table, way in and way out (``timed_routes``) for one window of strokes of one paint.
+    ``before``/``after``: the (stroke, reversed) painted just before and after it, or None; after a
+    can change the way in starts from rest, and before one the way out brakes to rest."""
+    k = len(strokes)
+    s = np.repeat(strokes, 2)
+    r = np.tile([False, True], k)
+    table = hop_times(ends, s[:, None], r[:, None], s[None, :], r[None, :], model)
+    if before is None:                                    # the job starts at rest a run-up behind
+        entry = from_rest_times(ends, ends.position[s, np.where(r, 1, 0)], s, r, model)
+    elif before[2]:                                       # after a can change: from rest where the last ended
+        entry = from_rest_times(ends, ends.position[before[0], 0 if before[1] else 1], s, r, model)
+    else:
+        entry = hop_times(ends, np.full(2 * k, before[0]), np.full(2 * k, before[1]), s, r, model)
+    stop = braking_times(ends, s, r, model)
+    if after is None:
+        exit_ = stop
+    elif change_after:
+        exit_ = stop + from_rest_times(ends, ends.position[s, np.where(r, 0, 1)], after[0], after[1], model)
+    else:
+        exit_ = hop_times(ends, s, r, np.full(2 * k, after[0]), np.full(2 * k, after[1]), model)
+    return table, entry, exit_
+
+
+def timed_polish(job: Job, order: np.ndarray, reverse: np.ndarray, paints: np.ndarray,
+                 model: MotionModel) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Reorder and flip strokes inside each run of one paint (windows of at most WINDOW strokes)
+    to save travel time (``timed_routes.polish``); precedences only join different paints, so every
+    such order keeps the picture. Returns the order, directions and the travel seconds before and after."""
+    ends = end_states(job.strokes, model)
+    order, reverse = order.copy(), reverse.copy()
+    n = len(order)
+    cuts = np.flatnonzero(np.r_[True, paints[order[1:]] != paints[order[:-1]], True])
+    windows = [(a, min(a + WINDOW, b)) for a, b in zip(cuts[:-1], cuts[1:]) for a in range(a, b, WINDOW)]
+    saved_before = saved_after = 0.0
+    for a, b in windows:
+        before = None if a == 0 else (int(order[a - 1]), bool(reverse[a - 1]), bool(paints[order[a - 1]] !=
+                                                                               paints[order[a]]))
+        after = None if b == n else (int(order[b]), bool(reverse[b]))
+        change_after = b < n and paints[order[b]] != paints[order[a]]
+        table, entry, exit_ = _run_costs(ends, order[a:b], before, after, change_after, model)
+        nodes = 2 * np.arange(b - a) + reverse[a:b]
+        saved_before += route_cost(nodes, table, entry, exit_)
+        nodes = polish(nodes, table, entry, exit_)
+        saved_after += route_cost(nodes, table, entry, exit_)
+        order[a:b], reverse[a:b] = order[a:b][nodes // 2], nodes % 2 == 1
+    return order, reverse, saved_before, saved_after
+
+
 def respects(order: np.ndarray, prec: Precedence) -> bool:
     pos = np.empty(len(order), dtype=np.int64)
     pos[order] = np.arange(len(order))
@@ -352,6 +412,10 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     order, reverse = candidates[int(np.argmin(start_costs))]
     if cfg.improve:
         order, reverse = improve(order, reverse, prec, costs, cfg.max_run, cfg.sweeps)
+    timed = ""
+    if cfg.travel_model == "time" and len(order):
+        order, reverse, before_s, after_s = timed_polish(job, order, reverse, costs.paint, cfg)
+        timed = f"; travel by the motion model {before_s:.1f} s → {after_s:.1f} s (reordered inside runs)"
     if not respects(order, full):
         raise AssertionError("the order breaks a precedence; this is a bug")
     plan = Plan(order=order, reverse=reverse)
@@ -362,7 +426,7 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
             f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, order)}; "
             f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), "
             + ", ".join(f"{c:.1f} s ({name})" for c, name in zip(start_costs, ("greedy", "fewest changes")))
-            + f", {costs.total(order, reverse):.1f} s (improved)")
+            + f", {costs.total(order, reverse):.1f} s (improved){timed}")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
 
 

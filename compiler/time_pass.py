@@ -34,6 +34,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_pass
 
 from .axis_moves import Move, plan_moves, stopping_point
+from .motion_model import MotionModel
 from .nozzle_paths import Dwell, stroke_pieces
 from .plan_metrics import stroke_paints
 from .process_pool import ordered_map
@@ -41,15 +42,7 @@ from .toppra_timing import TimedPiece, prepare, timed_piece
 
 
 @dataclass(frozen=True)
-class TimeConfig:
-    spray_angle_deg: float = option(30.0, "full angle θ of the cap's spray cone (degrees)")
-    min_standoff_m: float = option(0.01, "closest the nozzle may paint from the canvas (m)")
-    max_standoff_m: float = option(0.30, "farthest the nozzle may paint from the canvas (m)")
-    flow_ml_s: float = option(0.5, "paint flow of the cap Q (mL/s)")
-    film_um: float = option(40.0, "target wet film thickness h (µm); sets the paint speed Q/(h·w)")
-    max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
-    max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
-    retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
+class TimeConfig(MotionModel):
     can_change_s: float = option(15.0, "time to change the spray can (s)")
     valve_on_lead_s: float = option(0.04, "valve opening latency: programs command it this much earlier (s)")
     valve_off_lead_s: float = option(0.02, "valve closing latency: programs command it this much earlier (s)")
@@ -59,33 +52,13 @@ class TimeConfig:
                           "the trajectory does not depend on it")
 
     def __post_init__(self):
-        check_range("spray_angle_deg", self.spray_angle_deg, 1, 170)
-        check_range("min_standoff_m", self.min_standoff_m, 0, None, lo_open=True)
-        if self.max_standoff_m <= self.min_standoff_m:
-            raise SaypaintError("max_standoff_m must exceed min_standoff_m", "set min_standoff_m < max_standoff_m")
-        check_range("flow_ml_s", self.flow_ml_s, 0, None, lo_open=True)
-        check_range("film_um", self.film_um, 0, None, lo_open=True)
-        for name in ("max_velocity", "max_acceleration"):
-            if any(v <= 0 for v in getattr(self, name)):
-                raise SaypaintError(f"option '{name}' needs three positive values", f"use --set {name}=1,1,0.5")
-        check_range("retract_m", self.retract_m, 0, None)
+        super().__post_init__()
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("valve_on_lead_s", self.valve_on_lead_s, 0, 5)
         check_range("valve_off_lead_s", self.valve_off_lead_s, 0, 5)
         check_range("rate_hz", self.rate_hz, 1, 10000)
         check_range("grid_m", self.grid_m, 1e-4, 0.1)
         check_range("workers", self.workers, 0, 256)
-
-    @property
-    def tan_half(self) -> float:
-        return math.tan(math.radians(self.spray_angle_deg) / 2)
-
-    def standoff(self, width):
-        return np.asarray(width) / (2 * self.tan_half)
-
-    def paint_speed(self, width):
-        """v = Q / (h·w), m/s (Q in m³/s, h in m)."""
-        return (self.flow_ml_s * 1e-6) / (self.film_um * 1e-6 * np.asarray(width))
 
 
 @dataclass

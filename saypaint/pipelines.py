@@ -65,7 +65,19 @@ def split_options(assignments: dict[str, str], steps: list[StepSpec]) -> dict[st
             raise SaypaintError(f"--set {key}: step '{step}' is not in this pipeline",
                                 f"steps are: {', '.join(names)}")
         out[step][opt] = value
+    follow_time_motion(steps, out)
     return out
+
+
+def follow_time_motion(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
+    """The order step weighs travel with the motion the time step will fly: a motion-model option
+    (cap, flux, axis bounds, retract) set for time applies to order too, unless set there."""
+    names = {s.name for s in steps}
+    if not {"order", "time"} <= names:
+        return
+    from saypaint.compiler.motion_model import motion_fields
+    for key in motion_fields() & set(options["time"]):
+        options["order"].setdefault(key, options["time"][key])
 
 
 def apply_shared_option(key: str, value: str, steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:

@@ -4,8 +4,8 @@ The job: 1024 strokes fitted to skimage's astronaut (1 m canvas, 256 px, random 
 palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a) the fit's own order,
 (b) greedy nearest-neighbour with flipping that ignores precedence (and so changes the picture),
 the same greedy choosing by saypaint's objective (travel time + can-change time, still blind to
-precedence), (c) saypaint's order pass, and saypaint with can changes free (``can_change_s=0``:
-travel alone).
+precedence), (c) saypaint's order pass, the same with ``travel_model=distance`` (no travel-time stage), and saypaint
+with can changes free (``can_change_s=0``: travel alone).
 Also times both passes (median of ``--repeats`` runs) and the duration's ratio to its lower bound.
 
     python benchmarks/order_time.py [--strokes 1024] [--init random|image] [--repeats 3] [--json]
@@ -100,9 +100,11 @@ def main() -> None:
         order_s.append(t1 - t0)
         time_s.append(t2 - t1)
     travel_only = saypaint.run_pass("order", job, can_change_s=0.0)
+    by_distance = saypaint.run_pass("order", job, travel_model="distance")
     plans = {"fit": fit, "greedy": greedy, "greedy_objective": greedy_objective, "saypaint": ordered.plan,
-             "saypaint_travel_only": travel_only.plan}
+             "saypaint_by_distance": by_distance.plan, "saypaint_travel_only": travel_only.plan}
     summary = saypaint.job_summary(timed)
+    distance_summary = saypaint.job_summary(saypaint.run_pass("time", by_distance))
     out = {
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
         "paint_changes": {k: paint_changes(job.strokes, p.order) for k, p in plans.items()},
@@ -115,6 +117,8 @@ def main() -> None:
         "duration_s": summary["duration_s"], "duration_lower_bound_s": summary["duration_lower_bound_s"],
         "paint_time_s": summary["paint_time_s"], "can_change_time_s": summary["can_change_time_s"],
         "travel_time_s": summary["travel_time_s"] - summary["can_change_time_s"],
+        "travel_time_by_distance_s": distance_summary["travel_time_s"] - distance_summary["can_change_time_s"],
+        "duration_over_bound_by_distance": distance_summary["duration_over_bound"],
         "paint_time_lower_bound_s": summary["paint_time_lower_bound_s"],
         "travel_time_lower_bound_s": summary["travel_time_lower_bound_s"],
         "end_speed_tradeoff_s": summary["end_speed_tradeoff_s"],
@@ -133,12 +137,15 @@ def main() -> None:
     print(f"{'order':<22} {'travel m':>9} {'can changes':>12} {'pixels changed':>15}")
     pixels = {"fit": 0, "greedy": out["greedy_pixels_changed"],
               "greedy_objective": out["greedy_objective_pixels_changed"], "saypaint": out["saypaint_pixels_changed"],
+              "saypaint_by_distance": pixels_changed(job, by_distance.plan),
               "saypaint_travel_only": pixels_changed(job, travel_only.plan)}
     for k in plans:
         print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")
     print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s (medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f} "
-          f"({out['duration_over_plain_bound']:.3f} over the plain bound without accelerations)")
+          f"({out['duration_over_plain_bound']:.3f} over the plain bound without accelerations); ordered by "
+          f"distance alone (travel_model=distance): {out['travel_time_by_distance_s']:.1f} s travelling, "
+          f"ratio {out['duration_over_bound_by_distance']:.3f}")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -42,8 +43,9 @@ from .travel_times import EndStates, braking_times, end_states, from_rest_times,
 
 @dataclass(frozen=True)
 class OrderConfig(MotionModel):
-    travel_model: str = option("time", "what travel the order minimises: time (as the time pass flies it, with "
-                               "the motion options above) or distance (length / travel_speed)")
+    travel_model: Literal["time", "distance"] = option(
+        "time", "time: last, reorder each run of one paint by the travel time the time pass flies (the motion "
+        "options above); distance: skip that (travel length only)")
     can_change_s: float = option(15.0, "time to change the spray can (s), weighed against travel")
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
     beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
@@ -57,8 +59,6 @@ class OrderConfig(MotionModel):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.travel_model not in ("time", "distance"):
-            raise SaypaintError(f"option 'travel_model' is {self.travel_model!r}", "use time or distance")
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
         check_range("beam_width", self.beam_width, 0, 4096)

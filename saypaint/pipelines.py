@@ -14,6 +14,7 @@ from typing import Any, Callable
 
 from .errors import SaypaintError
 from .ir import Job
+from .options import build_config
 from .passes import StepSpec, frontend_for, registry, run_step
 
 DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
@@ -75,9 +76,11 @@ def follow_time_motion(steps: list[StepSpec], options: dict[str, dict[str, Any]]
     names = {s.name for s in steps}
     if not {"order", "time"} <= names:
         return
-    from saypaint.compiler.motion_model import motion_fields
-    for key in motion_fields() & set(options["time"]):
-        options["order"].setdefault(key, options["time"][key])
+    from saypaint.compiler.motion_model import MotionModel, motion_fields
+    shared = {key: options["time"][key] for key in motion_fields() & set(options["time"])}
+    build_config(MotionModel, shared, "time")        # a bad value is reported as the time step's
+    for key, value in shared.items():
+        options["order"].setdefault(key, value)
 
 
 def apply_shared_option(key: str, value: str, steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:

@@ -81,6 +81,8 @@ def _bad_inputs(tmp_path, examples):
         (["compile", svg, "--set", "svg.width_m=-1"], ["width_m"]),
         (["compile", svg, "--set", "width_m=1"], ["does not name a step"]),
         (["compile", svg, "--stop-after", "nope"], ["not a step"]),
+        (["compile", svg, "--set", "order.travel_model=fast"], ["travel_model", "time, distance"]),
+        (["compile", svg, "--set", "time.max_velocity=1,1"], ["time option 'max_velocity'"]),
         (["run", "nope", good_job], ["unknown step 'nope'"]),
         (["run", "svg", good_job], ["front end"]),
         (["inspect", truncated], ["truncated or corrupt"]),

@@ -14,7 +14,10 @@ orders are built and the cheaper kept:
   stroke with the longest chain of precedences still ahead) — best when changes are cheap.
 Then moves that keep every precedence improve it: or-opt relocation of runs of 1–3 strokes to any
 valid gap, and flipping single strokes. (Plain 2-opt would reverse whole runs and break precedence
-inside them.) The objective is travel time plus can-change time.
+inside them.) The objective is travel time plus can-change time, travel time here length / speed.
+Last (``travel_model="time"``), each run of one paint is reordered and flipped by the travel time
+the time pass will fly (``travel_times``, ``timed_routes``): a hop that turns round or waits for z
+costs more than its length says, and inside a run every order keeps the picture.
 """
 from __future__ import annotations
 
@@ -344,17 +347,19 @@ def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray
 WINDOW = 256   # strokes polished together by travel time (the hop table is (2·WINDOW)² seconds)
 
 
-def _run_costs(ends: EndStates, strokes: np.ndarray, before, after, change_after: bool, model: MotionModel):
+def _run_costs(ends: EndStates, strokes: np.ndarray, before: tuple[int, bool] | None, change_before: bool,
+               after: tuple[int, bool] | None, change_after: bool, model: MotionModel):
     """Hop table, way in and way out (``timed_routes``) for one window of strokes of one paint.
-    ``before``/``after``: the (stroke, reversed) painted just before and after it, or None; after a
-    can change the way in starts from rest, and before one the way out brakes to rest."""
+    ``before``/``after``: the (stroke, reversed?) painted just before and after it, None at the
+    job's ends; after a can change the way in starts from rest, and before one the way out brakes
+    to rest."""
     k = len(strokes)
     s = np.repeat(strokes, 2)
     r = np.tile([False, True], k)
     table = hop_times(ends, s[:, None], r[:, None], s[None, :], r[None, :], model)
     if before is None:                                    # the job starts at rest a run-up behind
         entry = from_rest_times(ends, ends.position[s, np.where(r, 1, 0)], s, r, model)
-    elif before[2]:                                       # after a can change: from rest where the last ended
+    elif change_before:                                   # from rest where the last stroke ended
         entry = from_rest_times(ends, ends.position[before[0], 0 if before[1] else 1], s, r, model)
     else:
         entry = hop_times(ends, np.full(2 * k, before[0]), np.full(2 * k, before[1]), s, r, model)
@@ -372,25 +377,26 @@ def timed_polish(job: Job, order: np.ndarray, reverse: np.ndarray, paints: np.nd
                  model: MotionModel) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Reorder and flip strokes inside each run of one paint (windows of at most WINDOW strokes)
     to save travel time (``timed_routes.polish``); precedences only join different paints, so every
-    such order keeps the picture. Returns the order, directions and the travel seconds before and after."""
+    such order keeps the picture. Returns the order, the directions, and the seconds of travel the
+    model gives before and after."""
     ends = end_states(job.strokes, model)
     order, reverse = order.copy(), reverse.copy()
     n = len(order)
     cuts = np.flatnonzero(np.r_[True, paints[order[1:]] != paints[order[:-1]], True])
     windows = [(a, min(a + WINDOW, b)) for a, b in zip(cuts[:-1], cuts[1:]) for a in range(a, b, WINDOW)]
-    saved_before = saved_after = 0.0
+    seconds_before = seconds_after = 0.0
     for a, b in windows:
-        before = None if a == 0 else (int(order[a - 1]), bool(reverse[a - 1]), bool(paints[order[a - 1]] !=
-                                                                               paints[order[a]]))
+        before = None if a == 0 else (int(order[a - 1]), bool(reverse[a - 1]))
         after = None if b == n else (int(order[b]), bool(reverse[b]))
+        change_before = a > 0 and paints[order[a - 1]] != paints[order[a]]
         change_after = b < n and paints[order[b]] != paints[order[a]]
-        table, entry, exit_ = _run_costs(ends, order[a:b], before, after, change_after, model)
+        table, entry, exit_ = _run_costs(ends, order[a:b], before, change_before, after, change_after, model)
         nodes = 2 * np.arange(b - a) + reverse[a:b]
-        saved_before += route_cost(nodes, table, entry, exit_)
+        seconds_before += route_cost(nodes, table, entry, exit_)
         nodes = polish(nodes, table, entry, exit_)
-        saved_after += route_cost(nodes, table, entry, exit_)
+        seconds_after += route_cost(nodes, table, entry, exit_)
         order[a:b], reverse[a:b] = order[a:b][nodes // 2], nodes % 2 == 1
-    return order, reverse, saved_before, saved_after
+    return order, reverse, seconds_before, seconds_after
 
 
 def respects(order: np.ndarray, prec: Precedence) -> bool:

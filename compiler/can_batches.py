@@ -5,8 +5,11 @@ whose predecessors are done can be painted in one run, and painting more never h
 choices (a superset of done strokes leaves every later sequence feasible). The only decision is
 which paint comes next. The beam keeps the ``width`` most promising sets of done strokes, ranked by
 a lower bound on the batches still needed — Σ over paints of the most strokes of that paint on one
-path of precedences from a stroke now available (see change_bound) — then by strokes done.
-Vectorised over the beam: one sparse product per step advances every candidate's predecessor counts.
+path of precedences from a stroke now available (see change_bound) — then by the strokes done that
+others wait for (one nothing waits for can join any later batch of its paint). By the same
+superset argument a candidate whose done strokes another's include is never better, so it gives
+its place to the next. Vectorised over the beam: one sparse product per step advances every
+candidate's predecessor counts.
 """
 from __future__ import annotations
 
@@ -29,6 +32,18 @@ def _row_hashes(states: np.ndarray) -> np.ndarray:
         return (words * mult).sum(axis=1) + words.shape[1]
 
 
+DOMINANCE_POOL = 4   # the best DOMINANCE_POOL × width distinct candidates are checked for dominance
+
+
+def undominated(done: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``rows`` (distinct done sets, best first) without those whose done strokes another one's
+    include. Exact: the products count strokes, integers far below float32's 2²⁴."""
+    d = done[rows].astype(np.float32)
+    inside = (d @ (1.0 - d).T) == 0            # inside[i, j]: row i's strokes are all done in row j
+    np.fill_diagonal(inside, False)
+    return rows[~inside.any(axis=1)]
+
+
 def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
                    rounds: int = 0) -> list[np.ndarray]:
     """Batches (arrays of stroke indices, one paint each) in painting order: the beam's best, then
@@ -40,6 +55,7 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     counts = chain_counts(succ, pid, n_paints)
     adj = sp.csr_matrix((np.ones(len(edges), dtype=np.int32), (edges[:, 0], edges[:, 1])), shape=(n, n))
     indeg = np.bincount(edges[:, 1], minlength=n).astype(np.int32) if len(edges) else np.zeros(n, np.int32)
+    waited_for = np.array([len(s) > 0 for s in succ], dtype=np.int32)
     done = np.zeros((1, n), dtype=bool)
     met = np.zeros((1, n), dtype=np.int32)
     history: list[tuple[np.ndarray, np.ndarray]] = []   # per step: (parent beam row, paint) of each kept row
@@ -59,9 +75,9 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
         if len(k):
             starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
             bound[k[starts]] = np.maximum.reduceat(counts[a], starts, axis=0).sum(axis=1)
-        rank = np.lexsort((-new_done.sum(axis=1), bound))
+        rank = np.lexsort((-(new_done @ waited_for), bound))
         _, first = np.unique(_row_hashes(new_done[rank]), return_index=True)
-        keep = rank[np.sort(first)][:width]
+        keep = undominated(new_done, rank[np.sort(first)][:DOMINANCE_POOL * width])[:width]
         history.append((parent[keep], paint[keep]))
         done, met = new_done[keep], new_met[keep]
     # Walk back from the first finished row to the paint sequence, then replay it into batches.

@@ -4,7 +4,7 @@ import itertools
 import numpy as np
 import pytest
 
-from saypaint.compiler.can_batches import paint_sequence
+from saypaint.compiler.can_batches import paint_sequence, undominated
 from saypaint.compiler.change_bound import fewest_batches
 from saypaint.compiler.paint_sequences import Replayer, prune, shorten
 from saypaint.compiler.stroke_routes import nearest_neighbour, two_opt
@@ -46,7 +46,7 @@ def test_bound_and_search_bracket_the_exact_minimum(seed):
     colour, edges, succ = random_dag(seed, n=7, paints=3, density=0.5)
     exact = exact_batches(colour, edges)
     assert fewest_batches(succ, colour) <= exact
-    wide = paint_sequence(succ, edges, colour, width=10_000)      # a beam this wide is exhaustive
+    wide = paint_sequence(succ, edges, colour, width=10_000)      # this wide, exhaustive: dominance keeps it exact
     assert batches_respect(wide, edges, len(colour)) and len(wide) == exact
     narrow = paint_sequence(succ, edges, colour, width=2)
     assert batches_respect(narrow, edges, len(colour)) and len(narrow) >= exact
@@ -170,3 +170,11 @@ def test_transitive_reduction_keeps_the_same_orders(seed):
     assert len(red.edges) < len(edges)
     assert {tuple(e) for e in red.edges.tolist()} <= {tuple(e) for e in edges.tolist()}
     assert np.array_equal(reachability(full.lists(0)), reachability(red.lists(0)))
+
+
+def test_a_dominated_beam_state_gives_its_place_to_the_next():
+    done = np.array([[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 1, 1], [0, 1, 1, 1], [1, 1, 1, 0]], dtype=bool)
+    rows = np.array([1, 0, 2, 3, 4])                 # best first
+    # 1 ⊂ 0 ⊂ 4 and 2 ⊂ 3: only the maximal sets stay, in rank order
+    assert undominated(done, rows).tolist() == [3, 4]
+    assert undominated(done, np.array([0, 2])).tolist() == [0, 2]

@@ -2,6 +2,7 @@
 bounds. The time pass flies it; the order pass weighs travel by it, so both share these options."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -48,5 +49,4 @@ class MotionModel:
 
 def motion_fields() -> set[str]:
     """Names of the options every config built on MotionModel shares."""
-    import dataclasses
     return {f.name for f in dataclasses.fields(MotionModel)}

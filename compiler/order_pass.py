@@ -187,10 +187,12 @@ def _nearest(tree: cKDTree, idx: np.ndarray, available: np.ndarray, pos: np.ndar
         k = min(4 * k, 2 * m)
 
 
-def greedy(job: Job, prec: Precedence, costs: "Costs") -> tuple[np.ndarray, np.ndarray]:
+def greedy(job: Job, prec: Precedence, costs: "Costs",
+           give_up_above: float = math.inf) -> tuple[np.ndarray, np.ndarray] | None:
     """Nearest available stroke end, staying with the loaded can unless changing is cheaper; a forced
     change goes to the paint holding the available stroke with the longest chain of precedences still
-    ahead of it (the critical path bounds the changes left), then to the one with most strokes."""
+    ahead of it (the critical path bounds the changes left), then to the one with most strokes.
+    None as soon as its objective passes ``give_up_above`` (another start is already cheaper)."""
     n = len(job.strokes)
     first, last = endpoints(job.strokes)
     paints = costs.paint
@@ -208,6 +210,7 @@ def greedy(job: Job, prec: Precedence, costs: "Costs") -> tuple[np.ndarray, np.n
     order, reverse = [], []
     pos = start_point(job)
     current = None
+    spent = 0.0
     for _ in range(n):
         same = _nearest(trees[current], members[current], available, pos) if current is not None else None
         other = _nearest(all_tree, everything, available, pos)
@@ -226,6 +229,10 @@ def greedy(job: Job, prec: Precedence, costs: "Costs") -> tuple[np.ndarray, np.n
                 pick = other
                 current = paints[other[1]]
         _, s, rev = pick
+        if order:
+            spent += costs.link1(order[-1], reverse[-1], s, rev)
+            if spent > give_up_above:
+                return None
         current = paints[s]
         order.append(s)
         reverse.append(rev)
@@ -411,11 +418,15 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     full = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
     prec = full.reduced()
     costs = Costs(job, cfg)
-    candidates = [greedy(job, prec, costs)]
+    starts = {}
     if cfg.beam_width > 0 and cfg.can_change_s > 0 and len(job.strokes):
-        candidates.append(batched(job, prec, costs, cfg.beam_width, cfg.sequence_rounds))
-    start_costs = [costs.total(*c) for c in candidates]
-    order, reverse = candidates[int(np.argmin(start_costs))]
+        starts["fewest changes"] = batched(job, prec, costs, cfg.beam_width, cfg.sequence_rounds)
+    to_beat = costs.total(*starts["fewest changes"]) if starts else math.inf
+    nearest = greedy(job, prec, costs, give_up_above=to_beat)
+    if nearest is not None:
+        starts["greedy"] = nearest
+    start_costs = {name: costs.total(*c) for name, c in starts.items()}
+    order, reverse = starts[min(start_costs, key=start_costs.get)]
     if cfg.improve:
         order, reverse = improve(order, reverse, prec, costs, cfg.max_run, cfg.sweeps)
     timed = ""
@@ -431,7 +442,8 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
             f"{travel_lengths(job.strokes, fit).sum():.3f} m → {travel_lengths(job.strokes, plan).sum():.3f} m, "
             f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, order)}; "
             f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), "
-            + ", ".join(f"{c:.1f} s ({name})" for c, name in zip(start_costs, ("greedy", "fewest changes")))
+            + ", ".join(f"{c:.1f} s ({name})" for name, c in start_costs.items())
+            + ("" if nearest is not None else f", greedy given up above {to_beat:.1f} s")
             + f", {costs.total(order, reverse):.1f} s (improved){timed}")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
 

@@ -329,3 +329,14 @@ def test_the_bound_sees_the_stop_for_a_can_change():
     s = saypaint.job_summary(_timed(job))
     assert s["fewest_paint_changes"] == 1
     assert 1.0 <= s["duration_over_bound"] <= 1.007
+
+
+def test_greedy_gives_up_once_another_start_is_cheaper():
+    from saypaint.compiler.order_pass import Costs, OrderConfig, greedy
+    job = random_job(3, 60)
+    prec, costs = precedence(job).reduced(), Costs(job, OrderConfig())
+    whole = greedy(job, prec, costs)
+    total = costs.total(*whole)
+    assert greedy(job, prec, costs, give_up_above=total - 1e-6) is None
+    again = greedy(job, prec, costs, give_up_above=total + 1e-6)
+    assert np.array_equal(again[0], whole[0]) and np.array_equal(again[1], whole[1])

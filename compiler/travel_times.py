@@ -37,8 +37,7 @@ def _end_direction(points: np.ndarray, widths: np.ndarray, model: MotionModel) -
     if not len(far):
         return np.zeros(2), 0.0
     k = int(far[0])
-    rise = float(np.clip(model.standoff(widths[k + 1]), model.min_standoff_m, model.max_standoff_m)
-                 - np.clip(model.standoff(widths[0]), model.min_standoff_m, model.max_standoff_m))
+    rise = float(model.standoff(widths[k + 1]) - model.standoff(widths[0]))
     return step[k] / length[k], rise / float(length[k])
 
 
@@ -59,7 +58,7 @@ def end_states(strokes, model: MotionModel) -> EndStates:
             speed = min(caps) if np.any(tangent) else 0.0
             pos[i, end] = pts[0]
             vel[i, end] = speed * tangent
-            standoff[i, end] = np.clip(model.standoff(w[0]), model.min_standoff_m, model.max_standoff_m)
+            standoff[i, end] = model.standoff(w[0])       # as the time pass flies it (widths checked there)
             z_rate[i, end] = speed * slope
     return EndStates(pos, vel, standoff, z_rate)
 

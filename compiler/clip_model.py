@@ -11,9 +11,11 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import socket
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from urllib.parse import urlparse
 
 import torch
 import torch.nn.functional as F
@@ -102,6 +104,19 @@ def _cached_hub_file(name: str, tag: str) -> bool:
     return bool(repo) and any(isinstance(try_to_load_from_cache(repo, f), str) for f in HF_FILES)
 
 
+def _hub_unreachable() -> str:
+    """Why the Hugging Face endpoint cannot be reached ('' when it can be tried): a host that does
+    not resolve would otherwise cost half a minute of download retries before the same error."""
+    if os.environ.get("HF_HUB_OFFLINE", "").lower() in ("1", "true", "yes"):
+        return "Hugging Face is set offline and they are not cached"
+    host = urlparse(os.environ.get("HF_ENDPOINT") or "https://huggingface.co").hostname or "huggingface.co"
+    try:
+        socket.getaddrinfo(host, 443)
+    except OSError:
+        return f"they are not cached and {host} cannot be reached"
+    return ""
+
+
 @lru_cache(maxsize=4)
 def _load(model: str, pretrained: str, checkpoint: str, checkpoint_id: str, device: str) -> Clip:
     import open_clip
@@ -130,9 +145,8 @@ def _load(model: str, pretrained: str, checkpoint: str, checkpoint_id: str, devi
             tags = ", ".join(open_clip.list_pretrained_tags_by_model(name)) or "none"
             raise SaypaintError(f"open_clip has no pretrained tag '{pretrained}' for {name}",
                                 f"use one of: {tags}, or --clip-checkpoint FILE")
-        offline = os.environ.get("HF_HUB_OFFLINE", "").lower() in ("1", "true", "yes")
-        if offline and not _cached_hub_file(name, pretrained):
-            raise _missing(name, pretrained, "Hugging Face is set offline and they are not cached")
+        if not _cached_hub_file(name, pretrained) and (why := _hub_unreachable()):
+            raise _missing(name, pretrained, why)
         try:
             net = open_clip.create_model(name, pretrained=pretrained, device="cpu", require_pretrained=True)
         except SaypaintError:

@@ -105,10 +105,10 @@ def embed_folder(clip: Clip, files: list[Path], cache: EmbeddingCache) -> tuple[
     return emb, len(files) - len(missing), len(missing)
 
 
-def rank(clip: Clip, folder: Path, prompt: str | None = None, query_image: Path | None = None,
+def rank(clip: Clip, files: list[Path], prompt: str | None = None, query_image: Path | None = None,
          cache_dir: Path | None = None) -> Ranking:
-    """All pictures of ``folder`` by cosine similarity to the prompt's (or query picture's) embedding."""
-    files = list_images(folder)
+    """The pictures ``files`` (``list_images`` of a folder, listed before CLIP is loaded so a wrong
+    folder fails at once) by cosine similarity to the prompt's (or query picture's) embedding."""
     cache = EmbeddingCache(cache_dir or default_cache_dir(), clip.key)
     emb, hits, misses = embed_folder(clip, files, cache)
     if query_image is not None:
@@ -155,8 +155,9 @@ def retrieve_pass(job: Job, cfg: RetrieveConfig, ctx: PassContext) -> Job:
     """Prompt → target raster: the folder's picture CLIP ranks best for the prompt."""
     if not cfg.images:
         raise SaypaintError("retrieve needs a folder of pictures", "pass --images DIR (or --set retrieve.images=DIR)")
+    files = list_images(Path(cfg.images))
     clip = cfg.clip(ctx.device)
-    r = rank(clip, Path(cfg.images), prompt=job.prompt, cache_dir=Path(cfg.cache_dir) if cfg.cache_dir else None)
+    r = rank(clip, files, prompt=job.prompt, cache_dir=Path(cfg.cache_dir) if cfg.cache_dir else None)
     best = r.paths[0]
     img = decode_image(best.read_bytes(), best.name, job.canvas.background)
     top = "; ".join(f"{p.name} {s:.3f}" for p, s in zip(r.paths[:cfg.k], r.scores[:cfg.k]))

@@ -312,7 +312,7 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
     """Rank the pictures of --images for PROMPT (or --query-image) with CLIP; write a contact sheet."""
     from saypaint.compiler.clip_model import load_clip
     from saypaint.compiler.log_topics import png_bytes
-    from saypaint.compiler.retrieve import contact_sheet, rank, ranking_json
+    from saypaint.compiler.retrieve import contact_sheet, list_images, rank, ranking_json
 
     from .mcapio import atomic_write
     from .passes import resolve_device
@@ -324,9 +324,10 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
     out = Path(output) if output else None
     if out is not None:
         check_output_path(out)
+    files = list_images(Path(images))
+    query = _input_file(query_image) if query_image else None
     clip = load_clip(clip_model, clip_pretrained, clip_checkpoint, resolve_device(device))
-    r = rank(clip, Path(images), prompt=prompt, query_image=_input_file(query_image) if query_image else None,
-             cache_dir=Path(cache_dir) if cache_dir else None)
+    r = rank(clip, files, prompt=prompt, query_image=query, cache_dir=Path(cache_dir) if cache_dir else None)
     if out is not None:
         import numpy as np
         sheet = contact_sheet(r, k, prompt or f"like {Path(query_image).name}")

@@ -129,8 +129,9 @@ def _coerce(tp: Any, value: Any) -> Any:
     raise ValueError(f"must be {type_name(tp)}, got {value!r}")
 
 
-def build_config(config_cls: type, values: dict[str, Any], owner: str) -> Any:
-    """Make a config from keyword values (strings from the CLI or Python values); unknown keys fail."""
+def build_config(config_cls: type, values: dict[str, Any], owner: str, set_prefix: str = "") -> Any:
+    """Make a config from keyword values (strings from the CLI or Python values); unknown keys fail.
+    ``set_prefix`` is how the command names the option in ``--set`` (compile: ``"STEP."``)."""
     hints = typing.get_type_hints(config_cls)
     fields = {f.name: f for f in dataclasses.fields(config_cls)}
     kwargs = {}
@@ -143,7 +144,7 @@ def build_config(config_cls: type, values: dict[str, Any], owner: str) -> Any:
             kwargs[key] = _coerce(hints[key], value)
         except ValueError as exc:
             raise SaypaintError(f"bad value for {owner} option '{key}': {value!r} {exc}",
-                                f"use --set {key}=<{type_name(hints[key])}>") from None
+                                f"use --set {set_prefix}{key}=<{type_name(hints[key])}>") from None
     try:
         return config_cls(**kwargs)
     except SaypaintError:

@@ -108,11 +108,19 @@ class StepReport:
     wall_s: float
 
 
+def check_options(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
+    """Build every step's config before the first step runs, so a bad option fails at once and
+    not after the steps before it (a fit can take minutes)."""
+    for spec in steps:
+        build_config(spec.config, dict(options.get(spec.name, {})), spec.name, set_prefix=f"{spec.name}.")
+
+
 def run_pipeline(path: Path, steps: list[StepSpec], options: dict[str, dict[str, Any]], *, seed: int,
                  device: str, check: bool, show_progress: bool,
                  on_step: Callable[[int, int, StepSpec, float | None], None] | None = None
                  ) -> tuple[Job, dict[str, bytes]]:
     """Run the front end on ``path`` then every step; returns the job and all back-end files."""
+    check_options(steps, options)
     subject: Any = path
     files: dict[str, bytes] = {}
     for i, spec in enumerate(steps):

@@ -103,6 +103,16 @@ def test_every_bad_input_is_one_line_exit_2_and_leaves_no_file(cli, tmp_path, ex
         assert list(out_dir.iterdir()) == [], f"{args} left {list(out_dir.iterdir())}"
 
 
+def test_a_late_steps_bad_option_stops_compile_before_the_first_step(cli, tmp_path, examples):
+    svg = examples / "girl_on_grass.svg"
+    for setting, words in (("sim.nope=1", ["sim has no option 'nope'"]),
+                           ("order.beam_width=wide", ["order option 'beam_width'", "--set order.beam_width=<int>"]),
+                           ("arm.velocity_scale=2", ["velocity_scale"])):
+        r = cli("compile", svg, "-o", tmp_path / "job.mcap", "--set", setting)
+        _one_line_error(r, *words)
+        assert "[1/" not in r.stderr, f"{setting}: a step ran before the option was checked"
+
+
 def test_unwritable_output(cli, tmp_path, examples):
     svg = examples / "girl_on_grass.svg"
     _one_line_error(cli("compile", svg, "-o", tmp_path / "no" / "such" / "dir.mcap"), "does not exist")

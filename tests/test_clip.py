@@ -10,7 +10,7 @@ from PIL import Image
 import saypaint
 from saypaint.compiler.clip_model import load_clip
 from saypaint.compiler.draw import Augment, similarity
-from saypaint.compiler.retrieve import rank
+from saypaint.compiler.retrieve import list_images, rank
 from saypaint.errors import SaypaintError
 
 TINY = {"embed_dim": 32,
@@ -78,6 +78,41 @@ def test_missing_weights_say_which_and_how_to_provide_them(monkeypatch, tmp_path
         load_clip("ViT-B-32", checkpoint=str(tmp_path / "none.pt"))
 
 
+def test_unreachable_hub_fails_at_once_without_trying_to_download(monkeypatch, tmp_path):
+    import socket
+
+    import open_clip
+
+    def no_dns(*args, **kwargs):
+        raise socket.gaierror(-2, "Name or service not known")
+
+    def must_not_download(*args, **kwargs):
+        raise AssertionError("tried to download although the hub cannot be reached")
+
+    monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "empty-hf"))
+    monkeypatch.setenv("HF_ENDPOINT", "https://hub.example.invalid")
+    monkeypatch.setattr(socket, "getaddrinfo", no_dns)
+    monkeypatch.setattr(open_clip, "create_model", must_not_download)
+    with pytest.raises(SaypaintError, match="hub.example.invalid cannot be reached") as err:
+        load_clip("ViT-B-32", "laion2b_s34b_b79k")
+    assert "--clip-checkpoint" in str(err.value)
+
+
+def test_retrieve_checks_the_folder_before_loading_clip(cli, tmp_path, monkeypatch):
+    from saypaint.compiler import clip_model
+
+    def must_not_load(*args, **kwargs):
+        raise AssertionError("loaded CLIP before checking --images")
+
+    monkeypatch.setattr(clip_model, "_load", must_not_load)
+    r = cli("retrieve", "a red square", "--images", tmp_path / "nowhere")
+    assert r.exit_code == 2 and "image folder not found" in r.stderr
+    (tmp_path / "empty").mkdir()
+    r = cli("retrieve", "a red square", "--images", tmp_path / "empty")
+    assert r.exit_code == 2 and "has no pictures" in r.stderr
+
+
 def test_a_checkpoint_for_another_model_is_refused(tiny, tmp_path):
     cfg, pt, _, _ = tiny
     other = dict(TINY, embed_dim=16)
@@ -93,10 +128,10 @@ def test_retrieve_ranks_a_duplicate_first_caches_and_writes_a_sheet(tiny, pictur
     cache = tmp_path / "cache"
     query = tmp_path / "query.png"
     query.write_bytes((pictures / "p3.png").read_bytes())
-    r = rank(clip, pictures, query_image=query, cache_dir=cache)
+    r = rank(clip, list_images(pictures), query_image=query, cache_dir=cache)
     assert r.paths[0].name == "p3.png" and r.scores[0] == pytest.approx(1.0, abs=1e-5)
     assert (r.hits, r.misses) == (0, 6)
-    again = rank(clip, pictures, prompt="a red square", cache_dir=cache)
+    again = rank(clip, list_images(pictures), prompt="a red square", cache_dir=cache)
     assert (again.hits, again.misses) == (6, 0)  # only the text was embedded
     sheet = tmp_path / "sheet.png"
     res = cli("retrieve", "a red square", "--images", pictures, "-k", "4", "-o", sheet, "--clip-model", cfg,

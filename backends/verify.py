@@ -100,9 +100,12 @@ def check_joints(job: Job, t: np.ndarray, q: np.ndarray, names, what: str = "joi
 
 def read_program(path: Path) -> tuple[np.ndarray | None, np.ndarray, list[str] | None]:
     """(times or None, positions, joint names or None) from a ROS-JSON, CSV or URScript program."""
-    text = path.read_text(encoding="utf-8")
     suffix = path.suffix.lower()
+    if suffix not in (".json", ".csv", ".script"):
+        raise SaypaintError(f"unsupported program type {path.suffix} for {path.name}",
+                            "verify .json, .csv or .script programs")
     try:
+        text = path.read_text(encoding="utf-8")     # a binary file fails here (UnicodeDecodeError)
         if suffix == ".json":
             doc = json.loads(text)
             pts = doc["points"]
@@ -114,22 +117,20 @@ def read_program(path: Path) -> tuple[np.ndarray | None, np.ndarray, list[str] |
             cols = [i for i, h in enumerate(head) if h.startswith("q_")]
             data = np.array([[float(r[i]) for i in [0] + cols] for r in rows[1:]])
             return data[:, 0], data[:, 1:], [head[i][2:] for i in cols]
-        if suffix == ".script":  # poses only: sleeps and popups make its timing the job's
-            qs = [[float(v) for v in m.group(1).split(",")] for m in re.finditer(r"servoj\(\[([^\]]*)\]", text)]
-            return None, np.array(qs, dtype=float), None
+        # .script: poses only (sleeps and popups make its timing the job's)
+        qs = [[float(v) for v in m.group(1).split(",")] for m in re.finditer(r"servoj\(\[([^\]]*)\]", text)]
+        return None, np.array(qs, dtype=float), None
     except (KeyError, IndexError, ValueError, TypeError, json.JSONDecodeError) as exc:
         raise SaypaintError(f"cannot read program {path.name}: {exc}", "give a file written by 'saypaint export'") \
             from None
-    raise SaypaintError(f"unsupported program type {path.suffix} for {path.name}",
-                        "verify .json, .csv or .script programs")
 
 
 def check_program(job: Job, path: Path) -> list[str]:
+    t, q, names = read_program(path)       # an unreadable program is the user's error, whatever the job
     jt = job.joint_trajectory
     if jt is None:
         return [f"{path.name}: the job has no joint trajectory to check it against"]
     from .programs import moving_samples
-    t, q, names = read_program(path)
     names = names or list(jt.joint_names)
     if names != list(jt.joint_names):
         return [f"{path.name}: joints {names} differ from the job's {list(jt.joint_names)}"]

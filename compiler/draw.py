@@ -23,7 +23,7 @@ import torch
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 from saypaint.options import check_range, option
-from saypaint.palettes import load_palette
+from saypaint.palettes import check_palette_option, load_palette
 from saypaint.passes import PassContext, register_pass
 
 from .clip_model import Clip
@@ -69,6 +69,7 @@ class DrawConfig(ClipOptions):
         check_range("report_every", self.report_every, 1, 1_000_000)
         if self.max_width_m < self.min_width_m:
             raise SaypaintError("max_width_m is below min_width_m", "set max_width_m ≥ min_width_m")
+        check_palette_option(self.palette)
 
 
 class Augment:

@@ -42,6 +42,12 @@ class PaletteConfig:
     def __post_init__(self):
         check_range("cans", self.cans, 1, MAX_CANS)
         check_range("design_iterations", self.design_iterations, 1, 1000)
+        if self.mode == "design":
+            return
+        paints = len(load_palette(self.palette, max_paints=MAX_CATALOGUE).paints)   # fails early if unreadable
+        if self.mode == "fixed" and paints > self.cans:
+            raise SaypaintError(f"palette '{self.palette}' has {paints} cans, more than cans={self.cans}",
+                                "use --set mode=select to choose that many from it, or a palette with fewer cans")
 
 
 def _order(job: Job):

@@ -14,7 +14,7 @@ import torch
 
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job, Palette
-from saypaint.palettes import load_palette
+from saypaint.palettes import check_palette_option, load_palette
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, register_pass
 
@@ -78,6 +78,7 @@ class VectorizeConfig:
         check_range("regions", self.regions, 1, 10_000)
         check_range("points", self.points, 2, 1024)
         check_range("fit_resolution", self.fit_resolution, 8, 4096)
+        check_palette_option(self.palette)
         if self.min_points > self.max_points or self.min_points < 2:
             raise SaypaintError(f"min_points ({self.min_points}) must be ≥ 2 and ≤ max_points ({self.max_points})",
                                 "set 2 ≤ min_points ≤ max_points")

@@ -40,10 +40,14 @@ def friendly(fn):
     return click.option("--debug", is_flag=True, help="Show tracebacks for errors.")(wrapper)
 
 
-def check_output_path(path: Path) -> None:
+def check_output_path(path: Path, suffix: str) -> None:
+    """An output file the command can write, named for what it holds (``suffix``: .mcap or .png)."""
     folder = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
-        raise SaypaintError(f"output {path} is a folder", "give a file name, e.g. -o job.mcap")
+        raise SaypaintError(f"output {path} is a folder", f"give a file name, e.g. -o {path / ('job' + suffix)}")
+    if path.suffix.lower() != suffix:
+        raise SaypaintError(f"output {path} does not end in {suffix}, but it is written as {suffix[1:].upper()}",
+                            f"name it {path.with_suffix(suffix).name}")
     if not folder.is_dir():
         raise SaypaintError(f"cannot write {path}: folder {folder} does not exist",
                             "create the folder or choose another output path")
@@ -149,7 +153,7 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
 
     path = _input_file(input_path)
     out = Path(output)
-    check_output_path(out)
+    check_output_path(out, ".mcap")
     steps = pipeline_for(path, stop_after, backends, images=images is not None)
     options = split_options(parse_assignments(assignments), steps)
     if palette is not None:
@@ -193,7 +197,7 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
     spec = get_step(step_name)
     options = parse_assignments(assignments)
     out = Path(output)
-    check_output_path(out)
+    check_output_path(out, ".mcap")
     if spec.kind == "frontend":
         raise SaypaintError(f"'{step_name}' is a front end and reads an input file, not a job",
                             f"use 'saypaint compile {input_path} --stop-after {step_name} -o {output}'")
@@ -258,7 +262,7 @@ def render_cmd(job_path, output, scale, profile, device):
     from .passes import resolve_device
 
     out = Path(output)
-    check_output_path(out)
+    check_output_path(out, ".png")
     job = read_job(_input_file(job_path))
     if not job.strokes:
         raise SaypaintError(f"{job_path} has no strokes to render",
@@ -323,7 +327,7 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
         raise SaypaintError("the prompt is empty", "write the sentence to search for")
     out = Path(output) if output else None
     if out is not None:
-        check_output_path(out)
+        check_output_path(out, ".png")
     files = list_images(Path(images))
     query = _input_file(query_image) if query_image else None
     clip = load_clip(clip_model, clip_pretrained, clip_checkpoint, resolve_device(device))

@@ -147,8 +147,10 @@ def build_config(config_cls: type, values: dict[str, Any], owner: str, set_prefi
                                 f"use --set {set_prefix}{key}=<{type_name(hints[key])}>") from None
     try:
         return config_cls(**kwargs)
-    except SaypaintError:
-        raise
+    except SaypaintError as exc:
+        if not set_prefix:
+            raise
+        raise SaypaintError(f"{owner}: {exc.message}", exc.hint.replace("--set ", f"--set {set_prefix}")) from None
     except (TypeError, ValueError) as exc:
         raise SaypaintError(f"bad options for {owner}: {exc}", "see 'saypaint passes' for the options") from None
 

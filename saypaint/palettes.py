@@ -108,6 +108,13 @@ def build_palette(name: str, entries, source: str, max_paints: int) -> Palette:
     return Palette(paints=tuple(Paint(n, c) for n, c in entries), name=name)
 
 
+def check_palette_option(spec: str, allow_free: bool = True, max_paints: int = MAX_CANS) -> None:
+    """For a config's __post_init__: a palette option that cannot be loaded fails when the options
+    are read, before any step runs ('free' allowed where the fit may leave colours free)."""
+    if not (allow_free and spec == "free"):
+        load_palette(spec, max_paints)
+
+
 def load_palette(spec: str, max_paints: int = MAX_CANS) -> Palette:
     """A shipped palette by name, or a ``.gpl`` / ``.json`` file."""
     if spec in SHIPPED:

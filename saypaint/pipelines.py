@@ -78,7 +78,7 @@ def follow_time_motion(steps: list[StepSpec], options: dict[str, dict[str, Any]]
         return
     from saypaint.compiler.motion_model import MotionModel, motion_fields
     shared = {key: options["time"][key] for key in motion_fields() & set(options["time"])}
-    build_config(MotionModel, shared, "time")        # a bad value is reported as the time step's
+    build_config(MotionModel, shared, "time", set_prefix="time.")   # reported as the time step's
     for key, value in shared.items():
         options["order"].setdefault(key, value)
 

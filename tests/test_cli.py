@@ -68,6 +68,8 @@ def _bad_inputs(tmp_path, examples):
     data = bytearray(good_job.read_bytes())
     data[len(data) // 2] ^= 0xFF
     flipped.write_bytes(bytes(data))
+    binary_script = tmp_path / "arm.script"
+    binary_script.write_bytes(bytes(range(128, 256)))
     svg = str(examples / "girl_on_grass.svg")
     return [
         (["compile", tmp_path / "missing.svg"], ["not found"]),
@@ -89,6 +91,10 @@ def _bad_inputs(tmp_path, examples):
         (["inspect", flipped], ["truncated or corrupt"]),
         (["render", truncated], ["truncated or corrupt"]),
         (["compile", svg, "--device", "tpu"], ["tpu"]),
+        (["compile", svg, "-o", tmp_path / "out" / "job.json"], ["does not end in .mcap", "job.mcap"]),
+        (["render", good_job, "-o", tmp_path / "out" / "preview.jpg"], ["does not end in .png", "preview.png"]),
+        (["verify", good_job, good_job], ["unsupported program type .mcap"]),
+        (["verify", good_job, binary_script], ["cannot read program", "saypaint export"]),
     ]
 
 
@@ -96,8 +102,8 @@ def test_every_bad_input_is_one_line_exit_2_and_leaves_no_file(cli, tmp_path, ex
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     for args, words in _bad_inputs(tmp_path, examples):
-        out = out_dir / "result.mcap"
-        full = [*args] if args[0] == "inspect" else [*args, "-o", out]
+        out = out_dir / ("result.png" if args[0] == "render" else "result.mcap")
+        full = [*args] if args[0] in ("inspect", "verify") or "-o" in args else [*args, "-o", out]
         r = cli(*full)
         _one_line_error(r, *words)
         assert list(out_dir.iterdir()) == [], f"{args} left {list(out_dir.iterdir())}"
@@ -105,12 +111,17 @@ def test_every_bad_input_is_one_line_exit_2_and_leaves_no_file(cli, tmp_path, ex
 
 def test_a_late_steps_bad_option_stops_compile_before_the_first_step(cli, tmp_path, examples):
     svg = examples / "girl_on_grass.svg"
-    for setting, words in (("sim.nope=1", ["sim has no option 'nope'"]),
-                           ("order.beam_width=wide", ["order option 'beam_width'", "--set order.beam_width=<int>"]),
-                           ("arm.velocity_scale=2", ["velocity_scale"])):
-        r = cli("compile", svg, "-o", tmp_path / "job.mcap", "--set", setting)
+    for args, words in ((["--set", "sim.nope=1"], ["sim has no option 'nope'"]),
+                        (["--set", "order.beam_width=wide"],
+                         ["order option 'beam_width'", "--set order.beam_width=<int>"]),
+                        (["--set", "arm.velocity_scale=2"],
+                         ["arm: option 'velocity_scale'", "--set arm.velocity_scale="]),
+                        (["--set", "time.min_standoff_m=0.5"], ["time: max_standoff_m must exceed min_standoff_m"]),
+                        (["--palette", "nosuch"], ["palette: unknown palette 'nosuch'"]),
+                        (["--set", "palette.cans=3"], ["has 24 cans, more than cans=3", "--set palette.mode=select"])):
+        r = cli("compile", svg, "-o", tmp_path / "job.mcap", *args)
         _one_line_error(r, *words)
-        assert "[1/" not in r.stderr, f"{setting}: a step ran before the option was checked"
+        assert "[1/" not in r.stderr, f"{args}: a step ran before the option was checked"
 
 
 def test_unwritable_output(cli, tmp_path, examples):

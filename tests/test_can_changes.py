@@ -4,7 +4,7 @@ import itertools
 import numpy as np
 import pytest
 
-from saypaint.compiler.can_batches import paint_sequence, undominated
+from saypaint.compiler.can_batches import fewest_batches_exact, paint_sequence, undominated
 from saypaint.compiler.change_bound import fewest_batches
 from saypaint.compiler.paint_sequences import Replayer, prune, shorten
 from saypaint.compiler.stroke_routes import nearest_neighbour, two_opt
@@ -178,3 +178,33 @@ def test_a_dominated_beam_state_gives_its_place_to_the_next():
     # 1 ⊂ 0 ⊂ 4 and 2 ⊂ 3: only the maximal sets stay, in rank order
     assert undominated(done, rows).tolist() == [3, 4]
     assert undominated(done, np.array([0, 2])).tolist() == [0, 2]
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_exhaustive_search_finds_the_brute_force_minimum(seed):
+    colour, edges, succ = random_dag(seed, n=7, paints=3, density=0.5)
+    exact = exact_batches(colour, edges)
+    found = len(paint_sequence(succ, edges, colour, width=1))           # a greedy order: an upper bound
+    minimum, peak = fewest_batches_exact(succ, edges, colour, upper=found)
+    assert minimum == exact and peak >= 1
+    assert fewest_batches_exact(succ, edges, colour, upper=exact)[0] == exact   # nothing beats the minimum
+
+
+def test_exhaustive_search_proves_an_order_the_bound_cannot_and_gives_up_past_its_cap():
+    colour, edges, succ = random_dag(5, n=40, paints=4, density=0.08)
+    greedy = len(paint_sequence(succ, edges, colour, width=1))
+    beam = len(paint_sequence(succ, edges, colour, width=64))
+    assert fewest_batches(succ, colour) == 10 and beam == 11       # the bound is one short here
+    assert fewest_batches_exact(succ, edges, colour, upper=greedy)[0] == 11
+    assert fewest_batches_exact(succ, edges, colour, upper=beam)[0] == 11   # nothing below the beam's
+    assert fewest_batches_exact(succ, edges, colour, upper=greedy, max_states=2)[0] is None
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rows_inside_another_are_found_in_blocks(seed):
+    from saypaint.compiler.can_batches import _not_inside_another
+    rng = np.random.default_rng(seed)
+    rows = np.unique(rng.random((300, 12)) < rng.uniform(0.2, 0.8), axis=0)
+    want = np.array([not any((r <= o).all() and (r != o).any() for o in rows) for r in rows])
+    assert np.array_equal(_not_inside_another(rows, block=7), want)
+    assert want.sum() < len(rows)                        # the case has rows to drop

@@ -113,7 +113,6 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     return batches
 
 
-
 def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
     """Mask of the distinct rows whose done strokes no other row's include. Rows are compared in
     blocks, each only with the rows that have more strokes done (a distinct row with as many or

@@ -121,8 +121,10 @@ def read_program(path: Path) -> tuple[np.ndarray | None, np.ndarray, list[str] |
         qs = [[float(v) for v in m.group(1).split(",")] for m in re.finditer(r"servoj\(\[([^\]]*)\]", text)]
         return None, np.array(qs, dtype=float), None
     except (KeyError, IndexError, ValueError, TypeError, json.JSONDecodeError) as exc:
-        raise SaypaintError(f"cannot read program {path.name}: {exc}", "give a file written by 'saypaint export'") \
-            from None
+        what = f"no {exc} field" if isinstance(exc, KeyError) else str(exc)
+        raise SaypaintError(f"cannot read program {path.name} as an arm's joint trajectory ({what})",
+                            "verify the arm back end's files from 'saypaint export': joint_trajectory.json, "
+                            "joint_trajectory.csv, program.script") from None
 
 
 def check_program(job: Job, path: Path) -> list[str]:

@@ -70,6 +70,8 @@ def _bad_inputs(tmp_path, examples):
     flipped.write_bytes(bytes(data))
     binary_script = tmp_path / "arm.script"
     binary_script.write_bytes(bytes(range(128, 256)))
+    cables_json = tmp_path / "cables.json"                      # another back end's program
+    cables_json.write_text('{"cables": []}')
     svg = str(examples / "girl_on_grass.svg")
     return [
         (["compile", tmp_path / "missing.svg"], ["not found"]),
@@ -94,7 +96,8 @@ def _bad_inputs(tmp_path, examples):
         (["compile", svg, "-o", tmp_path / "out" / "job.json"], ["does not end in .mcap", "job.mcap"]),
         (["render", good_job, "-o", tmp_path / "out" / "preview.jpg"], ["does not end in .png", "preview.png"]),
         (["verify", good_job, good_job], ["unsupported program type .mcap"]),
-        (["verify", good_job, binary_script], ["cannot read program", "saypaint export"]),
+        (["verify", good_job, binary_script], ["cannot read program arm.script", "saypaint export"]),
+        (["verify", good_job, cables_json], ["as an arm's joint trajectory (no 'points' field)", "program.script"]),
     ]
 
 

@@ -14,6 +14,8 @@ by that bound and by dominance, to prove the true minimum on small jobs (a bench
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -69,48 +71,91 @@ def _batches_left(done: np.ndarray, met: np.ndarray, indeg: np.ndarray, counts: 
     return bound
 
 
+@dataclass
+class _Graph:
+    """What the beam and the exhaustive search share: paint ids, chain counts, edges as a sparse
+    matrix and in-degrees."""
+
+    pid: np.ndarray
+    n_paints: int
+    counts: np.ndarray
+    adj: sp.csr_matrix
+    indeg: np.ndarray
+    waited_for: np.ndarray
+
+    @classmethod
+    def of(cls, succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray) -> "_Graph":
+        n = len(paints)
+        pid, n_paints = paint_ids(paints)
+        adj = sp.csr_matrix((np.ones(len(edges), dtype=np.int32), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        indeg = np.bincount(edges[:, 1], minlength=n).astype(np.int32) if len(edges) else np.zeros(n, np.int32)
+        return cls(pid, n_paints, chain_counts(succ, pid, n_paints), adj, indeg,
+                   np.array([len(x) > 0 for x in succ], dtype=np.int32))
+
+    def start(self) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.pid)
+        return np.zeros((1, n), dtype=bool), np.zeros((1, n), dtype=np.int32)
+
+    def grow(self, done, met):
+        return _grow(done, met, self.pid, self.n_paints, self.adj, self.indeg)
+
+    def batches_left(self, done, met) -> np.ndarray:
+        return _batches_left(done, met, self.indeg, self.counts)
+
+    def replay(self, colours: list[int]) -> list[np.ndarray]:
+        """The batches a paint sequence paints, each every stroke of its paint whose predecessors are done."""
+        finished = np.zeros(len(self.pid), dtype=bool)
+        met = np.zeros(len(self.pid), dtype=np.int32)
+        batches = []
+        for c in colours:
+            b = np.flatnonzero((met == self.indeg) & ~finished & (self.pid == c))
+            finished[b] = True
+            met += np.asarray(self.adj[b].sum(axis=0)).ravel().astype(np.int32)
+            if len(b):
+                batches.append(b)
+        return batches
+
+
+def _walk_back(history: list[tuple[np.ndarray, np.ndarray]], row: int) -> list[int]:
+    """The paint sequence that led to ``row`` of the last level, from per-level (parent, paint)."""
+    colours = []
+    for parent, paint in reversed(history):
+        colours.append(int(paint[row]))
+        row = int(parent[row])
+    return colours[::-1]
+
+
 def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
-                   rounds: int = 0) -> list[np.ndarray]:
+                   rounds: int = 0, exact_states: int = 0) -> list[np.ndarray]:
     """Batches (arrays of stroke indices, one paint each) in painting order: the beam's best, then
-    ``rounds`` of local search (``paint_sequences.shorten``)."""
-    n = len(paints)
-    if n == 0:
+    ``rounds`` of local search (``paint_sequences.shorten``), then — with ``exact_states`` > 0 —
+    an exhaustive search for fewer batches (``fewest_batches_exact``) that keeps the result when
+    it settles within that many states a level."""
+    if len(paints) == 0:
         return []
-    pid, n_paints = paint_ids(paints)
-    counts = chain_counts(succ, pid, n_paints)
-    adj = sp.csr_matrix((np.ones(len(edges), dtype=np.int32), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    indeg = np.bincount(edges[:, 1], minlength=n).astype(np.int32) if len(edges) else np.zeros(n, np.int32)
-    waited_for = np.array([len(s) > 0 for s in succ], dtype=np.int32)
-    done = np.zeros((1, n), dtype=bool)
-    met = np.zeros((1, n), dtype=np.int32)
+    g = _Graph.of(succ, edges, paints)
+    done, met = g.start()
     history: list[tuple[np.ndarray, np.ndarray]] = []   # per step: (parent beam row, paint) of each kept row
     while not done[0].all():
-        new_done, new_met, parent, paint = _grow(done, met, pid, n_paints, adj, indeg)
-        bound = _batches_left(new_done, new_met, indeg, counts)
-        rank = np.lexsort((-(new_done @ waited_for), bound))
+        new_done, new_met, parent, paint = g.grow(done, met)
+        rank = np.lexsort((-(new_done @ g.waited_for), g.batches_left(new_done, new_met)))
         _, first = np.unique(_row_hashes(new_done[rank]), return_index=True)
         keep = undominated(new_done, rank[np.sort(first)][:DOMINANCE_POOL * width])[:width]
         history.append((parent[keep], paint[keep]))
         done, met = new_done[keep], new_met[keep]
-    # Walk back from the first finished row to the paint sequence, then replay it into batches.
-    row, colours = 0, []
-    for parent, paint in reversed(history):
-        colours.append(int(paint[row]))
-        row = int(parent[row])
-    colours.reverse()
+    colours = _walk_back(history, 0)                     # the first finished row
     if rounds > 0:
-        preds = neighbour_lists(edges, n, 1)
-        colours = shorten(Replayer(preds, pid, n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
-    finished = np.zeros(n, dtype=bool)
-    met1 = np.zeros(n, dtype=np.int32)
-    batches = []
-    for c in colours:
-        b = np.flatnonzero((met1 == indeg) & ~finished & (pid == c))
-        finished[b] = True
-        met1 += np.asarray(adj[b].sum(axis=0)).ravel().astype(np.int32)
-        if len(b):
-            batches.append(b)
+        preds = neighbour_lists(edges, len(paints), 1)
+        colours = shorten(Replayer(preds, g.pid, g.n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
+    batches = g.replay(colours)
+    if exact_states > 0:
+        _, _, fewer = _exhaustive(g, len(batches), exact_states)
+        if fewer is not None:
+            batches = g.replay(fewer)
     return batches
+
+
+PRE_DOMINANCE_FACTOR = 4   # exhaustive search: states before dropping the dominated, as a multiple of its cap
 
 
 def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
@@ -133,6 +178,34 @@ def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
     return keep
 
 
+def _exhaustive(g: _Graph, upper: int, max_states: int) -> tuple[int | None, int, list[int] | None]:
+    """(fewest batches or None when a level outgrew ``max_states``, most states a level held, the
+    paint sequence of an order with fewer than ``upper`` batches when there is one)."""
+    done, met = g.start()
+    peak = 1
+    history: list[tuple[np.ndarray, np.ndarray]] = []
+    for level in range(1, upper):
+        done, met, parent, paint = g.grow(done, met)
+        finished = np.flatnonzero(done.all(axis=1))
+        if len(finished):
+            row = int(finished[0])
+            return level, peak, _walk_back(history, int(parent[row])) + [int(paint[row])]
+        kept = np.flatnonzero(level + g.batches_left(done, met) <= upper - 1)
+        _, first = np.unique(np.packbits(done[kept], axis=1), axis=0, return_index=True)   # exact, not hashed
+        kept = kept[np.sort(first)]
+        if len(kept) > PRE_DOMINANCE_FACTOR * max_states:     # give up before the quadratic comparison
+            return None, max(peak, len(kept)), None
+        kept = kept[_not_inside_another(done[kept])]
+        peak = max(peak, len(kept))
+        if len(kept) == 0:
+            return upper, peak, None
+        if len(kept) > max_states:
+            return None, peak, None
+        history.append((parent[kept], paint[kept]))
+        done, met = done[kept], met[kept]
+    return upper, peak, None
+
+
 def fewest_batches_exact(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, upper: int,
                          max_states: int = 50_000) -> tuple[int | None, int]:
     """The fewest batches of any order respecting the precedences, proven by exhaustive search,
@@ -142,29 +215,9 @@ def fewest_batches_exact(succ: list[np.ndarray], edges: np.ndarray, paints: np.n
     so far plus the bound on those still needed exceed upper − 1 (it cannot beat the order found).
     The first level with a finished state is then the minimum; when every state is dropped, upper
     was. Returns (the minimum, or None when a level held more than ``max_states`` states, the
-    most states a level held) — for measuring the search and the bound on small jobs, not for
-    the pass: the levels grow exponentially with the job."""
-    n = len(paints)
-    if n == 0:
+    most states a level held). The levels grow exponentially with the job: 256 strokes often
+    settle within a thousand states, 1024 rarely."""
+    if len(paints) == 0:
         return 0, 0
-    pid, n_paints = paint_ids(paints)
-    counts = chain_counts(succ, pid, n_paints)
-    adj = sp.csr_matrix((np.ones(len(edges), dtype=np.int32), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    indeg = np.bincount(edges[:, 1], minlength=n).astype(np.int32) if len(edges) else np.zeros(n, np.int32)
-    done, met, peak = np.zeros((1, n), dtype=bool), np.zeros((1, n), dtype=np.int32), 1
-    for level in range(1, upper):
-        done, met, _, _ = _grow(done, met, pid, n_paints, adj, indeg)
-        if done.all(axis=1).any():
-            return level, peak
-        hopeful = level + _batches_left(done, met, indeg, counts) <= upper - 1
-        done, met = done[hopeful], met[hopeful]
-        _, first = np.unique(np.packbits(done, axis=1), axis=0, return_index=True)   # exact, not hashed
-        done, met = done[first], met[first]
-        keep = _not_inside_another(done)
-        done, met = done[keep], met[keep]
-        peak = max(peak, len(done))
-        if len(done) == 0:
-            return upper, peak
-        if len(done) > max_states:
-            return None, peak
-    return upper, peak
+    minimum, peak, _ = _exhaustive(_Graph.of(succ, edges, paints), upper, max_states)
+    return minimum, peak

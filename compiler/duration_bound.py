@@ -17,13 +17,16 @@ changes leave on the table. Its terms:
 * both together (the bound uses this): every stroke's entry and exit speed is chosen from
   SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
   while spraying, so the two take ``end_speed_tradeoff_s`` more together than apart;
-* can changes: the fewest any order that keeps the picture needs (``change_bound``) × can_change_s.
+* can changes: the fewest any order that keeps the picture needs × can_change_s — the true minimum
+  when an exhaustive search proves it within EXACT_MAX_STATES states a level, else the paint-pair
+  lower bound (``change_bound``); ``fewest_paint_changes_proven`` says which.
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
 distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +34,7 @@ from saypaint.ir import Job
 from saypaint.passes import config_from_provenance
 from saypaint.summary import register_figures
 
+from .can_batches import fewest_batches_exact
 from .change_bound import fewest_changes
 from .plan_metrics import sequence_ends, stroke_paints
 from .nozzle_paths import Dwell
@@ -38,13 +42,38 @@ from .path_speed_bounds import piece_steps, pieces_time_bounds
 from .travel_bounds import axis_gap_time, axis_rest_gap_time
 from .time_pass import TimeConfig, pieces_of, stroke_cans
 
+if TYPE_CHECKING:
+    from .order_pass import Precedence
 
-def fewest_paint_changes(job: Job) -> int:
-    """Fewest can changes for the job's strokes under the order pass's precedences."""
+
+EXACT_MAX_STATES = 1000   # states a level of the exhaustive change search may hold before the bound stands alone
+
+
+def fewest_changes_for(prec: Precedence, paints: np.ndarray, order: np.ndarray | None) -> tuple[int, bool]:
+    """Fewest can changes any order respecting ``prec`` needs, and whether that is the proven
+    minimum: the paint-pair bound (``change_bound``), raised to the true minimum when an
+    exhaustive search (``can_batches.fewest_batches_exact``, the plan's ``order`` as the one to
+    beat) settles it within EXACT_MAX_STATES states a level — typical of 256-stroke jobs, rare at
+    1024 strokes, where it gives up within a second."""
+    from .order_pass import respects
+    succ = prec.lists(0)
+    bound = fewest_changes(succ, paints)
+    if order is None or not respects(order, prec):
+        return bound, False
+    found = int(np.count_nonzero(paints[order][1:] != paints[order][:-1]))
+    if found <= bound:
+        return bound, True
+    minimum, _ = fewest_batches_exact(succ, prec.edges, paints, upper=found + 1, max_states=EXACT_MAX_STATES)
+    return (bound, False) if minimum is None else (minimum - 1, True)
+
+
+def fewest_paint_changes(job: Job) -> tuple[int, bool]:
+    """Fewest can changes for the job's strokes under the order pass's precedences, and whether
+    it is the proven minimum (else a lower bound)."""
     from .order_pass import OrderConfig, precedence
     cfg = config_from_provenance(job, "order", OrderConfig)
     prec = precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance).reduced()   # same orders, cheaper
-    return fewest_changes(prec.lists(0), stroke_paints(job.strokes))
+    return fewest_changes_for(prec, stroke_paints(job.strokes), None if job.plan is None else job.plan.order)
 
 
 SPEED_CELLS = 4   # a stroke's entry and exit speed, 0 to the fastest there, is split into this many cells
@@ -248,11 +277,12 @@ def time_figures(job: Job) -> dict:
     if job.plan is not None and any(r.name == "time" for r in job.provenance.passes):
         cfg = config_from_provenance(job, "time", TimeConfig)
         # Without a palette the time pass loads one can for everything (time_pass), so no changes.
-        fewest = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else 0
+        fewest, proven = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else (0, True)
         paint, travel, together = motion_bound(job, cfg, stroke_ends(job, cfg))
         bound = together + fewest * cfg.can_change_s
         out["can_change_time_s"] = changes * cfg.can_change_s
         out["fewest_paint_changes"] = fewest
+        out["fewest_paint_changes_proven"] = proven
         out["paint_time_lower_bound_s"] = paint
         out["travel_time_lower_bound_s"] = travel
         out["end_speed_tradeoff_s"] = together - paint - travel

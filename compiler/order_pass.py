@@ -53,6 +53,8 @@ class OrderConfig(MotionModel):
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
     beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
     sequence_rounds: int = option(160, "rounds of local search that shorten the beam's paint sequence (0: none)")
+    exact_states: int = option(1000, "then an exhaustive search for fewer can changes, kept if it settles within "
+                               "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely)")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps")
@@ -66,6 +68,7 @@ class OrderConfig(MotionModel):
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
         check_range("beam_width", self.beam_width, 0, 4096)
         check_range("sequence_rounds", self.sequence_rounds, 0, 100_000)
+        check_range("exact_states", self.exact_states, 0, 1_000_000)
         check_range("max_run", self.max_run, 1, 16)
         check_range("sweeps", self.sweeps, 0, 1000)
         check_range("overlap_tolerance", self.overlap_tolerance, 0, 1)
@@ -245,14 +248,15 @@ def greedy(job: Job, prec: Precedence, costs: "Costs",
     return np.array(order, dtype=np.int64), np.array(reverse, dtype=bool)
 
 
-def batched(job: Job, prec: Precedence, costs: Costs, width: int, rounds: int) -> tuple[np.ndarray, np.ndarray]:
-    """Fewest can changes first (a beam search over paint sequences and a local search shortening
-    it), then a short route through each batch: nearest stroke end from where the last batch
-    ended, improved by 2-opt."""
+def batched(job: Job, prec: Precedence, costs: Costs, cfg: OrderConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Fewest can changes first (a beam search over paint sequences, a local search shortening it,
+    an exhaustive search for fewer where it stays small), then a short route through each batch:
+    nearest stroke end from where the last batch ended, improved by 2-opt."""
     first, last = endpoints(job.strokes)
     pos = start_point(job)
     order, reverse = [], []
-    for batch in paint_sequence(prec.lists(0), prec.edges, costs.paint, width, rounds):
+    for batch in paint_sequence(prec.lists(0), prec.edges, costs.paint, cfg.beam_width, cfg.sequence_rounds,
+                                cfg.exact_states):
         o, r = nearest_neighbour(pos, first[batch], last[batch])
         o, r = two_opt(pos, first[batch], last[batch], o, r)
         order.append(batch[o])
@@ -420,7 +424,7 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     costs = Costs(job, cfg)
     starts = {}
     if cfg.beam_width > 0 and cfg.can_change_s > 0 and len(job.strokes):
-        starts["fewest changes"] = batched(job, prec, costs, cfg.beam_width, cfg.sequence_rounds)
+        starts["fewest changes"] = batched(job, prec, costs, cfg)
     to_beat = costs.total(*starts["fewest changes"]) if starts else math.inf
     nearest = greedy(job, prec, costs, give_up_above=to_beat)
     if nearest is not None:
@@ -429,6 +433,7 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     order, reverse = starts[min(start_costs, key=start_costs.get)]
     if cfg.improve:
         order, reverse = improve(order, reverse, prec, costs, cfg.max_run, cfg.sweeps)
+    improved = costs.total(order, reverse)      # the travel-time stage then weighs travel differently
     timed = ""
     if cfg.travel_model == "time" and len(order):
         order, reverse, before_s, after_s = timed_polish(job, order, reverse, costs.paint, cfg)
@@ -444,7 +449,7 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
             f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), "
             + ", ".join(f"{c:.1f} s ({name})" for name, c in start_costs.items())
             + ("" if nearest is not None else f", greedy given up above {to_beat:.1f} s")
-            + f", {costs.total(order, reverse):.1f} s (improved){timed}")
+            + f", {improved:.1f} s ({'improved' if cfg.improve else 'not improved'}){timed}")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
 
 

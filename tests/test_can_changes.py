@@ -208,3 +208,16 @@ def test_rows_inside_another_are_found_in_blocks(seed):
     want = np.array([not any((r <= o).all() and (r != o).any() for o in rows) for r in rows])
     assert np.array_equal(_not_inside_another(rows, block=7), want)
     assert want.sum() < len(rows)                        # the case has rows to drop
+
+
+def test_inspect_counts_the_proven_minimum_of_changes_where_the_search_settles_it(monkeypatch):
+    from saypaint.compiler import duration_bound
+    from saypaint.compiler.order_pass import Precedence
+    colour, edges, succ = random_dag(5, n=40, paints=4, density=0.08)
+    prec = Precedence(40, edges)
+    order = np.concatenate(paint_sequence(succ, edges, colour, width=64))          # 11 batches: 10 changes
+    assert duration_bound.fewest_changes_for(prec, colour, order) == (10, True)     # the pair bound says 9
+    assert duration_bound.fewest_changes_for(prec, colour, order[::-1]) == (9, False)   # breaks precedences
+    assert duration_bound.fewest_changes_for(prec, colour, None) == (9, False)
+    monkeypatch.setattr(duration_bound, "EXACT_MAX_STATES", 1)
+    assert duration_bound.fewest_changes_for(prec, colour, order) == (9, False)      # search gave up

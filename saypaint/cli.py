@@ -15,6 +15,7 @@ from pathlib import Path
 import click
 
 from .errors import SaypaintError
+from .reproducible import deterministic
 
 EXIT_USER_ERROR = 2
 
@@ -268,8 +269,9 @@ def render_cmd(job_path, output, scale, profile, device):
         raise SaypaintError(f"{job_path} has no strokes to render",
                             "compile it further (an SVG, or a picture once vectorised)")
     order = job.plan.order if job.plan is not None else None
-    img = render_strokes(job.strokes, job.canvas, order=order, profile=profile, scale=scale,
-                         device=resolve_device(device))
+    where = resolve_device(device)
+    with deterministic(where):
+        img = render_strokes(job.strokes, job.canvas, order=order, profile=profile, scale=scale, device=where)
     atomic_write(out, png_bytes(img))
 
 
@@ -330,8 +332,10 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
         check_output_path(out, ".png")
     files = list_images(Path(images))
     query = _input_file(query_image) if query_image else None
-    clip = load_clip(clip_model, clip_pretrained, clip_checkpoint, resolve_device(device))
-    r = rank(clip, files, prompt=prompt, query_image=query, cache_dir=Path(cache_dir) if cache_dir else None)
+    where = resolve_device(device)
+    clip = load_clip(clip_model, clip_pretrained, clip_checkpoint, where)
+    with deterministic(where):
+        r = rank(clip, files, prompt=prompt, query_image=query, cache_dir=Path(cache_dir) if cache_dir else None)
     if out is not None:
         import numpy as np
         sheet = contact_sheet(r, k, prompt or f"like {Path(query_image).name}")

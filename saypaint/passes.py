@@ -19,6 +19,7 @@ import numpy as np
 from .errors import SaypaintError
 from .ir import Job, PassRecord
 from .options import build_config, config_to_dict
+from .reproducible import deterministic
 
 KINDS = ("frontend", "pass", "backend")
 
@@ -176,13 +177,14 @@ def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None
                       show_progress=show_progress, output_dir=output_dir)
     start = time.perf_counter()
     files: dict[str, bytes] = {}
-    if spec.kind == "frontend":
-        new = spec.fn(Path(subject), cfg, ctx)
-        new = new.replace(provenance=dataclasses.replace(new.provenance, seed=job_seed))
-    elif spec.kind == "backend":
-        new, files = spec.fn(subject, cfg, ctx)
-    else:
-        new = spec.fn(subject, cfg, ctx)
+    with deterministic(ctx.device):
+        if spec.kind == "frontend":
+            new = spec.fn(Path(subject), cfg, ctx)
+            new = new.replace(provenance=dataclasses.replace(new.provenance, seed=job_seed))
+        elif spec.kind == "backend":
+            new, files = spec.fn(subject, cfg, ctx)
+        else:
+            new = spec.fn(subject, cfg, ctx)
     if not isinstance(new, Job):
         raise TypeError(f"step '{spec.name}' returned {type(new).__name__}, not a Job")
     new = _record(new, spec.name, cfg, time.perf_counter() - start, ctx)

@@ -117,3 +117,30 @@ def test_a_retired_option_in_an_older_job_file_is_left_out():
     job = Job(canvas=Canvas(width_m=1, height_m=1), provenance=dc.replace(Provenance(), passes=(old,)))
     cfg = config_from_provenance(job, "time", TimeConfig)
     assert cfg.retract_m == 0.02 and cfg.max_velocity == (1.0, 1.0, 0.5)
+
+
+def test_passes_run_with_torchs_deterministic_kernels_on_the_cpu_only(monkeypatch):
+    import torch
+
+    from saypaint.reproducible import deterministic
+    passes.registry()
+    registry = dict(passes._REGISTRY)
+    monkeypatch.setattr(passes, "_REGISTRY", registry)
+    seen = []
+
+    @passes.register_pass("demo_probe", DemoConfig)
+    def demo_probe(job, cfg, ctx):
+        """Record whether torch's deterministic kernels are on."""
+        seen.append(torch.are_deterministic_algorithms_enabled())
+        return job
+
+    job = saypaint.ir.Job(canvas=saypaint.ir.Canvas(width_m=1.0, height_m=1.0))
+    before = torch.are_deterministic_algorithms_enabled()
+    saypaint.run_pass("demo_probe", job, device="cpu")
+    assert seen == [True] and torch.are_deterministic_algorithms_enabled() == before   # restored
+    with deterministic("cuda"):
+        assert torch.are_deterministic_algorithms_enabled() == before                  # left alone
+    with pytest.raises(RuntimeError):
+        with deterministic("cpu"):
+            raise RuntimeError("a failing pass")
+    assert torch.are_deterministic_algorithms_enabled() == before

@@ -16,6 +16,7 @@ from skimage import data, transform
 
 from saypaint.compiler.gaussian_fit import GaussianSettings
 from saypaint.compiler.gaussian_regions import fit_gaussian_regions
+from saypaint.reproducible import deterministic
 
 
 def run_once(regions: int, points: int, iters: int, adaptive: bool, device: str) -> dict:
@@ -41,8 +42,9 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    runs = sorted((run_once(args.regions, args.points, args.iters, args.adaptive, args.device)
-                   for _ in range(args.repeats)), key=lambda r: r["total_s"])
+    with deterministic(args.device):               # as the passes run (saypaint.reproducible)
+        runs = sorted((run_once(args.regions, args.points, args.iters, args.adaptive, args.device)
+                       for _ in range(args.repeats)), key=lambda r: r["total_s"])
     row = runs[len(runs) // 2]
     if args.json:
         print(json.dumps(row))

@@ -19,6 +19,7 @@ from skimage import data, transform
 
 from saypaint.compiler.raster_fit import FitSettings, final_mse, fit_strokes
 from saypaint.compiler.stroke_init import random_strokes
+from saypaint.reproducible import deterministic
 
 DIFFVG_CPU = {64: (1.12, 0.108), 256: (1.71, 0.0152), 1024: (2.71, 0.0037)}  # s/iter, final MSE
 
@@ -63,7 +64,8 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     rows = []
     for n in args.ns:
-        runs = [run_once(n, args.iters, args.device, args.seed) for _ in range(args.repeats)]
+        with deterministic(args.device):           # as the passes run (saypaint.reproducible)
+            runs = [run_once(n, args.iters, args.device, args.seed) for _ in range(args.repeats)]
         runs.sort(key=lambda r: r["median_s_per_iter"])
         rows.append(runs[len(runs) // 2])
     if args.json:

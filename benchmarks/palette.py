@@ -26,6 +26,7 @@ from saypaint.compiler.palette_math import assign, delta_e, lab, select
 from saypaint.compiler.raster_fit import FitSettings, final_mse, fit_strokes
 from saypaint.compiler.stroke_init import default_length_px, image_strokes
 from saypaint.palettes import load_palette
+from saypaint.reproducible import deterministic
 
 
 def snap(colors: torch.Tensor, cans: np.ndarray) -> torch.Tensor:
@@ -79,7 +80,9 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     cans = load_palette("default-24").rgb_array()
-    result = {v: fit(v, args.iters, args.strokes, cans, args.seed) for v in ("free", "snap", "periodic", "constrained")}
+    with deterministic("cpu"):                     # as the passes run (saypaint.reproducible)
+        result = {v: fit(v, args.iters, args.strokes, cans, args.seed)
+                  for v in ("free", "snap", "periodic", "constrained")}
     timings = pass_timings(args.seed)
     if args.json:
         print(json.dumps(result))

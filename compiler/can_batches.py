@@ -36,15 +36,34 @@ def _row_hashes(states: np.ndarray) -> np.ndarray:
 
 
 DOMINANCE_POOL = 4   # the best DOMINANCE_POOL × width distinct candidates are checked for dominance
+PRE_DOMINANCE_FACTOR = 4   # exhaustive search: states before dropping the dominated, as a multiple of its cap
+
+
+def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
+    """Mask of the distinct rows whose done strokes no other row's include. Rows are compared in
+    blocks, each only with the rows that have more strokes done (a distinct row with as many or
+    fewer cannot include it), so the table stays block × rows. Exact: the products count strokes,
+    integers far below float32's 2²⁴."""
+    size = done.sum(axis=1)
+    order = np.argsort(-size, kind="stable")
+    d = done[order].astype(np.float32)
+    larger = np.searchsorted(-size[order], -size[order], side="left")   # rows before i with more done
+    keep = np.ones(len(done), dtype=bool)
+    for lo in range(0, len(done), block):
+        hi = min(lo + block, len(done))
+        end = int(larger[hi - 1])
+        if end == 0:
+            continue
+        inside = (d[lo:hi] @ (1.0 - d[:end]).T) == 0        # inside[i, j]: row lo+i ⊆ row j
+        inside &= np.arange(end)[None, :] < larger[lo:hi, None]
+        keep[order[lo:hi]] = ~inside.any(axis=1)
+    return keep
 
 
 def undominated(done: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """``rows`` (distinct done sets, best first) without those whose done strokes another one's
-    include. Exact: the products count strokes, integers far below float32's 2²⁴."""
-    d = done[rows].astype(np.float32)
-    inside = (d @ (1.0 - d).T) == 0            # inside[i, j]: row i's strokes are all done in row j
-    np.fill_diagonal(inside, False)
-    return rows[~inside.any(axis=1)]
+    include."""
+    return rows[_not_inside_another(done[rows])]
 
 
 def _grow(done: np.ndarray, met: np.ndarray, pid: np.ndarray, n_paints: int, adj: sp.csr_matrix,
@@ -153,29 +172,6 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
         if fewer is not None:
             batches = g.replay(fewer)
     return batches
-
-
-PRE_DOMINANCE_FACTOR = 4   # exhaustive search: states before dropping the dominated, as a multiple of its cap
-
-
-def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
-    """Mask of the distinct rows whose done strokes no other row's include. Rows are compared in
-    blocks, each only with the rows that have more strokes done (a distinct row with as many or
-    fewer cannot include it), so the table stays block × rows."""
-    size = done.sum(axis=1)
-    order = np.argsort(-size, kind="stable")
-    d = done[order].astype(np.float32)
-    larger = np.searchsorted(-size[order], -size[order], side="left")   # rows before i with more done
-    keep = np.ones(len(done), dtype=bool)
-    for lo in range(0, len(done), block):
-        hi = min(lo + block, len(done))
-        end = int(larger[hi - 1])
-        if end == 0:
-            continue
-        inside = (d[lo:hi] @ (1.0 - d[:end]).T) == 0        # inside[i, j]: row lo+i ⊆ row j
-        inside &= np.arange(end)[None, :] < larger[lo:hi, None]
-        keep[order[lo:hi]] = ~inside.any(axis=1)
-    return keep
 
 
 def _exhaustive(g: _Graph, upper: int, max_states: int) -> tuple[int | None, int, list[int] | None]:

@@ -9,8 +9,12 @@ path of precedences from a stroke now available (see change_bound) — then by t
 others wait for (one nothing waits for can join any later batch of its paint). By the same
 superset argument a candidate whose done strokes another's include is never better, so it gives
 its place to the next. Vectorised over the beam: one sparse product per step advances every
-candidate's predecessor counts. ``fewest_batches_exact`` runs the same steps exhaustively, pruned
-by that bound and by dominance, to prove the true minimum on small jobs (a benchmark's yardstick).
+candidate's predecessor counts. The search runs both ways — from the first stroke forwards and
+from the last backwards over the reversed precedences — since its greedy choices differ and
+either may end with fewer batches (on the 1024-stroke benchmark job made as `compile` makes it,
+backwards saves 3 of 127 changes). ``fewest_batches_exact`` runs the same steps exhaustively,
+pruned by that bound and by dominance, to prove the true minimum on small jobs (a benchmark's
+yardstick).
 """
 from __future__ import annotations
 
@@ -21,15 +25,21 @@ import scipy.sparse as sp
 
 from .change_bound import chain_counts, neighbour_lists, paint_ids
 from .paint_sequences import Replayer, shorten
+from .process_pool import available_cores, side_by_side
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=64, dtype=np.int64) | 1
 
 
+def _packed(done: np.ndarray) -> np.ndarray:
+    """Boolean rows as uint64 words (zero-padded), for subset tests without floating point."""
+    packed = np.packbits(done, axis=1)
+    pad = (-packed.shape[1]) % 8
+    return np.pad(packed, ((0, 0), (0, pad))).view(np.uint64)
+
+
 def _row_hashes(states: np.ndarray) -> np.ndarray:
     """One int64 per boolean row, for finding equal states (wrapping arithmetic)."""
-    packed = np.packbits(states, axis=1)
-    pad = (-packed.shape[1]) % 8
-    words = np.pad(packed, ((0, 0), (0, pad))).view(np.int64)
+    words = _packed(states).view(np.int64)
     mult = np.resize(_HASH, words.shape[1])
     with np.errstate(over="ignore"):
         return (words * mult).sum(axis=1) + words.shape[1]
@@ -39,14 +49,15 @@ DOMINANCE_POOL = 4   # the best DOMINANCE_POOL × width distinct candidates are 
 PRE_DOMINANCE_FACTOR = 4   # exhaustive search: states before dropping the dominated, as a multiple of its cap
 
 
-def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
+def _not_inside_another(done: np.ndarray, block: int = 64) -> np.ndarray:
     """Mask of the distinct rows whose done strokes no other row's include. Rows are compared in
     blocks, each only with the rows that have more strokes done (a distinct row with as many or
-    fewer cannot include it), so the table stays block × rows. Exact: the products count strokes,
-    integers far below float32's 2²⁴."""
+    fewer cannot include it), on packed bits: row i lies inside row j when i & ~j is empty. Bit
+    operations rather than a matrix product keep BLAS — whose idle threads spin and slow a
+    neighbouring worker process — out of the search."""
     size = done.sum(axis=1)
     order = np.argsort(-size, kind="stable")
-    d = done[order].astype(np.float32)
+    words = _packed(done[order])
     larger = np.searchsorted(-size[order], -size[order], side="left")   # rows before i with more done
     keep = np.ones(len(done), dtype=bool)
     for lo in range(0, len(done), block):
@@ -54,7 +65,7 @@ def _not_inside_another(done: np.ndarray, block: int = 512) -> np.ndarray:
         end = int(larger[hi - 1])
         if end == 0:
             continue
-        inside = (d[lo:hi] @ (1.0 - d[:end]).T) == 0        # inside[i, j]: row lo+i ⊆ row j
+        inside = ~(words[lo:hi, None, :] & ~words[None, :end, :]).any(axis=2)   # inside[i, j]: row lo+i ⊆ row j
         inside &= np.arange(end)[None, :] < larger[lo:hi, None]
         keep[order[lo:hi]] = ~inside.any(axis=1)
     return keep
@@ -144,15 +155,8 @@ def _walk_back(history: list[tuple[np.ndarray, np.ndarray]], row: int) -> list[i
     return colours[::-1]
 
 
-def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
-                   rounds: int = 0, exact_states: int = 0) -> list[np.ndarray]:
-    """Batches (arrays of stroke indices, one paint each) in painting order: the beam's best, then
-    ``rounds`` of local search (``paint_sequences.shorten``), then — with ``exact_states`` > 0 —
-    an exhaustive search for fewer batches (``fewest_batches_exact``) that keeps the result when
-    it settles within that many states a level."""
-    if len(paints) == 0:
-        return []
-    g = _Graph.of(succ, edges, paints)
+def _beam(g: _Graph, width: int) -> list[int]:
+    """The paint sequence of the first state the beam finishes."""
     done, met = g.start()
     history: list[tuple[np.ndarray, np.ndarray]] = []   # per step: (parent beam row, paint) of each kept row
     while not done[0].all():
@@ -162,11 +166,48 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
         keep = undominated(new_done, rank[np.sort(first)][:DOMINANCE_POOL * width])[:width]
         history.append((parent[keep], paint[keep]))
         done, met = new_done[keep], new_met[keep]
-    colours = _walk_back(history, 0)                     # the first finished row
+    return _walk_back(history, 0)                        # the first finished row
+
+
+def _searched_sequence(problem: tuple) -> list[int]:
+    """One direction's paint sequence: the beam, then the local search. Pure, for worker processes."""
+    succ, edges, paints, width, rounds = problem
+    g = _Graph.of(succ, edges, paints)
+    colours = _beam(g, width)
     if rounds > 0:
         preds = neighbour_lists(edges, len(paints), 1)
         colours = shorten(Replayer(preds, g.pid, g.n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
-    batches = g.replay(colours)
+    return colours
+
+
+def backwards(edges: np.ndarray, paints: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """The same problem painted last stroke first: (successor lists, edges, paints) with every edge
+    reversed and stroke i renumbered n − 1 − i, so edges still go from lower to higher index. Its
+    orders, read backwards, are the orders of the original."""
+    n = len(paints)
+    flipped = (n - 1 - edges[:, ::-1]).astype(np.int64)
+    return neighbour_lists(flipped, n, 0), flipped, paints[::-1].copy()
+
+
+PARALLEL_MIN_STROKES = 256   # smaller jobs search both directions in this process (a fork costs more)
+
+
+def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
+                   rounds: int = 0, exact_states: int = 0, workers: int = 1) -> list[np.ndarray]:
+    """Batches (arrays of stroke indices, one paint each) in painting order. The beam, then
+    ``rounds`` of local search (``paint_sequences.shorten``), run twice — from the first stroke
+    forwards and from the last backwards (the search's choices differ, and either may end
+    shorter) — in ``workers`` processes (0: one per core), keeping the fewer batches (forwards on
+    a tie); then, with ``exact_states`` > 0, an exhaustive search for fewer batches
+    (``fewest_batches_exact``) that keeps the result when it settles within that many states a
+    level. The batches do not depend on ``workers``."""
+    if len(paints) == 0:
+        return []
+    g = _Graph.of(succ, edges, paints)
+    problems = [(succ, edges, paints, width, rounds), (*backwards(edges, paints), width, rounds)]
+    parallel = len(paints) >= PARALLEL_MIN_STROKES and (workers or available_cores()) > 1
+    ahead, behind = side_by_side(_searched_sequence, *problems, parallel)
+    batches = min(g.replay(ahead), g.replay(behind[::-1]), key=len)
     if exact_states > 0:
         _, _, fewer = _exhaustive(g, len(batches), exact_states)
         if fewer is not None:

@@ -5,7 +5,8 @@ footprints share a pixel and their paints differ; strokes of the same paint comm
 one colour over itself is symmetric in the two alphas). Those constraints form a DAG. Two starting
 orders are built and the cheaper kept:
 * fewest can changes first (``can_batches``: a beam search over the sequence of paints, each
-  painting every stroke of that paint whose predecessors are done), each batch then routed by
+  painting every stroke of that paint whose predecessors are done, run forwards and backwards in
+  two processes, the shorter kept), each batch then routed by
   nearest stroke end and 2-opt (``stroke_routes``) — the winner whenever a can change costs more
   than a little travel;
 * greedy nearest stroke end among the strokes whose predecessors are done — of the loaded paint
@@ -52,9 +53,11 @@ class OrderConfig(MotionModel):
     can_change_s: float = option(15.0, "time to change the spray can (s), weighed against travel")
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
     beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
-    sequence_rounds: int = option(160, "rounds of local search that shorten the beam's paint sequence (0: none)")
+    sequence_rounds: int = option(60, "rounds of local search that shorten the beam's paint sequence (0: none)")
     exact_states: int = option(1000, "then an exhaustive search for fewer can changes, kept if it settles within "
                                "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely)")
+    workers: int = option(0, "processes the can-change search runs its two directions in (0: one per CPU core); "
+                          "the order does not depend on it")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps")
@@ -69,6 +72,7 @@ class OrderConfig(MotionModel):
         check_range("beam_width", self.beam_width, 0, 4096)
         check_range("sequence_rounds", self.sequence_rounds, 0, 100_000)
         check_range("exact_states", self.exact_states, 0, 1_000_000)
+        check_range("workers", self.workers, 0, 256)
         check_range("max_run", self.max_run, 1, 16)
         check_range("sweeps", self.sweeps, 0, 1000)
         check_range("overlap_tolerance", self.overlap_tolerance, 0, 1)
@@ -256,7 +260,7 @@ def batched(job: Job, prec: Precedence, costs: Costs, cfg: OrderConfig) -> tuple
     pos = start_point(job)
     order, reverse = [], []
     for batch in paint_sequence(prec.lists(0), prec.edges, costs.paint, cfg.beam_width, cfg.sequence_rounds,
-                                cfg.exact_states):
+                                cfg.exact_states, cfg.workers):
         o, r = nearest_neighbour(pos, first[batch], last[batch])
         o, r = two_opt(pos, first[batch], last[batch], o, r)
         order.append(batch[o])

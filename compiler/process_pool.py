@@ -27,3 +27,15 @@ def ordered_map(fn: Callable, items: Sequence, workers: int = 0, min_items: int 
     from concurrent.futures import ProcessPoolExecutor
     with ProcessPoolExecutor(max_workers=min(n, len(items)), mp_context=multiprocessing.get_context("fork")) as pool:
         yield from pool.map(fn, items, chunksize=max(1, len(items) // (16 * n)))
+
+
+def side_by_side(fn: Callable, here, there, parallel: bool = True) -> tuple:
+    """``(fn(here), fn(there))``, ``there`` in one forked worker while this process works on
+    ``here`` (without ``fork``, or with ``parallel`` false, one after the other)."""
+    if not parallel or not hasattr(os, "fork"):
+        return fn(here), fn(there)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork")) as pool:
+        future = pool.submit(fn, there)
+        return fn(here), future.result()

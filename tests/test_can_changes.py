@@ -4,7 +4,7 @@ import itertools
 import numpy as np
 import pytest
 
-from saypaint.compiler.can_batches import fewest_batches_exact, paint_sequence, undominated
+from saypaint.compiler.can_batches import backwards, fewest_batches_exact, paint_sequence, undominated
 from saypaint.compiler.change_bound import fewest_batches
 from saypaint.compiler.paint_sequences import Replayer, prune, shorten
 from saypaint.compiler.stroke_routes import nearest_neighbour, two_opt
@@ -221,3 +221,31 @@ def test_inspect_counts_the_proven_minimum_of_changes_where_the_search_settles_i
     assert duration_bound.fewest_changes_for(prec, colour, None) == (9, False)
     monkeypatch.setattr(duration_bound, "EXACT_MAX_STATES", 1)
     assert duration_bound.fewest_changes_for(prec, colour, order) == (9, False)      # search gave up
+
+
+def test_backwards_problem_has_the_reversed_orders():
+    colour, edges, succ = random_dag(3, n=30, paints=4, density=0.1)
+    b_succ, b_edges, b_colour = backwards(edges, colour)
+    assert np.all(b_edges[:, 0] < b_edges[:, 1])                  # still from lower to higher index
+    assert all(np.array_equal(np.sort(b_succ[i]), np.sort(b_edges[b_edges[:, 0] == i, 1])) for i in range(30))
+    assert np.array_equal(b_colour[::-1], colour)
+    order = 29 - np.concatenate(paint_sequence(b_succ, b_edges, b_colour, width=4))[::-1]   # read backwards
+    assert batches_respect([order], edges, 30)
+
+
+def test_the_search_keeps_the_better_of_forwards_and_backwards():
+    from saypaint.compiler.can_batches import _Graph, _searched_sequence
+    colour, edges, succ = random_dag(21, n=40, paints=4, density=0.08)
+    g = _Graph.of(succ, edges, colour)
+    ahead = len(g.replay(_searched_sequence((succ, edges, colour, 1, 0))))
+    behind = len(g.replay(_searched_sequence((*backwards(edges, colour), 1, 0))[::-1]))
+    assert (ahead, behind) == (12, 10)                           # a greedy beam: backwards wins here
+    both = paint_sequence(succ, edges, colour, width=1)
+    assert len(both) == 10 and batches_respect(both, edges, 40)
+
+
+def test_the_batches_do_not_depend_on_the_worker_processes():
+    colour, edges, succ = random_dag(4, n=300, paints=6, density=0.02)    # big enough to fork
+    one = paint_sequence(succ, edges, colour, width=4, rounds=10, workers=1)
+    two = paint_sequence(succ, edges, colour, width=4, rounds=10, workers=2)
+    assert [b.tolist() for b in one] == [b.tolist() for b in two] and batches_respect(two, edges, 300)

@@ -49,15 +49,22 @@ DOMINANCE_POOL = 4   # the best DOMINANCE_POOL × width distinct candidates are 
 PRE_DOMINANCE_FACTOR = 4   # exhaustive search: states before dropping the dominated, as a multiple of its cap
 
 
-def _not_inside_another(done: np.ndarray, block: int = 64) -> np.ndarray:
+BITS_MAX_ROWS = 1024   # up to this many rows the subset test runs on packed bits, above it as a BLAS product
+
+
+def _not_inside_another(done: np.ndarray, block: int | None = None) -> np.ndarray:
     """Mask of the distinct rows whose done strokes no other row's include. Rows are compared in
     blocks, each only with the rows that have more strokes done (a distinct row with as many or
-    fewer cannot include it), on packed bits: row i lies inside row j when i & ~j is empty. Bit
-    operations rather than a matrix product keep BLAS — whose idle threads spin and slow a
-    neighbouring worker process — out of the search."""
+    fewer cannot include it). Row i lies inside row j when i & ~j is empty: for the beam's few
+    hundred rows tested on packed bits, which keeps BLAS — whose idle threads spin and slow the
+    search's other direction in the neighbouring process — out of it; for the exhaustive search's
+    thousands as the float32 product d_i · (1 − d_j) = 0, far faster there (exact: the products
+    count strokes, integers far below float32's 2²⁴)."""
     size = done.sum(axis=1)
     order = np.argsort(-size, kind="stable")
-    words = _packed(done[order])
+    bits = len(done) <= BITS_MAX_ROWS
+    block = block or (64 if bits else 512)
+    rows = _packed(done[order]) if bits else done[order].astype(np.float32)
     larger = np.searchsorted(-size[order], -size[order], side="left")   # rows before i with more done
     keep = np.ones(len(done), dtype=bool)
     for lo in range(0, len(done), block):
@@ -65,7 +72,10 @@ def _not_inside_another(done: np.ndarray, block: int = 64) -> np.ndarray:
         end = int(larger[hi - 1])
         if end == 0:
             continue
-        inside = ~(words[lo:hi, None, :] & ~words[None, :end, :]).any(axis=2)   # inside[i, j]: row lo+i ⊆ row j
+        if bits:                                               # inside[i, j]: row lo+i ⊆ row j
+            inside = ~(rows[lo:hi, None, :] & ~rows[None, :end, :]).any(axis=2)
+        else:
+            inside = (rows[lo:hi] @ (1.0 - rows[:end]).T) == 0
         inside &= np.arange(end)[None, :] < larger[lo:hi, None]
         keep[order[lo:hi]] = ~inside.any(axis=1)
     return keep

@@ -208,6 +208,10 @@ def test_rows_inside_another_are_found_in_blocks(seed):
     want = np.array([not any((r <= o).all() and (r != o).any() for o in rows) for r in rows])
     assert np.array_equal(_not_inside_another(rows, block=7), want)
     assert want.sum() < len(rows)                        # the case has rows to drop
+    many = np.unique(rng.random((1500, 24)) < rng.uniform(0.3, 0.7), axis=0)   # past BITS_MAX_ROWS: the product
+    want = np.array([not ((r <= many).all(axis=1) & (r != many).any(axis=1)).any() for r in many])
+    assert len(many) > 1024 and want.sum() < len(many)
+    assert np.array_equal(_not_inside_another(many), want)
 
 
 def test_inspect_counts_the_proven_minimum_of_changes_where_the_search_settles_it(monkeypatch):

@@ -179,15 +179,22 @@ def _beam(g: _Graph, width: int) -> list[int]:
     return _walk_back(history, 0)                        # the first finished row
 
 
-def _searched_sequence(problem: tuple) -> list[int]:
-    """One direction's paint sequence: the beam, then the local search. Pure, for worker processes."""
-    succ, edges, paints, width, rounds = problem
-    g = _Graph.of(succ, edges, paints)
+def _searched_sequence(task: tuple) -> list[int]:
+    """One direction's paint sequence: the beam, then the local search. Pure, for a worker process."""
+    g, preds, width, rounds = task
     colours = _beam(g, width)
     if rounds > 0:
-        preds = neighbour_lists(edges, len(paints), 1)
         colours = shorten(Replayer(preds, g.pid, g.n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
     return colours
+
+
+def direction_tasks(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
+                    rounds: int) -> tuple[tuple, tuple]:
+    """The forwards and the backwards search: (graph, predecessor lists, width, rounds) each."""
+    n = len(paints)
+    b_succ, b_edges, b_paints = backwards(edges, paints)
+    return ((_Graph.of(succ, edges, paints), neighbour_lists(edges, n, 1), width, rounds),
+            (_Graph.of(b_succ, b_edges, b_paints), neighbour_lists(b_edges, n, 1), width, rounds))
 
 
 def backwards(edges: np.ndarray, paints: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
@@ -207,16 +214,16 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     """Batches (arrays of stroke indices, one paint each) in painting order. The beam, then
     ``rounds`` of local search (``paint_sequences.shorten``), run twice — from the first stroke
     forwards and from the last backwards (the search's choices differ, and either may end
-    shorter) — in ``workers`` processes (0: one per core), keeping the fewer batches (forwards on
-    a tie); then, with ``exact_states`` > 0, an exhaustive search for fewer batches
+    shorter) — side by side in two processes when ``workers`` (0: the CPU cores) allows two and
+    the job has PARALLEL_MIN_STROKES strokes, keeping the fewer batches (forwards on a tie); then, with ``exact_states`` > 0, an exhaustive search for fewer batches
     (``fewest_batches_exact``) that keeps the result when it settles within that many states a
     level. The batches do not depend on ``workers``."""
     if len(paints) == 0:
         return []
-    g = _Graph.of(succ, edges, paints)
-    problems = [(succ, edges, paints, width, rounds), (*backwards(edges, paints), width, rounds)]
+    ahead_task, behind_task = direction_tasks(succ, edges, paints, width, rounds)
+    g = ahead_task[0]
     parallel = len(paints) >= PARALLEL_MIN_STROKES and (workers or available_cores()) > 1
-    ahead, behind = side_by_side(_searched_sequence, *problems, parallel)
+    ahead, behind = side_by_side(_searched_sequence, ahead_task, behind_task, parallel)
     batches = min(g.replay(ahead), g.replay(behind[::-1]), key=len)
     if exact_states > 0:
         _, _, fewer = _exhaustive(g, len(batches), exact_states)

@@ -238,11 +238,12 @@ def test_backwards_problem_has_the_reversed_orders():
 
 
 def test_the_search_keeps_the_better_of_forwards_and_backwards():
-    from saypaint.compiler.can_batches import _Graph, _searched_sequence
+    from saypaint.compiler.can_batches import _searched_sequence, direction_tasks
     colour, edges, succ = random_dag(21, n=40, paints=4, density=0.08)
-    g = _Graph.of(succ, edges, colour)
-    ahead = len(g.replay(_searched_sequence((succ, edges, colour, 1, 0))))
-    behind = len(g.replay(_searched_sequence((*backwards(edges, colour), 1, 0))[::-1]))
+    ahead_task, behind_task = direction_tasks(succ, edges, colour, width=1, rounds=0)
+    g = ahead_task[0]
+    ahead = len(g.replay(_searched_sequence(ahead_task)))
+    behind = len(g.replay(_searched_sequence(behind_task)[::-1]))
     assert (ahead, behind) == (12, 10)                           # a greedy beam: backwards wins here
     both = paint_sequence(succ, edges, colour, width=1)
     assert len(both) == 10 and batches_respect(both, edges, 40)

@@ -215,7 +215,8 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     ``rounds`` of local search (``paint_sequences.shorten``), run twice — from the first stroke
     forwards and from the last backwards (the search's choices differ, and either may end
     shorter) — side by side in two processes when ``workers`` (0: the CPU cores) allows two and
-    the job has PARALLEL_MIN_STROKES strokes, keeping the fewer batches (forwards on a tie); then, with ``exact_states`` > 0, an exhaustive search for fewer batches
+    the job has PARALLEL_MIN_STROKES strokes, keeping the fewer batches (forwards on a tie);
+    then, with ``exact_states`` > 0, an exhaustive search for fewer batches
     (``fewest_batches_exact``) that keeps the result when it settles within that many states a
     level. The batches do not depend on ``workers``."""
     if len(paints) == 0:

@@ -254,3 +254,4 @@ def test_the_batches_do_not_depend_on_the_worker_processes():
     one = paint_sequence(succ, edges, colour, width=4, rounds=10, workers=1)
     two = paint_sequence(succ, edges, colour, width=4, rounds=10, workers=2)
     assert [b.tolist() for b in one] == [b.tolist() for b in two] and batches_respect(two, edges, 300)
+

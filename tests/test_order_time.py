@@ -340,3 +340,19 @@ def test_greedy_gives_up_once_another_start_is_cheaper():
     assert greedy(job, prec, costs, give_up_above=total - 1e-6) is None
     again = greedy(job, prec, costs, give_up_above=total + 1e-6)
     assert np.array_equal(again[0], whole[0]) and np.array_equal(again[1], whole[1])
+
+
+def _square(x):
+    return x * x
+
+
+def _both_ways_in_a_pool_worker(_):
+    from saypaint.compiler.process_pool import ordered_map, side_by_side
+    return list(ordered_map(_square, [1, 2, 3], workers=2, min_items=1)), side_by_side(_square, 4, 5)
+
+
+def test_worker_pools_run_in_process_inside_a_daemonic_worker():
+    # A user's own multiprocessing pool worker may not fork children: the passes then run serially.
+    import multiprocessing
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.map(_both_ways_in_a_pool_worker, [0]) == [([1, 4, 9], (16, 25))]

@@ -56,8 +56,8 @@ class OrderConfig(MotionModel):
     sequence_rounds: int = option(60, "rounds of local search that shorten the beam's paint sequence (0: none)")
     exact_states: int = option(1000, "then an exhaustive search for fewer can changes, kept if it settles within "
                                "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely)")
-    workers: int = option(0, "processes the can-change search runs its two directions in (0: one per CPU core); "
-                          "the order does not depend on it")
+    workers: int = option(0, "processes for the can-change search's two directions (0: two when the CPU has two "
+                          "cores; 1: one after the other); the order does not depend on it")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps")

@@ -2,7 +2,7 @@
 
 On the first m strokes of the order/time benchmark's job (``order_time.fitted_job``: astronaut,
 1 m canvas, 1024 strokes fitted from a random start, or ``--init image``), with the order pass's
-own precedences: the changes of the pass's beam search and local search (its defaults; without
+own precedences: the changes of the pass's beam search and local search, forwards and backwards (its defaults; without
 the pass's last, exhaustive step, whose cap the larger of these jobs exceed), the
 provable lower bound ``inspect`` divides by (``change_bound.fewest_changes``), and the true
 minimum, proven by exhaustive search (``can_batches.fewest_batches_exact``) when its levels stay

@@ -24,15 +24,19 @@ def can_fork() -> bool:
     return hasattr(os, "fork") and not multiprocessing.current_process().daemon
 
 
+def _forked_pool(workers: int):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+
 def ordered_map(fn: Callable, items: Sequence, workers: int = 0, min_items: int = 2) -> Iterator:
     """``map(fn, items)``; ``workers`` 0 means one per available core."""
     n = workers or available_cores()
     if n <= 1 or len(items) < min_items or not can_fork():
         yield from map(fn, items)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(max_workers=min(n, len(items)), mp_context=multiprocessing.get_context("fork")) as pool:
+    with _forked_pool(min(n, len(items))) as pool:
         yield from pool.map(fn, items, chunksize=max(1, len(items) // (16 * n)))
 
 
@@ -41,8 +45,6 @@ def side_by_side(fn: Callable, here, there, parallel: bool = True) -> tuple:
     ``here`` (one after the other where ``can_fork`` says no, or with ``parallel`` false)."""
     if not parallel or not can_fork():
         return fn(here), fn(there)
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork")) as pool:
+    with _forked_pool(1) as pool:
         future = pool.submit(fn, there)
         return fn(here), future.result()

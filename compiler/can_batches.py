@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .change_bound import chain_counts, neighbour_lists, paint_ids
+from .precedence_dag import chain_counts, neighbour_lists, paint_ids
 from .paint_sequences import Replayer, shorten
 from .process_pool import available_cores, side_by_side
 

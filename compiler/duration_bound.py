@@ -18,8 +18,9 @@ changes leave on the table. Its terms:
   SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
   while spraying, so the two take ``end_speed_tradeoff_s`` more together than apart;
 * can changes: the fewest any order that keeps the picture needs × can_change_s — the true minimum
-  when an exhaustive search proves it within EXACT_MAX_STATES states a level, else the paint-pair
-  lower bound (``change_bound``); ``fewest_paint_changes_proven`` says which.
+  when an exhaustive search proves it within EXACT_MAX_STATES states a level or the bound meets the
+  plan's count, else the lower bound from pairs and triples of paints (``change_bound``);
+  ``fewest_paint_changes_proven`` says which.
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
 distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
 """
@@ -35,7 +36,7 @@ from saypaint.passes import config_from_provenance
 from saypaint.summary import register_figures
 
 from .can_batches import fewest_batches_exact
-from .change_bound import fewest_changes
+from .change_bound import batch_bounds
 from .plan_metrics import sequence_ends, stroke_paints
 from .nozzle_paths import Dwell
 from .path_speed_bounds import piece_steps, pieces_time_bounds
@@ -46,25 +47,31 @@ if TYPE_CHECKING:
     from .order_pass import Precedence
 
 
-EXACT_MAX_STATES = 1000   # states a level of the exhaustive change search may hold before the bound stands alone
+EXACT_MAX_STATES = 2000   # states a level the exhaustive change search may hold (the 2 s order pass: 1000)
 
 
 def fewest_changes_for(prec: Precedence, paints: np.ndarray, order: np.ndarray | None) -> tuple[int, bool]:
     """Fewest can changes any order respecting ``prec`` needs, and whether that is the proven
-    minimum: the paint-pair bound (``change_bound``), raised to the true minimum when an
-    exhaustive search (``can_batches.fewest_batches_exact``, the plan's ``order`` as the one to
-    beat) settles it within EXACT_MAX_STATES states a level — typical of 256-stroke jobs, rare at
-    1024 strokes, where it gives up within a second."""
+    minimum. Cheapest first: the paint-pair bound (``change_bound``), the proven minimum when the
+    plan's ``order`` meets it; else an exhaustive search (``can_batches.fewest_batches_exact``, the
+    order as the one to beat) that settles the minimum within EXACT_MAX_STATES states a level —
+    typical of 256-stroke jobs, rare at 1024 strokes, where it gives up within a second; else the
+    bound with every triple of paints too (seconds at 1024 strokes), proven when the order meets it."""
     from .order_pass import respects
     succ = prec.lists(0)
-    bound = fewest_changes(succ, paints)
-    if order is None or not respects(order, prec):
-        return bound, False
-    found = int(np.count_nonzero(paints[order][1:] != paints[order][:-1]))
-    if found <= bound:
-        return bound, True
-    minimum, _ = fewest_batches_exact(succ, prec.edges, paints, upper=found + 1, max_states=EXACT_MAX_STATES)
-    return (bound, False) if minimum is None else (minimum - 1, True)
+    bounds = batch_bounds(succ, paints)
+    bound = max(next(bounds) - 1, 0)
+    found = None if order is None or not respects(order, prec) else \
+        int(np.count_nonzero(paints[order][1:] != paints[order][:-1]))
+    if found is not None:
+        if found <= bound:
+            return bound, True
+        minimum, _ = fewest_batches_exact(succ, prec.edges, paints, upper=found + 1, max_states=EXACT_MAX_STATES)
+        if minimum is not None:
+            return minimum - 1, True
+    for tighter in bounds:
+        bound = max(tighter - 1, 0)
+    return bound, found is not None and found <= bound
 
 
 def fewest_paint_changes(job: Job) -> tuple[int, bool]:

@@ -36,7 +36,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext, config_from_provenance, register_pass
 
 from .can_batches import paint_sequence
-from .change_bound import neighbour_lists, reachability
+from .precedence_dag import neighbour_lists, reachability
 from .motion_model import MotionModel
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .renderer import footprints, render_strokes

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from saypaint.compiler.can_batches import backwards, fewest_batches_exact, paint_sequence, undominated
-from saypaint.compiler.change_bound import fewest_batches
+from saypaint.compiler.change_bound import batch_bounds, fewest_batches
 from saypaint.compiler.paint_sequences import Replayer, prune, shorten
 from saypaint.compiler.stroke_routes import nearest_neighbour, two_opt
 
@@ -45,7 +45,7 @@ def batches_respect(batches, edges, n) -> bool:
 def test_bound_and_search_bracket_the_exact_minimum(seed):
     colour, edges, succ = random_dag(seed, n=7, paints=3, density=0.5)
     exact = exact_batches(colour, edges)
-    assert fewest_batches(succ, colour) <= exact
+    assert fewest_batches(succ, colour) == exact       # three paints: the triple's projection is the whole job
     wide = paint_sequence(succ, edges, colour, width=10_000)      # this wide, exhaustive: dominance keeps it exact
     assert batches_respect(wide, edges, len(colour)) and len(wide) == exact
     narrow = paint_sequence(succ, edges, colour, width=2)
@@ -162,7 +162,7 @@ def test_pruning_drops_a_batch_whose_strokes_fit_in_a_later_one():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_transitive_reduction_keeps_the_same_orders(seed):
-    from saypaint.compiler.change_bound import reachability
+    from saypaint.compiler.precedence_dag import reachability
     from saypaint.compiler.order_pass import Precedence
     colour, edges, succ = random_dag(seed, n=25, paints=3, density=0.3)
     full = Precedence(25, edges)
@@ -191,13 +191,30 @@ def test_exhaustive_search_finds_the_brute_force_minimum(seed):
 
 
 def test_exhaustive_search_proves_an_order_the_bound_cannot_and_gives_up_past_its_cap():
-    colour, edges, succ = random_dag(5, n=40, paints=4, density=0.08)
+    colour, edges, succ = random_dag(12, n=40, paints=4, density=0.08)
     greedy = len(paint_sequence(succ, edges, colour, width=1))
     beam = len(paint_sequence(succ, edges, colour, width=64))
-    assert fewest_batches(succ, colour) == 10 and beam == 11       # the bound is one short here
-    assert fewest_batches_exact(succ, edges, colour, upper=greedy)[0] == 11
-    assert fewest_batches_exact(succ, edges, colour, upper=beam)[0] == 11   # nothing below the beam's
+    assert fewest_batches(succ, colour) == 9 and beam == 10       # the bound is one short here
+    assert fewest_batches_exact(succ, edges, colour, upper=greedy)[0] == 10
+    assert fewest_batches_exact(succ, edges, colour, upper=beam)[0] == 10   # nothing below the beam's
     assert fewest_batches_exact(succ, edges, colour, upper=greedy, max_states=2)[0] is None
+
+
+def test_triples_of_paints_close_a_gap_the_pairs_leave():
+    colour, edges, succ = random_dag(5, n=40, paints=4, density=0.08)
+    pairs, triples = batch_bounds(succ, colour)
+    beam = len(paint_sequence(succ, edges, colour, width=64))
+    assert (pairs, triples, beam) == (10, 11, 11)
+    assert fewest_batches_exact(succ, edges, colour, upper=beam)[0] == 11    # the minimum
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_triple_bound_never_exceeds_the_minimum_nor_falls_below_the_pairs(seed):
+    colour, edges, succ = random_dag(seed, n=40, paints=5, density=0.08)
+    pairs, triples = batch_bounds(succ, colour)
+    beam = len(paint_sequence(succ, edges, colour, width=64))
+    minimum = fewest_batches_exact(succ, edges, colour, upper=beam + 1, max_states=100_000)[0]
+    assert pairs <= triples <= minimum <= beam
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -217,14 +234,25 @@ def test_rows_inside_another_are_found_in_blocks(seed):
 def test_inspect_counts_the_proven_minimum_of_changes_where_the_search_settles_it(monkeypatch):
     from saypaint.compiler import duration_bound
     from saypaint.compiler.order_pass import Precedence
+    colour, edges, succ = random_dag(12, n=40, paints=4, density=0.08)
+    prec = Precedence(40, edges)
+    order = np.concatenate(paint_sequence(succ, edges, colour, width=64))          # 10 batches: 9 changes
+    assert duration_bound.fewest_changes_for(prec, colour, order) == (9, True)      # the bound says 8
+    assert duration_bound.fewest_changes_for(prec, colour, order[::-1]) == (8, False)   # breaks precedences
+    assert duration_bound.fewest_changes_for(prec, colour, None) == (8, False)
+    monkeypatch.setattr(duration_bound, "EXACT_MAX_STATES", 1)
+    assert duration_bound.fewest_changes_for(prec, colour, order) == (8, False)      # search gave up
+
+
+def test_inspect_proves_a_count_the_triples_bound_meets_without_the_search(monkeypatch):
+    from saypaint.compiler import duration_bound
+    from saypaint.compiler.order_pass import Precedence
     colour, edges, succ = random_dag(5, n=40, paints=4, density=0.08)
     prec = Precedence(40, edges)
     order = np.concatenate(paint_sequence(succ, edges, colour, width=64))          # 11 batches: 10 changes
-    assert duration_bound.fewest_changes_for(prec, colour, order) == (10, True)     # the pair bound says 9
-    assert duration_bound.fewest_changes_for(prec, colour, order[::-1]) == (9, False)   # breaks precedences
-    assert duration_bound.fewest_changes_for(prec, colour, None) == (9, False)
-    monkeypatch.setattr(duration_bound, "EXACT_MAX_STATES", 1)
-    assert duration_bound.fewest_changes_for(prec, colour, order) == (9, False)      # search gave up
+    monkeypatch.setattr(duration_bound, "EXACT_MAX_STATES", 1)                     # the search gives up
+    assert duration_bound.fewest_changes_for(prec, colour, order) == (10, True)     # the pairs say 9
+    assert duration_bound.fewest_changes_for(prec, colour, None) == (10, False)
 
 
 def test_backwards_problem_has_the_reversed_orders():

@@ -53,6 +53,24 @@ def test_precedence_only_between_overlapping_strokes_of_different_paint():
     assert edges == {(0, 2), (1, 2)}  # same paint commutes; the far stroke overlaps nothing
 
 
+def test_paints_too_alike_for_a_swap_to_show_commute():
+    # Two greys 1/1000 apart: swapping their strokes changes a pixel by at most α·α·0.001, under
+    # half a level, so they need no order; red over either still does.
+    from saypaint.compiler.renderer import render_strokes
+    palette = Palette(paints=(Paint("grey", (0.5, 0.5, 0.5)), Paint("grey too", (0.501, 0.5, 0.499)),
+                              Paint("red", (0.9, 0.1, 0.1))))
+    line = np.array([[0.2, 0.5], [0.4, 0.5], [0.6, 0.5], [0.8, 0.5]])
+    strokes = tuple(Stroke(points=line, widths=np.full(4, 0.05), color=palette.paints[p].rgb, paint=p)
+                    for p in range(3))
+    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64), strokes=strokes,
+              palette=palette)
+    assert {tuple(e) for e in precedence(job).edges.tolist()} == {(0, 2), (1, 2)}
+    a = render_strokes(strokes, job.canvas, order=np.array([0, 1, 2]))
+    b = render_strokes(strokes, job.canvas, order=np.array([1, 0, 2]))
+    assert 0 < np.abs(a - b).max() <= 0.5 / 255                      # the swap is there, and too faint to count
+    assert {tuple(e) for e in precedence(job, tolerance=0).edges.tolist()} == {(0, 1), (0, 2), (1, 2)}
+
+
 def test_order_saves_travel_and_can_changes():
     job = random_job(3, 60)
     out = saypaint.run_pass("order", job)

@@ -6,7 +6,8 @@ palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a)
 the same greedy choosing by saypaint's objective (travel time + can-change time, still blind to
 precedence), (c) saypaint's order pass, the same with ``travel_model=distance`` (no travel-time stage), and saypaint
 with can changes free (``can_change_s=0``: travel alone).
-Also times both passes (median of ``--repeats`` runs) and the duration's ratio to its lower bound.
+Also times both passes and ``saypaint inspect``'s figures (the lower bound's search included), median of
+``--repeats`` runs, and reports the duration's ratio to its lower bound.
 
     python benchmarks/order_time.py [--strokes 1024] [--init random|image] [--repeats 3] [--json]
 """
@@ -103,7 +104,11 @@ def main() -> None:
     by_distance = saypaint.run_pass("order", job, travel_model="distance")
     plans = {"fit": fit, "greedy": greedy, "greedy_objective": greedy_objective, "saypaint": ordered.plan,
              "saypaint_by_distance": by_distance.plan, "saypaint_travel_only": travel_only.plan}
-    summary = saypaint.job_summary(timed)
+    inspect_s = []
+    for _ in range(args.repeats):              # the figures `saypaint inspect` prints, the bound's search included
+        t0 = time.perf_counter()
+        summary = saypaint.job_summary(timed)
+        inspect_s.append(time.perf_counter() - t0)
     distance_summary = saypaint.job_summary(saypaint.run_pass("time", by_distance))
     out = {
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
@@ -113,6 +118,7 @@ def main() -> None:
         "saypaint_pixels_changed": pixels_changed(job, ordered.plan),
         "order_s": float(np.median(order_s)), "time_s": float(np.median(time_s)),
         "order_runs_s": order_s, "time_runs_s": time_s,
+        "inspect_s": float(np.median(inspect_s)), "inspect_runs_s": inspect_s,
         "duration_over_bound": summary["duration_over_bound"],
         "duration_s": summary["duration_s"], "duration_lower_bound_s": summary["duration_lower_bound_s"],
         "paint_time_s": summary["paint_time_s"], "can_change_time_s": summary["can_change_time_s"],
@@ -141,7 +147,8 @@ def main() -> None:
               "saypaint_travel_only": pixels_changed(job, travel_only.plan)}
     for k in plans:
         print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")
-    print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s (medians of {args.repeats}), "
+    print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s, inspect {out['inspect_s']:.2f} s "
+          f"(medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f} "
           f"({out['duration_over_plain_bound']:.3f} over the plain bound without accelerations); ordered by "
           f"distance alone (travel_model=distance): {out['travel_time_by_distance_s']:.1f} s travelling, "

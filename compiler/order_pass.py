@@ -1,9 +1,8 @@
 """``order`` pass: a painting order that saves travel and can changes without changing the picture.
 
 Paint is opaque, so stroke i must stay before stroke j when i came first in the fit's order, their
-footprints share a pixel and their paints differ enough there for the swap to show (α_i·α_j·|c_i −
-c_j| above a tolerance); strokes of the same paint commute (compositing one colour over itself is
-symmetric in the two alphas). Those constraints form a DAG. Two starting
+footprints share a pixel and their paints differ; strokes of the same paint commute (compositing
+one colour over itself is symmetric in the two alphas). Those constraints form a DAG. Two starting
 orders are built and the cheaper kept:
 * fewest can changes first (``can_batches``: a beam search over the sequence of paints, each
   painting every stroke of that paint whose predecessors are done, run forwards and backwards in
@@ -63,8 +62,8 @@ class OrderConfig(MotionModel):
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
-    overlap_tolerance: float = option(0.5 / 255, "strokes keep their order where swapping them would change a pixel "
-                                      "by more than this (α_i·α_j·|c_i − c_j|); 0: any shared pixel of two colours")
+    overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
+                                      "at some pixel (swapping them changes it by at most that); 0: any shared pixel")
 
     def __post_init__(self):
         super().__post_init__()
@@ -111,10 +110,9 @@ class Precedence:
 
 
 def precedence(job: Job, profile: str = "spray", device: str = "cpu", tolerance: float = 0.5 / 255) -> Precedence:
-    """Pairs of strokes of different paint whose swap would show: compositing i then j or j then i
-    differs at a pixel by α_i·α_j·(c_j − c_i) (less under later strokes), so they keep their order
-    where α_i·α_j·max|c_i − c_j| over the channels exceeds ``tolerance`` at some raster pixel (0:
-    any shared pixel of two colours). Near-identical colours commute like one paint."""
+    """Pairs of strokes of different paint that overlap: swapping strokes i and j changes a pixel
+    by α_i·α_j·|c_i − c_j| ≤ α_i·α_j, so they overlap where α_i·α_j exceeds ``tolerance`` at some
+    raster pixel (0 counts any shared pixel)."""
     n = len(job.strokes)
     tiles, strokes, alpha = footprints(job.strokes, job.canvas, profile=profile, device=device)
     if len(tiles) == 0:
@@ -129,12 +127,10 @@ def precedence(job: Job, profile: str = "spray", device: str = "cpu", tolerance:
     paints = stroke_paints(job.strokes)
     differ = paints[strokes[a]] != paints[strokes[b]]
     a, b = a[differ], b[differ]
-    colours = np.array([s.color for s in job.strokes], dtype=np.float32).reshape(-1, 3)
-    contrast = np.abs(colours[strokes[a]] - colours[strokes[b]]).max(axis=1)
     keep = np.zeros(len(a), dtype=bool)
     for lo in range(0, len(a), 1 << 16):                     # bounded memory: 65536 pairs × tile² at a time
         sl = slice(lo, lo + (1 << 16))
-        keep[sl] = (alpha[a[sl]] * alpha[b[sl]]).max(axis=1) * contrast[sl] > tolerance
+        keep[sl] = (alpha[a[sl]] * alpha[b[sl]]).max(axis=1) > tolerance
     i, j = strokes[a[keep]], strokes[b[keep]]                # i < j: rows are sorted by stroke index
     edges = np.unique(np.stack([i, j], 1), axis=0) if len(i) else np.zeros((0, 2), dtype=np.int64)
     return Precedence(n, edges.astype(np.int64))

@@ -53,22 +53,25 @@ def test_precedence_only_between_overlapping_strokes_of_different_paint():
     assert edges == {(0, 2), (1, 2)}  # same paint commutes; the far stroke overlaps nothing
 
 
-def test_paints_too_alike_for_a_swap_to_show_commute():
-    # Two greys 1/1000 apart: swapping their strokes changes a pixel by at most α·α·0.001, under
-    # half a level, so they need no order; red over either still does.
+def test_no_order_the_precedences_allow_changes_the_picture_of_near_identical_cans():
+    # Twenty semi-transparent strokes on one spot from cans 0.0024 apart: every swap of two is too
+    # faint to see (α_i·α_j·|c_i − c_j| under half a level), but painted sorted by colour they shift
+    # the spot by 3.5 levels. A test weighing the colours would let them commute; overlap alone
+    # keeps every pair ordered.
     from saypaint.compiler.renderer import render_strokes
-    palette = Palette(paints=(Paint("grey", (0.5, 0.5, 0.5)), Paint("grey too", (0.501, 0.5, 0.499)),
-                              Paint("red", (0.9, 0.1, 0.1))))
+    colours = [(0.5 + 0.0024 * k, 0.5, 0.5) for k in range(20)]
+    palette = Palette(paints=tuple(Paint(f"can {k}", c) for k, c in enumerate(colours)))
+    cans = np.random.default_rng(0).permutation(20)
     line = np.array([[0.2, 0.5], [0.4, 0.5], [0.6, 0.5], [0.8, 0.5]])
-    strokes = tuple(Stroke(points=line, widths=np.full(4, 0.05), color=palette.paints[p].rgb, paint=p)
-                    for p in range(3))
-    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64), strokes=strokes,
+    strokes = tuple(Stroke(points=line + [0, 0.002 * i], widths=np.full(4, 0.08), color=colours[k], paint=int(k),
+                           opacity=0.2) for i, k in enumerate(cans))
+    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=96, raster_height=96), strokes=strokes,
               palette=palette)
-    assert {tuple(e) for e in precedence(job).edges.tolist()} == {(0, 2), (1, 2)}
-    a = render_strokes(strokes, job.canvas, order=np.array([0, 1, 2]))
-    b = render_strokes(strokes, job.canvas, order=np.array([1, 0, 2]))
-    assert 0 < np.abs(a - b).max() <= 0.5 / 255                      # the swap is there, and too faint to count
-    assert {tuple(e) for e in precedence(job, tolerance=0).edges.tolist()} == {(0, 1), (0, 2), (1, 2)}
+    by_colour = np.argsort(cans)
+    fit = render_strokes(strokes, job.canvas, profile="spray")
+    assert np.abs(render_strokes(strokes, job.canvas, order=by_colour, profile="spray") - fit).max() > 2 / 255
+    assert not respects(by_colour, precedence(job))
+    check_invariants("order", job, saypaint.run_pass("order", job))
 
 
 def test_order_saves_travel_and_can_changes():

@@ -38,6 +38,7 @@ from saypaint.summary import register_figures
 from .can_batches import fewest_batches_exact
 from .change_bound import batch_bounds
 from .plan_metrics import sequence_ends, stroke_paints
+from .process_pool import ordered_map
 from .nozzle_paths import Dwell
 from .path_speed_bounds import piece_steps, pieces_time_bounds
 from .travel_bounds import axis_gap_time, axis_rest_gap_time
@@ -83,7 +84,7 @@ def fewest_paint_changes(job: Job) -> tuple[int, bool]:
     return fewest_changes_for(prec, stroke_paints(job.strokes), None if job.plan is None else job.plan.order)
 
 
-SPEED_CELLS = 4   # a stroke's entry and exit speed, 0 to the fastest there, is split into this many cells
+SPEED_CELLS = 12  # a stroke's entry and exit speed, 0 to the fastest there, is split into this many cells
 
 
 @dataclass
@@ -105,16 +106,37 @@ def speed_levels() -> np.ndarray:
     return np.linspace(0.0, 1.0, SPEED_CELLS + 1)
 
 
+ENDS_CHUNKS = 8         # strokes are bounded in this many interleaved chunks: a fixed count, so the
+                        # figures do not depend on how many cores share them
+ENDS_PARALLEL_MIN = 64  # fewer strokes are bounded in this process (starting workers costs more)
+
+
 def stroke_ends(job: Job, cfg: TimeConfig) -> StrokeEnds:
     """The strokes as the time pass flies them: pieces cut at cusps (at rest there; bounded by
-    ``path_speed_bounds``), a dot a dwell on its spot."""
+    ``path_speed_bounds``), a dot a dwell on its spot. Strokes are bounded in interleaved chunks,
+    side by side in worker processes."""
     n, cells = len(job.strokes), SPEED_CELLS
+    out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
+                     np.zeros((n, cells, cells)))
+    chunks = [np.arange(k, n, ENDS_CHUNKS) for k in range(min(ENDS_CHUNKS, n))]
+    tasks = [([(int(i), job.strokes[i]) for i in idx], cfg) for idx in chunks]
+    workers = 0 if n >= ENDS_PARALLEL_MIN else 1
+    for idx, part in zip(chunks, ordered_map(_chunk_ends, tasks, workers)):
+        for name in ("speed", "tangent", "standoff", "slope", "table"):
+            getattr(out, name)[idx] = getattr(part, name)
+    return out
+
+
+def _chunk_ends(task: tuple) -> StrokeEnds:
+    """``stroke_ends`` of a chunk of (index, stroke) pairs. Pure, for a worker process."""
+    strokes, cfg = task
+    n, cells = len(strokes), SPEED_CELLS
     vmax, amax = np.array(cfg.max_velocity), np.array(cfg.max_acceleration)
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
     pieces, owner = [], []
-    for i, s in enumerate(job.strokes):
-        items = pieces_of(i, s, False, cfg)
+    for i, (index, s) in enumerate(strokes):
+        items = pieces_of(index, s, False, cfg)
         if isinstance(items[0], Dwell):
             out.table[i] += items[0].duration
             out.standoff[i] = items[0].position[2]

@@ -6,7 +6,7 @@ every motion has, with x = ṡ² and u = s̈, per canvas axis k
 so the acceleration along the path and the acceleration the bend needs share one box (letting
 each use the whole box would be ~9 % optimistic on curly strokes).
 An upper bound X(s) on every real x(s) comes from a forward and a backward sweep. Each knot
-interval of the spline is cut into SUBSTEPS steps; at the sample points X is capped by the velocity,
+interval of the spline is cut into steps; at the sample points X is capped by the velocity,
 paint-speed and bend limits (the last exact: some u exists iff |q'_x·q''_y − q'_y·q''_x|·x ≤
 a_x·|q'_y| + a_y·|q'_x|); over a step it follows a line X + 2·Û·σ that no real profile can cross:
 Û bounds u at every point of the line — over the exact ranges of q'' (linear on a knot interval of
@@ -14,7 +14,8 @@ the spline) and q' (quadratic) on the step, and over the speeds along the line i
 equation) — so the line is a super-solution of X' = 2·U(s, X) and, by the comparison principle,
 every real profile stays under it. The time is at least ∫ ds / √min(forward line, backward line,
 the step's velocity limits), integrated over chords (which lie above the lines clamped at 0).
-All pieces are swept at once, padded to the longest.
+Steps are shorter where the path bends harder (``substeps``). All pieces are swept at once, padded
+to the longest.
 """
 from __future__ import annotations
 
@@ -24,7 +25,9 @@ import numpy as np
 
 from .toppra_timing import NozzlePath, path_coordinate
 
-SUBSTEPS = 4          # sweep steps per knot interval of the spline
+SUBSTEPS = 64          # most sweep steps per knot interval of the spline (where it bends hard) ...
+STRAIGHT_SUBSTEPS = 4  # ... fewest (where it is nearly straight) ...
+BEND_SUBSTEPS = 1.0    # ... and in between this many per 1/m of |q''| (the tighter bend of the interval's ends)
 FLOOR = 1e-12         # (m/s)² below which a bound on ṡ² counts as this (it only shortens the bound)
 
 
@@ -58,12 +61,26 @@ class PieceSteps:
         return np.sqrt(self.limit[[0, -1]]) * self.end_norms
 
 
+def substeps(path: NozzlePath, ss: np.ndarray) -> np.ndarray:
+    """Sweep steps per knot interval, more where the path bends harder: the ranges of q' and q''
+    over a step, and the speeds along its line, loosen the bound in proportion to the step's
+    length times the bend (on the 1024 curly strokes of the order/time benchmark, 4 steps a knot
+    interval everywhere leave the bound 3.4 % under TOPPRA's time at the full bounds, this 1.1 %)."""
+    bend = np.abs(path.xy(ss, 2)).max(axis=1)
+    wanted = np.ceil(np.maximum(bend[:-1], bend[1:]) * BEND_SUBSTEPS).astype(np.int64)
+    return np.clip(wanted, STRAIGHT_SUBSTEPS, SUBSTEPS)
+
+
 def piece_steps(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> PieceSteps:
     """Sample points and step ranges of the piece with waypoints ``way`` (x, y, z, τ)."""
     ss = path_coordinate(way)
     path = NozzlePath(ss, way)
     m = len(ss) - 1
-    s = np.r_[(ss[:-1, None] + np.diff(ss)[:, None] * (np.arange(SUBSTEPS) / SUBSTEPS)[None, :]).ravel(), ss[-1]]
+    knots = substeps(path, ss)
+    interval = np.repeat(np.arange(m), knots)                        # the knot interval of every step
+    first = np.r_[0, np.cumsum(knots)[:-1]]
+    s = np.r_[ss[interval] + np.diff(ss)[interval] * (np.arange(len(interval)) - first[interval]) / knots[interval],
+              ss[-1]]
     q1, q2 = path.xy(s, 1), path.xy(s, 2)
     length = np.diff(s)
     q3 = path.xy(0.5 * (s[1:] + s[:-1]), 3)                           # constant on each knot interval
@@ -74,8 +91,7 @@ def piece_steps(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> PieceSte
         vertex = q1[:-1] - 0.5 * q2[:-1] ** 2 / q3
     p_lo, p_hi = np.where(inside, np.minimum(lo, vertex), lo), np.where(inside, np.maximum(hi, vertex), hi)
     # Limits at the points; a knot takes the tighter of the two intervals meeting there.
-    point = np.arange(len(s))
-    starting, ending = np.minimum(point // SUBSTEPS, m - 1), np.maximum(point - 1, 0) // SUBSTEPS
+    starting, ending = np.r_[interval, m - 1], np.r_[0, interval]      # intervals a point starts / ends
     chord = np.linalg.norm(np.diff(way[:, :2], axis=0), axis=1)
     pace = np.diff(way[:, 3]) / np.maximum(chord, 1e-300)              # 1 / paint speed
     dz = np.abs(np.diff(way[:, 2])) / np.maximum(np.diff(ss), 1e-300)
@@ -88,7 +104,7 @@ def piece_steps(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> PieceSte
             1 / (pace_pt * norm) ** 2, (vmax[0] / np.abs(q1[:, 0])) ** 2, (vmax[1] / np.abs(q1[:, 1])) ** 2,
             (vmax[2] / dz_pt) ** 2, room / bend]), axis=1)
     least = np.where(p_lo > 0, p_lo, np.where(p_hi < 0, -p_hi, 0.0))          # least |q'_k| on a step
-    step = np.arange(len(length)) // SUBSTEPS
+    step = interval
     with np.errstate(divide="ignore"):
         step_limit = np.min(np.column_stack([
             1 / (pace[step] ** 2 * (least ** 2).sum(axis=1)), (vmax[0] / least[:, 0]) ** 2,
@@ -245,18 +261,37 @@ def pieces_time_bounds(pieces: list[PieceSteps], amax, start_speed, end_speed) -
     j = np.arange(ahead.limit.shape[1])[None, :]
     bx = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1)
     bu = np.take_along_axis(bu, np.clip(n - 2 - j[:, :-1], 0, None), axis=1)
-    fx, fu = fx.reshape(len(pieces), ks, 1, -1), fu.reshape(len(pieces), ks, 1, -1)
-    bx, bu = bx.reshape(len(pieces), 1, ke, -1), bu.reshape(len(pieces), 1, ke, -1)
-    times = np.empty((len(pieces), ks, ke))
-    lo = 0
-    while lo < len(pieces):                  # longest first: each chunk is cut to its own longest piece
-        steps_here = int(ahead.points[lo]) - 1
-        sl = slice(lo, lo + max(1, CHUNK // (ks * ke * max(steps_here, 1))))
-        cut = slice(0, steps_here)
-        times[sl] = step_times(ahead.length[sl, None, None, cut], fx[sl, ..., cut], fu[sl, ..., cut],
-                               bx[sl, ..., 1:steps_here + 1], bu[sl, ..., cut],
-                               ahead.step_limit[sl, None, None, cut]).sum(axis=-1)
-        lo = sl.stop
+    fx, fu = fx.reshape(len(pieces), ks, -1), fu.reshape(len(pieces), ks, -1)
+    bx, bu = bx.reshape(len(pieces), ke, -1), bu.reshape(len(pieces), ke, -1)
+    times = _summed_step_times(ahead, fx[..., :-1], fu, bx[..., 1:], bu)
     out = np.empty_like(times)
     out[order] = times
     return out[:, 0, 0] if single else out
+
+
+def _summed_step_times(st: Stack, f0, fu, b1, bu) -> np.ndarray:
+    """(P, K_start, K_end): Σ over each piece's steps of ``step_times`` for every pair of forward
+    line (f0, fu: (P, K_start, steps)) and backward line (b1, bu: (P, K_end, steps)). Away from a
+    piece's ends its lines no longer depend on the entry (or exit) speed, so a step is integrated
+    once per distinct forward line and distinct backward line there; each piece's steps are summed
+    in order, whatever other pieces share the stack."""
+    p_count, ks, steps = f0.shape
+    ke = b1.shape[1]
+    f_var = ((f0 != f0[:, :1]) | (fu != fu[:, :1])).any(axis=1)          # (P, steps): differs by entry speed
+    b_var = ((b1 != b1[:, :1]) | (bu != bu[:, :1])).any(axis=1)
+    real = np.arange(steps)[None, :] < (st.points - 1)[:, None]
+    times = np.zeros((p_count, ks, ke))
+    for f_many, b_many in ((False, False), (True, False), (False, True), (True, True)):
+        p, j = np.nonzero(real & (f_var == f_many) & (b_var == b_many))
+        nf, nb = (ks if f_many else 1), (ke if b_many else 1)
+        part = np.zeros((p_count, nf * nb))
+        size = max(1, CHUNK // (nf * nb))
+        for lo in range(0, len(p), size):
+            pp, jj = p[lo:lo + size], j[lo:lo + size]
+            t = step_times(st.length[pp, jj][:, None, None], f0[pp, :nf, jj][:, :, None], fu[pp, :nf, jj][:, :, None],
+                           b1[pp, :nb, jj][:, None, :], bu[pp, :nb, jj][:, None, :],
+                           st.step_limit[pp, jj][:, None, None]).reshape(len(pp), -1)
+            for c in range(nf * nb):
+                part[:, c] += np.bincount(pp, weights=t[:, c], minlength=p_count)
+        times += part.reshape(p_count, nf, nb)
+    return times

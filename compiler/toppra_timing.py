@@ -18,8 +18,8 @@ import numpy as np
 VELOCITY_MARGIN = 0.995     # fractions of the x, y, z bounds given to TOPPRA (it enforces them at grid
 ACCELERATION_MARGIN = 0.98  # points; the margins keep the samples in between inside on the first solve)
 FREE = 1e6                  # bound on axes that have none
-GRID_PER_RADIUS = 0.1       # grid step: this fraction of the local radius of curvature ...
-GRID_MAX_M = 0.02           # ... at most this (straight runs need few points: their bounds are constant)
+GRID_PER_RADIUS = 0.05      # grid step: this fraction of the local radius of curvature ...
+GRID_MAX_M = 0.01           # ... at most this (straight runs need few points: their bounds are constant)
 GRID_MIN_M = 0.00002        # ... and at least this (a curl of the centreline can have a 0.1 mm radius)
 CURVATURE_PROBES = 8        # curvature is probed this many times per waypoint interval: a spline's
                             # tightest bend can lie between waypoints

@@ -54,7 +54,7 @@ def _fine_toppra(piece: Piece) -> float:
 @given(seed=st.integers(0, 10_000))
 def test_no_motion_beats_the_bound_and_the_best_comes_close(seed):
     """Curly strokes: a motion keeping every bound (TOPPRA at the full bounds on a fine grid, slowed
-    by what it breaks between grid points) never takes less than the bound, and at most 12 % more
+    by what it breaks between grid points) never takes less than the bound, and at most 3 % more
     in all."""
     rng = np.random.default_rng(seed)
     pieces = []
@@ -71,7 +71,81 @@ def test_no_motion_beats_the_bound_and_the_best_comes_close(seed):
         mp.setattr(toppra_timing, "_CONSTRAINTS", {})
         best = np.array([_fine_toppra(p) for p in pieces])
     assert np.all(bound <= best * (1 + 1e-6))
-    assert bound.sum() >= best.sum() / 1.12
+    assert bound.sum() >= best.sum() / 1.03
+
+
+def _curly_pieces(seed: int, count: int) -> list[Piece]:
+    rng = np.random.default_rng(seed)
+    pieces = []
+    for i in range(count):
+        pts = 0.5 + np.cumsum(rng.uniform(-0.05, 0.05, (4, 2)), 0)
+        s = Stroke(points=pts, widths=np.full(4, rng.uniform(0.01, 0.05)), kind="bezier", color=(0, 0, 0))
+        pieces += [p for p in pieces_of(i, s, False, CFG) if isinstance(p, Piece)]
+    return pieces
+
+
+def test_steps_are_shorter_where_the_path_bends_and_that_tightens_the_bound(monkeypatch):
+    """A straight piece keeps the fewest steps a knot interval; curly ones get more where they bend,
+    and their bound rises towards the time a real motion takes (never above it: the test above)."""
+    from saypaint.compiler import path_speed_bounds
+    from saypaint.compiler.path_speed_bounds import STRAIGHT_SUBSTEPS, SUBSTEPS, substeps
+    way = straight(0.2, 0.03)
+    ss = toppra_timing.path_coordinate(way)
+    assert np.all(substeps(toppra_timing.NozzlePath(ss, way), ss) == STRAIGHT_SUBSTEPS)
+    pieces = _curly_pieces(3, 6)
+    counts = np.concatenate([substeps(toppra_timing.NozzlePath(toppra_timing.path_coordinate(p.way), p.way),
+                                      toppra_timing.path_coordinate(p.way)) for p in pieces])
+    assert counts.max() == SUBSTEPS and counts.min() >= STRAIGHT_SUBSTEPS and counts.mean() > 2 * STRAIGHT_SUBSTEPS
+    caps = np.array([(np.inf if p.free_start else 0.0, np.inf if p.free_end else 0.0) for p in pieces])
+    adaptive = bounds([p.way for p in pieces], caps[:, 0], caps[:, 1]).sum()
+    monkeypatch.setattr(path_speed_bounds, "SUBSTEPS", STRAIGHT_SUBSTEPS)
+    uniform = bounds([p.way for p in pieces], caps[:, 0], caps[:, 1]).sum()
+    assert adaptive > uniform * 1.005
+
+
+def test_each_step_integrated_once_per_distinct_line_gives_every_pairs_sum():
+    """The sum over steps, computed once per distinct forward and backward line, equals
+    ``step_times`` summed over every step for every pair of entry and exit speed."""
+    from saypaint.compiler import path_speed_bounds as psb
+    pieces = _curly_pieces(7, 3) + [straight(0.01, 0.05)]
+    steps = [piece_steps(p.way if isinstance(p, Piece) else p, np.array(CFG.max_velocity),
+                         np.array(CFG.max_acceleration)) for p in pieces]
+    steps.sort(key=lambda p: -len(p.limit))
+    st_, amax = psb.stack(steps), np.array(CFG.max_acceleration)
+    behind = psb.stack([p.reversed() for p in steps])
+    speeds = np.array([0.0, 0.05, 0.1, np.inf])
+    rows = np.repeat(np.arange(len(steps)), len(speeds))
+    norms = np.array([p.end_norms for p in steps])
+    fx, fu = psb.sweep(st_, rows, ((speeds[None] / norms[:, :1]) ** 2).ravel(), amax)
+    bx, bu = psb.sweep(behind, rows, ((speeds[None] / norms[:, 1:]) ** 2).ravel(), amax)
+    n = np.repeat(st_.points, len(speeds))[:, None]
+    j = np.arange(st_.limit.shape[1])[None, :]
+    bx = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1).reshape(len(steps), len(speeds), -1)
+    bu = np.take_along_axis(bu, np.clip(n - 2 - j[:, :-1], 0, None), axis=1).reshape(len(steps), len(speeds), -1)
+    fx, fu = fx.reshape(len(steps), len(speeds), -1), fu.reshape(len(steps), len(speeds), -1)
+    got = psb._summed_step_times(st_, fx[..., :-1], fu, bx[..., 1:], bu)
+    every = psb.step_times(st_.length[:, None, None], fx[:, :, None, :-1], fu[:, :, None], bx[:, None, :, 1:],
+                           bu[:, None], st_.step_limit[:, None, None])
+    real = np.arange(st_.length.shape[1]) < (st_.points - 1)[:, None]
+    want = np.where(real[:, None, None], every, 0.0).sum(axis=-1)
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+    assert np.all(np.diff(got, axis=1) <= 1e-12) and np.all(np.diff(got, axis=2) <= 1e-12)  # faster ends: quicker
+    assert np.ptp(got[0]) > 0.01                                   # the entry and exit speeds matter here
+
+
+def test_stroke_ends_do_not_depend_on_the_worker_processes(monkeypatch):
+    """Strokes are bounded in a fixed number of chunks, so workers or none give the same table."""
+    from saypaint.compiler import duration_bound
+    from saypaint.ir import Canvas, Job
+    rng = np.random.default_rng(2)
+    strokes = tuple(Stroke(points=0.5 + np.cumsum(rng.uniform(-0.04, 0.04, (4, 2)), 0), widths=np.full(4, 0.02),
+                           kind="bezier", color=(0, 0, 0)) for _ in range(duration_bound.ENDS_PARALLEL_MIN))
+    job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64), strokes=strokes)
+    here = duration_bound.stroke_ends(job, CFG)
+    monkeypatch.setattr(duration_bound, "ENDS_PARALLEL_MIN", 10 ** 9)
+    alone = duration_bound.stroke_ends(job, CFG)
+    assert np.array_equal(here.table, alone.table) and np.array_equal(here.speed, alone.speed)
+    assert np.all(here.table > 0)
 
 
 def test_slower_ends_take_longer():
@@ -128,14 +202,17 @@ def test_a_stop_on_the_way_never_beats_the_rest_bound_and_the_best_meets_it(d, u
     assert best - bound <= 5e-3
 
 
-def test_the_joint_minimum_is_the_best_choice_of_end_speeds():
+def test_the_joint_minimum_is_the_best_choice_of_end_speeds(monkeypatch):
     """Three strokes painted there and back: dynamic programming over the speed cells finds the
     cheapest choice of every stroke's entry and exit cell, the job's start and end included
-    (checked against all of them)."""
+    (checked against all of them, with 4 cells so that there are 4⁶ choices, not 12⁶)."""
     import itertools
 
     import saypaint
-    from saypaint.compiler.duration_bound import SPEED_CELLS, gap_tables, job_ends, motion_bound, stroke_ends
+    from saypaint.compiler import duration_bound
+    from saypaint.compiler.duration_bound import gap_tables, job_ends, motion_bound, stroke_ends
+    monkeypatch.setattr(duration_bound, "SPEED_CELLS", 4)
+    SPEED_CELLS = 4
     from saypaint.ir import Canvas, Job
     rows = [np.array([[0.2, 0.5 + 0.02 * k], [0.6, 0.5 + 0.02 * k]])[::(-1) ** k] for k in range(3)]
     job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64),

@@ -11,7 +11,8 @@ changes leave on the table. Its terms:
   velocities the strokes are left and entered with, no faster than their ends allow
   (``travel_bounds.axis_gap_time``), at a can change also coming to rest on the way
   (``axis_rest_gap_time``); z rises to the safe standoff (``retract_m`` above the higher
-  standoff), stands still at the top, and comes back down;
+  standoff), stands still at the top, and comes back down; at a can change all three stand still
+  at one moment, the leg to rest the slowest axis's and the leg on too (``common_rest_bounds``);
 * the job's ends: the wait for the valve and z coming down from rest at the safe standoff before
   the first stroke, coming to rest and z back up after the last;
 * both together (the bound uses this): every stroke's entry and exit speed is chosen from
@@ -41,6 +42,7 @@ from .plan_metrics import sequence_ends, stroke_paints
 from .process_pool import ordered_map
 from .nozzle_paths import Dwell
 from .path_speed_bounds import piece_steps, pieces_time_bounds
+from .common_rest_bounds import SecondLeg, common_rest_time
 from .travel_bounds import axis_gap_time, axis_rest_gap_time
 from .time_pass import TimeConfig, pieces_of, stroke_cans
 
@@ -207,7 +209,8 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     y a double integrator between the end velocities (a component heading away first stops:
     ``axis_gap_time``; at a can change all of it comes to rest on the way, ``axis_rest_gap_time``),
     z rising to the safe standoff (``retract_m`` above the higher standoff), standing still at the
-    top, and coming back down."""
+    top, and coming back down; at a can change x, y and z also rest at one moment, so the legs to
+    rest and on are each as long as their slowest axis's (``common_rest_bounds``)."""
     order, rev = job.plan.order, job.plan.reverse
     cans = stroke_cans(job.strokes)
     change = cans[order[:-1]] != cans[order[1:]]         # where the time pass changes cans
@@ -226,9 +229,10 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
     rising = ends.slope[a, out_end[:-1]] * sign[:-1] * v_out       # dz/dt leaving at full speed, upwards
     falling = -ends.slope[b, in_end[1:]] * sign[1:] * v_in         # dz/dt arriving at full speed, downwards
     out = np.empty((len(gap), SPEED_CELLS, SPEED_CELLS))
+    rest = np.zeros(len(gap))
     for ca in range(SPEED_CELLS):
         for cb in range(SPEED_CELLS):
-            times = []
+            times, legs = [], []
             for k in range(2):
                 d = gap[:, k]
                 ways = []
@@ -242,11 +246,15 @@ def gap_tables(job: Job, cfg: TimeConfig, ends: StrokeEnds) -> np.ndarray:
                     arrive = cell_range(t_in[change, k] * toward * v_in[change], cb)
                     stopping = axis_rest_gap_time(np.abs(d[change]), leave, arrive, vmax[k], amax[k])
                     free[change] = np.maximum(free[change], stopping)
+                    legs.append(SecondLeg(np.abs(d[change]), leave, arrive, vmax[k], amax[k]))
                 times.append(free)
-            rest = np.zeros(len(gap))
-            times.append(axis_gap_time(safe - z_out, most_in_cell(rising, ca), rest, vmax[2], amax[2])
-                         + axis_gap_time(safe - z_in, most_in_cell(falling, cb), rest, vmax[2], amax[2]))
+            z_up = axis_gap_time(safe - z_out, most_in_cell(rising, ca), rest, vmax[2], amax[2])
+            z_down = axis_gap_time(safe - z_in, most_in_cell(falling, cb), rest, vmax[2], amax[2])
+            times.append(z_up + z_down)
             out[:, ca, cb] = np.max(times, axis=0)
+            if change.any():                 # x, y and z stand still together while the can is swapped
+                out[change, ca, cb] = np.maximum(out[change, ca, cb], common_rest_time(legs, z_up[change],
+                                                                                       z_down[change]))
     return out
 
 

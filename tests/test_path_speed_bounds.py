@@ -252,3 +252,35 @@ def test_small_jobs_come_close_to_their_bound():
                                                                                           strokes=strokes))))
         assert s["fewest_paint_changes"] == 0
         assert 1.0 <= s["duration_over_bound"] <= 1.05
+
+
+def test_axes_that_stand_still_together_never_beat_the_common_rest_bound():
+    """A can change: x, y and z must all be at rest at one moment. Over a fine grid of rest points
+    for x and y, the quickest legs to rest and on (each axis at its best speed in its range, z
+    rising to rest and falling from it) never beat ``common_rest_time``, which comes within 10 ms of
+    that grid's best and is, on the whole, well above each axis resting on its own."""
+    from saypaint.compiler.common_rest_bounds import SecondLeg, common_rest_time
+    from saypaint.compiler.travel_bounds import _fewest_stop_time, axis_rest_gap_time
+    rng = np.random.default_rng(1)
+    n, vmax, amax = 60, 0.6, 3.0
+    dist = np.abs(rng.normal(0, 0.15, (n, 2)))
+    leave_lo, arrive_lo = rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-0.5, 0.5, (n, 2))
+    leave_hi = leave_lo + rng.choice([0.0, 0.05, 0.2], (n, 2))
+    arrive_hi = arrive_lo + rng.choice([0.0, 0.05, 0.2], (n, 2))
+    z_up, z_down = rng.uniform(0.05, 0.2, n), rng.uniform(0.05, 0.2, n)
+    legs = [SecondLeg(dist[:, k], (leave_lo[:, k], leave_hi[:, k]), (arrive_lo[:, k], arrive_hi[:, k]), vmax, amax)
+            for k in range(2)]
+    bound = common_rest_time(legs, z_up, z_down)
+    alone = np.maximum.reduce([z_up + z_down] + [
+        axis_rest_gap_time(dist[:, k], (leave_lo[:, k], leave_hi[:, k]), (arrive_lo[:, k], arrive_hi[:, k]), vmax, amax)
+        for k in range(2)])
+    for g in range(n):
+        firsts, seconds = [], []
+        for k in range(2):
+            p = np.linspace(-0.7, dist[g, k] + 0.7, 1201)
+            firsts.append(_fewest_stop_time(p, leave_lo[g, k], leave_hi[g, k], vmax, amax))
+            seconds.append(_fewest_stop_time(p - dist[g, k], -arrive_hi[g, k], -arrive_lo[g, k], vmax, amax))
+        grid = (np.maximum(np.maximum.outer(*firsts), z_up[g]) + np.maximum(np.maximum.outer(*seconds), z_down[g]))
+        assert bound[g] <= grid.min() + 1e-9
+        assert bound[g] >= grid.min() - 0.01
+    assert np.all(bound >= alone - 0.007) and np.mean(bound - alone) > 0.02

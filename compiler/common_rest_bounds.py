@@ -2,21 +2,21 @@
 
 ``travel_bounds.axis_rest_gap_time`` lets each axis come to rest at its own moment; the arm stands
 still at the safe standoff while the can is swapped (the time pass's model), so x, y and z rest
-together, z at the top: the move is a leg to rest of T₁, at
-least every axis's own time to its rest point, then a leg of T₂ from there, at least every axis's
-own time onwards. For axis k, the rest points reachable in T₁ form an interval (coming to rest
-as far ahead or behind as possible: flat out one way, then braking), so its second leg needs at
-least φ_k(T₁), the least of g₂ (the fastest from rest at p to the goal) over that interval — at
-its ends or where g₂ has its kinks, since g₂ is concave between them and grows beyond. φ_k only
-falls as T₁ grows, so over [T_i, T_{i+1}] the move takes at least T_i + max(z₂, φ_x(T_{i+1}),
-φ_y(T_{i+1})): a grid of T₁ gives a lower bound, refined around its best cells.
+together, z at the top: the move is a leg to rest of T₁, at least every axis's own time to its
+rest point, then a leg of T₂ from there, at least every axis's own time onwards. For axis k, the
+rest points reachable in T₁ form an interval (coming to rest as far ahead or behind as possible:
+flat out one way, then braking), so its second leg needs at least φ_k(T₁), the least of g₂ (the
+fastest from rest at p to the goal) over that interval — at its ends or where g₂ has its kinks,
+since g₂ is concave between them and grows beyond. φ_k only falls as T₁ grows, so over
+[T_i, T_{i+1}] the move takes at least T_i + max(z₂, φ_x(T_{i+1}), φ_y(T_{i+1})): a grid of T₁
+gives a lower bound, refined around its best cells.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .axis_moves import stopping_point
-from .travel_bounds import _fewest_stop_time
+from .travel_bounds import fewest_stop_time
 
 COARSE_CELLS = 300     # first-leg durations searched: this many cells over SPAN_S ...
 SPAN_S = 1.5           # ... (past it, the rest of the range at once) ...
@@ -45,17 +45,16 @@ class SecondLeg:
         self.d = np.asarray(distance, dtype=float)[:, None]
         self.u_lo, self.u_hi = (np.clip(np.asarray(x, dtype=float), -vmax, vmax)[:, None] for x in leave)
         self.w_lo, self.w_hi = (np.clip(-np.asarray(x, dtype=float), -vmax, vmax)[:, None] for x in arrive[::-1])
-        kinks = np.concatenate([stopping_point(self.d, self.w_lo, amax), stopping_point(self.d, self.w_hi, amax),
-                                np.where((self.w_lo <= 0) & (self.w_hi >= 0), self.d, np.nan)], axis=1)
-        self.kinks = kinks
-        self.kink_times = np.where(np.isnan(kinks), np.inf, self.g2(np.nan_to_num(kinks)))
+        self.kinks = np.concatenate([stopping_point(self.d, self.w_lo, amax), stopping_point(self.d, self.w_hi, amax),
+                                     np.where((self.w_lo <= 0) & (self.w_hi >= 0), self.d, np.nan)], axis=1)
+        self.kink_times = np.where(np.isnan(self.kinks), np.inf, self.g2(np.nan_to_num(self.kinks)))
         holds_rest = (self.u_lo[:, 0] <= 0) & (self.u_hi[:, 0] >= 0)
         self.first_rest = np.where(holds_rest, 0.0,
                                    np.minimum(np.abs(self.u_lo[:, 0]), np.abs(self.u_hi[:, 0])) / amax)
 
     def g2(self, p: np.ndarray) -> np.ndarray:
         """(G, K): from rest at p to the goal (time reversed: from the goal to rest at p)."""
-        return _fewest_stop_time(p - self.d, self.w_lo, self.w_hi, self.vmax, self.amax)
+        return fewest_stop_time(p - self.d, self.w_lo, self.w_hi, self.vmax, self.amax)
 
     def least(self) -> np.ndarray:
         """φ as T₁ grows without end: the least of g₂ anywhere (at a kink)."""

@@ -57,7 +57,7 @@ def axis_stop_time(target: np.ndarray, speed: np.ndarray, vmax: float, amax: flo
     return np.where(peak <= vmax, (2 * peak - sigma * u) / amax, capped)
 
 
-def _fewest_stop_time(target: np.ndarray, lo: np.ndarray, hi: np.ndarray, vmax: float, amax: float) -> np.ndarray:
+def fewest_stop_time(target: np.ndarray, lo: np.ndarray, hi: np.ndarray, vmax: float, amax: float) -> np.ndarray:
     """``axis_stop_time`` at the best speed in [lo, hi]: it falls with the speed until braking at
     once stops exactly at the target (u* = ±√(2a|p|)) and rises after, so that speed, clipped."""
     best = np.clip(np.sign(target) * np.sqrt(2 * amax * np.abs(target)), lo, hi)
@@ -83,6 +83,6 @@ def axis_rest_gap_time(distance: np.ndarray, leave: tuple, arrive: tuple, vmax: 
     best = np.full(d.shape, np.inf)
     for p in candidates:
         p = np.broadcast_to(p, d.shape)
-        t = _fewest_stop_time(p, u_lo, u_hi, vmax, amax) + _fewest_stop_time(p - d, w_lo, w_hi, vmax, amax)
+        t = fewest_stop_time(p, u_lo, u_hi, vmax, amax) + fewest_stop_time(p - d, w_lo, w_hi, vmax, amax)
         best = np.where(np.isnan(p), best, np.minimum(best, t))
     return best

@@ -260,7 +260,7 @@ def test_axes_that_stand_still_together_never_beat_the_common_rest_bound():
     rising to rest and falling from it) never beat ``common_rest_time``, which comes within 10 ms of
     that grid's best and is, on the whole, well above each axis resting on its own."""
     from saypaint.compiler.common_rest_bounds import SecondLeg, common_rest_time
-    from saypaint.compiler.travel_bounds import _fewest_stop_time, axis_rest_gap_time
+    from saypaint.compiler.travel_bounds import fewest_stop_time, axis_rest_gap_time
     rng = np.random.default_rng(1)
     n, vmax, amax = 60, 0.6, 3.0
     dist = np.abs(rng.normal(0, 0.15, (n, 2)))
@@ -278,8 +278,8 @@ def test_axes_that_stand_still_together_never_beat_the_common_rest_bound():
         firsts, seconds = [], []
         for k in range(2):
             p = np.linspace(-0.7, dist[g, k] + 0.7, 1201)
-            firsts.append(_fewest_stop_time(p, leave_lo[g, k], leave_hi[g, k], vmax, amax))
-            seconds.append(_fewest_stop_time(p - dist[g, k], -arrive_hi[g, k], -arrive_lo[g, k], vmax, amax))
+            firsts.append(fewest_stop_time(p, leave_lo[g, k], leave_hi[g, k], vmax, amax))
+            seconds.append(fewest_stop_time(p - dist[g, k], -arrive_hi[g, k], -arrive_lo[g, k], vmax, amax))
         grid = (np.maximum(np.maximum.outer(*firsts), z_up[g]) + np.maximum(np.maximum.outer(*seconds), z_down[g]))
         assert bound[g] <= grid.min() + 1e-9
         assert bound[g] >= grid.min() - 0.01

@@ -14,8 +14,9 @@ orders are built and the cheaper kept:
   with the can change; a forced change goes to the paint on the critical path (the available
   stroke with the longest chain of precedences still ahead) — best when changes are cheap.
 Then moves that keep every precedence improve it: or-opt relocation of runs of 1–3 strokes to any
-valid gap, and flipping single strokes. (Plain 2-opt would reverse whole runs and break precedence
-inside them.) The objective is travel time plus can-change time, travel time here length / speed.
+valid gap, and flipping single strokes, sweep after sweep, later sweeps only around what the last
+one moved. (Plain 2-opt would reverse whole runs and break precedence inside them.) The objective
+is travel time plus can-change time, travel time here length / speed.
 Last (``travel_model="time"``), each run of one paint is reordered and flipped by the travel time
 the time pass will fly (``travel_times``, ``timed_routes``): a hop that turns round or waits for z
 costs more than its length says, and inside a run every order keeps the picture.
@@ -60,7 +61,7 @@ class OrderConfig(MotionModel):
                           "cores; 1: one after the other); the order does not depend on it")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
-    sweeps: int = option(1, "most improvement sweeps")
+    sweeps: int = option(10, "most improvement sweeps (after the first, only around what the last one moved)")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
     overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
                                       "at some pixel (swapping them changes it by at most that); 0: any shared pixel")
@@ -277,12 +278,15 @@ def start_point(job: Job) -> np.ndarray:
 def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Costs, max_run: int,
             sweeps: int) -> tuple[np.ndarray, np.ndarray]:
     """Flip single strokes and relocate runs of 1..max_run strokes while that lowers the cost and
-    every precedence still holds."""
+    every precedence still holds. After the first sweep only runs holding a stroke that a move
+    touched (moved, or a new or lost neighbour) are tried again ("don't look" bits): elsewhere
+    nothing changed that a move of them depends on but far gaps, so later sweeps cost a fraction."""
     n = len(order)
     preds, succs = prec.lists(1), prec.lists(0)
     order, reverse = order.copy(), reverse.copy()
+    look = np.ones(n, dtype=bool)                   # per stroke: try runs holding it this sweep
     for _ in range(sweeps):
-        improved = False
+        touched = np.zeros(n, dtype=bool)
         # Flips: only the two links around a stroke change, so strokes two apart flip independently;
         # evaluate every even position at once, then every odd one.
         for parity in (0, 1):
@@ -299,21 +303,27 @@ def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Cos
             flip_here = gain > 1e-12
             if flip_here.any():
                 reverse[k[flip_here]] = ~reverse[k[flip_here]]
-                improved = True
+                at = k[flip_here]
+                touched[order[np.unique(np.clip(np.r_[at - 1, at, at + 1], 0, n - 1))]] = True
         for length in range(1, max_run + 1):
-            order, reverse, moved = relocate_runs(order, reverse, preds, succs, costs, length)
-            improved |= moved
-        if not improved:
+            order, reverse = relocate_runs(order, reverse, preds, succs, costs, length, look, touched)
+        if not touched.any():
             break
+        look = touched
     return order, reverse
 
 
 def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarray],
-                  costs: Costs, length: int) -> tuple[np.ndarray, np.ndarray, bool]:
-    """One or-opt sweep: each run of ``length`` consecutive strokes moves to the cheapest gap between
-    its last predecessor and first successor, when that lowers the cost."""
+                  costs: Costs, length: int, look: np.ndarray | None = None,
+                  touched: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One or-opt sweep: each run of ``length`` consecutive strokes (holding a stroke ``look``
+    marks, when given) moves to the cheapest gap between its last predecessor and first successor,
+    when that lowers the cost; ``touched`` marks the strokes each move moves or gives new
+    neighbours."""
     n = len(order)
-    moved = False
+    look = np.ones(n, dtype=bool) if look is None else look
+    touched = np.zeros(n, dtype=bool) if touched is None else touched
+    window = np.ones(length, dtype=np.int64)
 
     def state(order, reverse):
         pos = np.empty(n, dtype=np.int64)
@@ -327,7 +337,10 @@ def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray
         return math.hypot(*(start[j] - end[i])) / costs.speed + (costs.change if paint[i] != paint[j] else 0.0)
 
     pos, start, end, paint, links = state(order, reverse)
+    looked = np.convolve(look[order].astype(np.int64), window, mode="valid") > 0   # per run start k
     for k in range(n - length + 1):
+        if not looked[k]:
+            continue
         last = k + length - 1
         lo = max((pos[p] for s in order[k:last + 1] for p in preds[s] if pos[p] < k), default=-1)
         hi = min((pos[q] for s in order[k:last + 1] for q in succs[s] if pos[q] > last), default=n)
@@ -353,10 +366,13 @@ def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray
             rest = np.r_[idx[:k], idx[last + 1:]]
             at = g + 1 if g < k else g + 1 - length          # insertion index within ``rest``
             seq = np.r_[rest[:at], idx[k:last + 1], rest[at:]]
+            near = np.r_[k - 1, k, last, last + 1, g, g + 1]                  # old neighbours, the gap's ends
+            touched[order[np.clip(near, 0, n - 1)]] = True
+            touched[order[k:last + 1]] = True
             order, reverse = order[seq], reverse[seq]
             pos, start, end, paint, links = state(order, reverse)
-            moved = True
-    return order, reverse, moved
+            looked = np.convolve(look[order].astype(np.int64), window, mode="valid") > 0
+    return order, reverse
 
 
 WINDOW = 256   # strokes polished together by travel time (the hop table is (2·WINDOW)² seconds)

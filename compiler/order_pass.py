@@ -61,7 +61,7 @@ class OrderConfig(MotionModel):
                           "cores; 1: one after the other); the order does not depend on it")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
-    sweeps: int = option(10, "most improvement sweeps (after the first, only around what the last one moved)")
+    sweeps: int = option(3, "most improvement sweeps (after the first, only around what the last one moved)")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
     overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
                                       "at some pixel (swapping them changes it by at most that); 0: any shared pixel")
@@ -342,23 +342,30 @@ def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray
         if not looked[k]:
             continue
         last = k + length - 1
-        lo = max((pos[p] for s in order[k:last + 1] for p in preds[s] if pos[p] < k), default=-1)
-        hi = min((pos[q] for s in order[k:last + 1] for q in succs[s] if pos[q] > last), default=n)
+        if length == 1:
+            before, after = pos[preds[order[k]]], pos[succs[order[k]]]
+        else:                                  # precedences inside the run do not bound where it goes
+            before = pos[np.concatenate([preds[s] for s in order[k:last + 1]])]
+            after = pos[np.concatenate([succs[s] for s in order[k:last + 1]])]
+            before, after = before[before < k], after[after > last]
+        lo, hi = int(before.max(initial=-1)), int(after.min(initial=n))
         # Insert after sequence position g (−1: at the front), g in [lo, hi − 1] outside k−1..last.
-        gaps = np.r_[np.arange(lo, k - 1), np.arange(last + 1, hi)]
+        gaps = np.concatenate((np.arange(lo, k - 1), np.arange(last + 1, hi)))
         if len(gaps) == 0:
             continue
         saved = (links[k - 1] if k > 0 else 0.0) + links[last]        # links[n − 1] is 0
         if 0 < k and last + 1 < n:
             saved -= link1(k - 1, last + 1)
-        has_prev, has_next = gaps >= 0, gaps + 1 < n
         gp, gn = np.maximum(gaps, 0), np.minimum(gaps + 1, n - 1)
         into = np.hypot(start[k, 0] - end[gp, 0], start[k, 1] - end[gp, 1]) / costs.speed \
             + costs.change * (paint[gp] != paint[k])
         out = np.hypot(start[gn, 0] - end[last, 0], start[gn, 1] - end[last, 1]) / costs.speed \
             + costs.change * (paint[gn] != paint[last])
-        add = (np.where(has_prev, into, 0.0) + np.where(has_next, out, 0.0)
-               - np.where(has_prev & has_next, links[gp], 0.0))
+        add = into + out - links[gp]
+        if gaps[0] < 0:                                   # at the front: no link in, none broken
+            add[0] = out[0]
+        if gaps[-1] + 1 >= n:                             # at the end: no link out, none broken
+            add[-1] = into[-1]
         best = int(np.argmin(add))
         if add[best] < saved - 1e-9:
             g = int(gaps[best])

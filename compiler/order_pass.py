@@ -61,7 +61,7 @@ class OrderConfig(MotionModel):
                           "cores; 1: one after the other); the order does not depend on it")
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
-    sweeps: int = option(3, "most improvement sweeps (after the first, only around what the last one moved)")
+    sweeps: int = option(1, "most improvement sweeps (after the first, only around what the last one moved)")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
     overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
                                       "at some pixel (swapping them changes it by at most that); 0: any shared pixel")

@@ -9,7 +9,7 @@ with can changes free (``can_change_s=0``: travel alone).
 Also times both passes and ``saypaint inspect``'s figures (the lower bound's search included), median of
 ``--repeats`` runs, and reports the duration's ratio to its lower bound.
 
-    python benchmarks/order_time.py [--strokes 1024] [--init random|image] [--repeats 3] [--json]
+    python benchmarks/order_time.py [--strokes 1024] [--init random|image] [--sweeps N] [--repeats 3] [--json]
 """
 from __future__ import annotations
 
@@ -81,6 +81,8 @@ def main() -> None:
     ap.add_argument("--strokes", type=int, default=1024)
     ap.add_argument("--init", choices=("random", "image"), default="random",
                     help="random: 40 iterations from a random start (default); image: the vectorize defaults")
+    ap.add_argument("--sweeps", type=int, default=None,
+                    help="the order pass's improvement sweeps (default: the pass's own default)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3, help="timed runs of each pass (the median is reported)")
     ap.add_argument("--json", action="store_true")
@@ -92,16 +94,17 @@ def main() -> None:
     greedy = nearest_neighbour(job)
     greedy_objective = nearest_by_objective(job)
     order_s, time_s = [], []
+    order_options = {} if args.sweeps is None else {"sweeps": args.sweeps}
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        ordered = saypaint.run_pass("order", job)
+        ordered = saypaint.run_pass("order", job, **order_options)
         t1 = time.perf_counter()
         timed = saypaint.run_pass("time", ordered)
         t2 = time.perf_counter()
         order_s.append(t1 - t0)
         time_s.append(t2 - t1)
-    travel_only = saypaint.run_pass("order", job, can_change_s=0.0)
-    by_distance = saypaint.run_pass("order", job, travel_model="distance")
+    travel_only = saypaint.run_pass("order", job, can_change_s=0.0, **order_options)
+    by_distance = saypaint.run_pass("order", job, travel_model="distance", **order_options)
     plans = {"fit": fit, "greedy": greedy, "greedy_objective": greedy_objective, "saypaint": ordered.plan,
              "saypaint_by_distance": by_distance.plan, "saypaint_travel_only": travel_only.plan}
     inspect_s = []

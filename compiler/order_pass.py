@@ -314,15 +314,13 @@ def improve(order: np.ndarray, reverse: np.ndarray, prec: Precedence, costs: Cos
 
 
 def relocate_runs(order: np.ndarray, reverse: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarray],
-                  costs: Costs, length: int, look: np.ndarray | None = None,
-                  touched: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """One or-opt sweep: each run of ``length`` consecutive strokes (holding a stroke ``look``
-    marks, when given) moves to the cheapest gap between its last predecessor and first successor,
-    when that lowers the cost; ``touched`` marks the strokes each move moves or gives new
+                  costs: Costs, length: int, look: np.ndarray,
+                  touched: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One or-opt sweep: each run of ``length`` consecutive strokes holding a stroke ``look``
+    marks moves to the cheapest gap between its last predecessor and first successor, when that
+    lowers the cost; ``touched`` (updated in place) marks the strokes each move moves or gives new
     neighbours."""
     n = len(order)
-    look = np.ones(n, dtype=bool) if look is None else look
-    touched = np.zeros(n, dtype=bool) if touched is None else touched
     window = np.ones(length, dtype=np.int64)
 
     def state(order, reverse):

@@ -2,7 +2,8 @@
 
 Paint is opaque, so stroke i must stay before stroke j when i came first in the fit's order, their
 footprints share a pixel and their paints differ; strokes of the same paint commute (compositing
-one colour over itself is symmetric in the two alphas). Those constraints form a DAG. Two starting
+one colour over itself is symmetric in the two alphas). Pairs whose swaps stay under a per-pixel
+budget, however many add up at a pixel, may swap too (``occlusion``). Those constraints form a DAG. Two starting
 orders are built and the cheaper kept:
 * fewest can changes first (``can_batches``: a beam search over the sequence of paints, each
   painting every stroke of that paint whose predecessors are done, run forwards and backwards in
@@ -40,7 +41,8 @@ from .can_batches import paint_sequence
 from .precedence_dag import neighbour_lists, reachability
 from .motion_model import MotionModel
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
-from .renderer import footprints, render_strokes
+from .occlusion import occlusion_edges
+from .renderer import render_strokes
 from .stroke_routes import nearest_neighbour, two_opt
 from .timed_routes import polish, route_cost
 from .travel_times import EndStates, braking_times, end_states, from_rest_times, hop_times
@@ -63,8 +65,9 @@ class OrderConfig(MotionModel):
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps (after the first, only around what the last one moved)")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
-    overlap_tolerance: float = option(0.5 / 255, "strokes overlap where the product of their alphas exceeds this "
-                                      "at some pixel (swapping them changes it by at most that); 0: any shared pixel")
+    overlap_tolerance: float = option(0.5 / 255, "the most any order the precedences allow may change a pixel "
+                                      "channel of the fit's picture (0: strokes of different colour that share a "
+                                      "pixel stay ordered)")
 
     def __post_init__(self):
         super().__post_init__()
@@ -111,30 +114,9 @@ class Precedence:
 
 
 def precedence(job: Job, profile: str = "spray", device: str = "cpu", tolerance: float = 0.5 / 255) -> Precedence:
-    """Pairs of strokes of different paint that overlap: swapping strokes i and j changes a pixel
-    by α_i·α_j·|c_i − c_j| ≤ α_i·α_j, so they overlap where α_i·α_j exceeds ``tolerance`` at some
-    raster pixel (0 counts any shared pixel)."""
-    n = len(job.strokes)
-    tiles, strokes, alpha = footprints(job.strokes, job.canvas, profile=profile, device=device)
-    if len(tiles) == 0:
-        return Precedence(n, np.zeros((0, 2), dtype=np.int64))
-    starts = np.flatnonzero(np.r_[True, tiles[1:] != tiles[:-1]])
-    sizes = np.diff(np.r_[starts, len(tiles)])
-    rank = np.arange(len(tiles)) - np.repeat(starts, sizes)
-    partners = np.repeat(sizes, sizes) - 1 - rank           # rows after this one on the same tile
-    a = np.repeat(np.arange(len(tiles)), partners)
-    offs = np.arange(len(a)) - np.repeat(np.cumsum(partners) - partners, partners) + 1
-    b = a + offs
-    paints = stroke_paints(job.strokes)
-    differ = paints[strokes[a]] != paints[strokes[b]]
-    a, b = a[differ], b[differ]
-    keep = np.zeros(len(a), dtype=bool)
-    for lo in range(0, len(a), 1 << 16):                     # bounded memory: 65536 pairs × tile² at a time
-        sl = slice(lo, lo + (1 << 16))
-        keep[sl] = (alpha[a[sl]] * alpha[b[sl]]).max(axis=1) > tolerance
-    i, j = strokes[a[keep]], strokes[b[keep]]                # i < j: rows are sorted by stroke index
-    edges = np.unique(np.stack([i, j], 1), axis=0) if len(i) else np.zeros((0, 2), dtype=np.int64)
-    return Precedence(n, edges.astype(np.int64))
+    """The precedences that keep every order they allow within ``tolerance`` of the fit's picture
+    at every pixel channel (``occlusion``: faint overlaps that add up at a pixel are ordered too)."""
+    return Precedence(len(job.strokes), occlusion_edges(job.strokes, job.canvas, profile, device, tolerance))
 
 
 class Costs:

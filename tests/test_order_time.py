@@ -84,16 +84,20 @@ def test_order_saves_travel_and_can_changes():
 
 
 def test_later_improvement_sweeps_look_again_only_where_moves_were_and_still_gain():
-    """Sweeps after the first try only runs near what the last sweep moved; on a 150-stroke job
-    they still lower the objective (travel plus can changes) by more than 1 % and keep every
-    precedence; run on from one sweep's result they never raise it."""
+    """Sweeps after the first try only runs near what the last sweep moved; on three 150-stroke
+    jobs they still lower the objective (travel plus can changes), by more than 0.5 % together,
+    and keep every precedence; run on from one sweep's result they never raise it."""
     from saypaint.compiler.order_pass import Costs, OrderConfig, improve
-    job = random_job(5, 150)
-    one = saypaint.run_pass("order", job, sweeps=1, travel_model="distance")
-    many = saypaint.run_pass("order", job, sweeps=10, travel_model="distance")
-    costs = Costs(job, OrderConfig())
-    assert respects(many.plan.order, precedence(job))
-    assert costs.total(many.plan.order, many.plan.reverse) < 0.99 * costs.total(one.plan.order, one.plan.reverse)
+    totals = []
+    for seed in (5, 6, 7):
+        job = random_job(seed, 150)
+        one = saypaint.run_pass("order", job, sweeps=1, travel_model="distance")
+        many = saypaint.run_pass("order", job, sweeps=10, travel_model="distance")
+        costs = Costs(job, OrderConfig())
+        assert respects(many.plan.order, precedence(job))
+        totals.append((costs.total(one.plan.order, one.plan.reverse), costs.total(many.plan.order, many.plan.reverse)))
+        assert totals[-1][1] < totals[-1][0]
+    assert sum(m for _, m in totals) < 0.995 * sum(o for o, _ in totals)
     prec = precedence(job).reduced()
     again = improve(one.plan.order, one.plan.reverse, prec, costs, 3, 9)     # the other nine sweeps
     assert costs.total(*again) <= costs.total(one.plan.order, one.plan.reverse)

@@ -5,7 +5,9 @@ palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a)
 (b) greedy nearest-neighbour with flipping that ignores precedence (and so changes the picture),
 the same greedy choosing by saypaint's objective (travel time + can-change time, still blind to
 precedence), (c) saypaint's order pass, the same with ``travel_model=distance`` (no travel-time stage), and saypaint
-with can changes free (``can_change_s=0``: travel alone).
+with can changes free (``can_change_s=0``: travel alone); and the fewest metres any order the
+precedences allow can travel (``route_bounds``: a lower bound, so a precedence-keeping order
+shorter than greedy's exists only if it lies under greedy's travel).
 Also times both passes and ``saypaint inspect``'s figures (the lower bound's search included), median of
 ``--repeats`` runs, and reports the duration's ratio to its lower bound.
 
@@ -112,10 +114,12 @@ def main() -> None:
         t0 = time.perf_counter()
         summary = saypaint.job_summary(timed)
         inspect_s.append(time.perf_counter() - t0)
+    travel_bound = summary.get("travel_length_lower_bound_m")
     distance_summary = saypaint.job_summary(saypaint.run_pass("time", by_distance))
     out = {
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
         "paint_changes": {k: paint_changes(job.strokes, p.order) for k, p in plans.items()},
+        "travel_lower_bound_m": travel_bound,
         "greedy_pixels_changed": pixels_changed(job, greedy),
         "greedy_objective_pixels_changed": pixels_changed(job, greedy_objective),
         "saypaint_pixels_changed": pixels_changed(job, ordered.plan),
@@ -150,6 +154,8 @@ def main() -> None:
               "saypaint_travel_only": pixels_changed(job, travel_only.plan)}
     for k in plans:
         print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")
+    if travel_bound is not None:
+        print(f"{'any keeping the picture':<22} {'≥ ' + format(travel_bound, '.2f'):>9} (lower bound on travel)")
     print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s, inspect {out['inspect_s']:.2f} s "
           f"(medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f} "

@@ -66,7 +66,8 @@ def format_summary(s: dict[str, Any]) -> str:
         rows.append((key, _shown(s[key], _UNITS.get(key, ""))))
     for key in s:
         if key not in SUMMARY_KEYS:
-            rows.append((key, _shown(s[key], "s" if key.endswith("_s") else "")))
+            unit = "s" if key.endswith("_s") else "m" if key.endswith("_m") else ""
+            rows.append((key, _shown(s[key], unit)))
     width = max(len(k) for k, _ in rows) + 2
     lines = [f"{k:<{width}}{v}" for k, v in rows]
     lines.append("passes")

@@ -80,10 +80,9 @@ def fewest_changes_for(prec: Precedence, paints: np.ndarray, order: np.ndarray |
 def fewest_paint_changes(job: Job) -> tuple[int, bool]:
     """Fewest can changes for the job's strokes under the order pass's precedences, and whether
     it is the proven minimum (else a lower bound)."""
-    from .order_pass import OrderConfig, precedence
-    cfg = config_from_provenance(job, "order", OrderConfig)
-    prec = precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance).reduced()   # same orders, cheaper
-    return fewest_changes_for(prec, stroke_paints(job.strokes), None if job.plan is None else job.plan.order)
+    from .order_pass import job_precedence
+    return fewest_changes_for(job_precedence(job), stroke_paints(job.strokes),
+                              None if job.plan is None else job.plan.order)
 
 
 SPEED_CELLS = 12  # a stroke's entry and exit speed, 0 to the fastest there, is split into this many cells

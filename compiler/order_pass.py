@@ -119,6 +119,22 @@ def precedence(job: Job, profile: str = "spray", device: str = "cpu", tolerance:
     return Precedence(len(job.strokes), occlusion_edges(job.strokes, job.canvas, profile, device, tolerance))
 
 
+_last_precedence: dict = {}   # the last job's: its strokes and canvas (by identity), options, precedences
+
+
+def job_precedence(job: Job) -> Precedence:
+    """The precedences (transitively reduced: the same orders) under the options the job's order
+    pass ran with. Several of ``inspect``'s figures need them, so the last job's are kept."""
+    cfg = config_from_provenance(job, "order", OrderConfig)
+    last = _last_precedence
+    if (last and last["strokes"] is job.strokes and last["canvas"] is job.canvas
+            and last["options"] == (cfg.profile, cfg.overlap_tolerance)):
+        return last["precedence"]
+    prec = precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance).reduced()
+    last.update(strokes=job.strokes, canvas=job.canvas, options=(cfg.profile, cfg.overlap_tolerance), precedence=prec)
+    return prec
+
+
 class Costs:
     """Travel-plus-can-change cost between consecutive strokes, vectorised."""
 

@@ -15,7 +15,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from saypaint.ir import Job
-from saypaint.passes import config_from_provenance
 from saypaint.summary import register_figures
 
 from .plan_metrics import endpoints
@@ -58,7 +57,5 @@ def least_travel_m(first: np.ndarray, last: np.ndarray, succ: list[np.ndarray]) 
 def route_figures(job: Job) -> dict:
     if job.plan is None or not job.strokes or len(job.strokes) > BOUND_MAX_STROKES:
         return {}
-    from .order_pass import OrderConfig, precedence
-    cfg = config_from_provenance(job, "order", OrderConfig)
-    prec = precedence(job, cfg.profile, "cpu", cfg.overlap_tolerance).reduced()   # same orders, cheaper
-    return {"travel_length_lower_bound_m": least_travel_m(*endpoints(job.strokes), prec.lists(0))}
+    from .order_pass import job_precedence
+    return {"travel_length_lower_bound_m": least_travel_m(*endpoints(job.strokes), job_precedence(job).lists(0))}

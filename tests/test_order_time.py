@@ -74,6 +74,16 @@ def test_no_order_the_precedences_allow_changes_the_picture_of_near_identical_ca
     check_invariants("order", job, saypaint.run_pass("order", job))
 
 
+def test_inspect_figures_share_one_computation_of_the_precedences_per_job():
+    from saypaint.compiler.order_pass import job_precedence
+    job = saypaint.run_pass("order", random_job(2, 30))
+    first = job_precedence(job)
+    assert job_precedence(job) is first
+    assert np.array_equal(first.edges, precedence(job).reduced().edges)
+    coarse = job.replace(canvas=dataclasses.replace(job.canvas, raster_width=48, raster_height=48))
+    assert job_precedence(coarse) is not first                  # another raster: worked out again
+
+
 def test_order_saves_travel_and_can_changes():
     job = random_job(3, 60)
     out = saypaint.run_pass("order", job)

@@ -36,8 +36,10 @@ def _tile_pairs(tiles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
-def _pair_keys(i: np.ndarray, j: np.ndarray, n: int) -> np.ndarray:
-    return i.astype(np.int64) * n + j
+def _unique_edges(i: np.ndarray, j: np.ndarray, n: int) -> np.ndarray:
+    """The distinct pairs (i, j) as sorted (E, 2) rows (through 1-D keys: far quicker than rows)."""
+    keys = np.unique(i.astype(np.int64) * n + j)
+    return np.stack([keys // n, keys % n], 1)
 
 
 def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu",
@@ -59,7 +61,7 @@ def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu"
         sl = slice(lo, lo + CHUNK_PAIRS)
         ordered[sl] = (alpha[a[sl]] * alpha[b[sl]]).max(axis=1) > budget
     i, j = row_stroke[a], row_stroke[b]                       # i < j: rows are sorted by stroke index
-    edges = np.unique(np.stack([i[ordered], j[ordered]], 1), axis=0).reshape(-1, 2)
+    edges = _unique_edges(i[ordered], j[ordered], n)
 
     # The rest may swap; weigh them pixel by pixel and order the largest where they add up.
     rest = np.flatnonzero(~ordered & (gap > 0))
@@ -74,6 +76,8 @@ def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu"
         px.append(tiles[a[r[k]]] * alpha.shape[1] + col)
         w.append(terms[k, col])
     pair, px, w = np.concatenate(pair), np.concatenate(px), np.concatenate(w).astype(np.float64)
+    crowded = np.bincount(px, w)[px] > budget                 # pixels that could go over even with every pair free
+    pair, px, w = pair[crowded], px[crowded], w[crowded]
     if len(w) == 0:
         return edges.astype(np.int64)
     by = np.lexsort((-w, px))                                 # each pixel's terms, largest first
@@ -84,7 +88,7 @@ def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu"
         if n <= CLOSURE_MAX_STROKES:
             free = ~reachability(neighbour_lists(edges, n, 0))[i, j]
         else:
-            free = ~np.isin(_pair_keys(i, j, n), _pair_keys(edges[:, 0], edges[:, 1], n))
+            free = ~np.isin(i.astype(np.int64) * n + j, edges[:, 0] * n + edges[:, 1])
         live = free[pair]
         term = np.where(live, w, 0.0)
         worst = np.add.reduceat(term, first)                  # per pixel, over the pairs still free
@@ -94,5 +98,4 @@ def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu"
         sums = np.cumsum(term)
         before = sums - term - np.repeat((sums - term)[first], np.diff(np.r_[first, len(px)]))
         take = live & (np.repeat(worst, np.diff(np.r_[first, len(px)])) - before > budget)
-        new = np.stack([i[pair[take]], j[pair[take]]], 1)
-        edges = np.unique(np.concatenate([edges, new]), axis=0)
+        edges = _unique_edges(np.r_[edges[:, 0], i[pair[take]]], np.r_[edges[:, 1], j[pair[take]]], n)

@@ -65,9 +65,9 @@ class OrderConfig(MotionModel):
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps (after the first, only around what the last one moved)")
     profile: str = option("spray", "stroke cross-section used for footprints (spray or brush)")
-    overlap_tolerance: float = option(0.5 / 255, "the most any order the precedences allow may change a pixel "
-                                      "channel of the fit's picture (0: strokes of different colour that share a "
-                                      "pixel stay ordered)")
+    overlap_tolerance: float = option(0.5 / 255, "strokes of different paint stay ordered where the product of "
+                                      "their alphas exceeds this at a pixel, fainter overlaps where they add up: no "
+                                      "order allowed changes a pixel channel by more (0: any shared pixel)")
 
     def __post_init__(self):
         super().__post_init__()

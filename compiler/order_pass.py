@@ -2,9 +2,9 @@
 
 Paint is opaque, so stroke i must stay before stroke j when i came first in the fit's order, their
 footprints share a pixel and their paints differ; strokes of the same paint commute (compositing
-one colour over itself is symmetric in the two alphas). Pairs whose swaps stay under a per-pixel
-budget, however many add up at a pixel, may swap too (``occlusion``). Those constraints form a DAG. Two starting
-orders are built and the cheaper kept:
+one colour over itself is symmetric in the two alphas). Fainter overlaps are ordered too where
+they could add up past a per-pixel budget (``occlusion``), so every order the constraints allow
+keeps the picture. Those constraints form a DAG. Two starting orders are built and the cheaper kept:
 * fewest can changes first (``can_batches``: a beam search over the sequence of paints, each
   painting every stroke of that paint whose predecessors are done, run forwards and backwards in
   two processes, the shorter kept), each batch then routed by

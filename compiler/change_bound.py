@@ -20,12 +20,11 @@ import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from .can_batches import PARALLEL_MIN_STROKES, fewest_batches_exact
-from .precedence_dag import chain_counts, neighbour_lists, paint_ids, reachability
+from .precedence_dag import REACHABILITY_MAX_STROKES, chain_counts, neighbour_lists, paint_ids, reachability
 from .process_pool import available_cores, ordered_map
 
 SUBSET_SIZES = (2, 3)          # paints per projection searched exactly: every pair, then every triple
 PROJECTION_MAX_STATES = 2000   # states a level of one projection's search before it proves no more
-PROJECTION_MAX_STROKES = 8000  # above this the n×n reachability table is too big: Σ m_c alone
 
 
 def projected_batches(reach: np.ndarray, pid: np.ndarray, subset: tuple[int, ...], at_least: int,
@@ -73,14 +72,14 @@ CHUNKS_PER_CORE = 4          # projections are sent to workers in this many chun
 def batch_bounds(succ: list[np.ndarray], paints: np.ndarray) -> Iterator[int]:
     """Ever tighter lower bounds on the number of single-paint batches of any order respecting
     ``succ``, each dearer than the last: with every pair of paints searched, then every triple
-    (``SUBSET_SIZES``; above PROJECTION_MAX_STROKES strokes Σ m_c alone). A stage's projections only
+    (``SUBSET_SIZES``; above REACHABILITY_MAX_STROKES strokes Σ m_c alone). A stage's projections only
     lean on smaller ones, so they are searched side by side in worker processes."""
     if len(paints) == 0:
         yield 0
         return
     pid, n_paints = paint_ids(paints)
     m = chain_counts(succ, pid, n_paints).max(axis=0)
-    if len(paints) > PROJECTION_MAX_STROKES:
+    if len(paints) > REACHABILITY_MAX_STROKES:
         yield int(m.sum())
         return
     reach = reachability(succ)

@@ -18,10 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from .plan_metrics import stroke_paints
-from .precedence_dag import neighbour_lists, reachability
+from .precedence_dag import REACHABILITY_MAX_STROKES, neighbour_lists, reachability
 from .renderer import footprints
 
-CLOSURE_MAX_STROKES = 8000   # the reachability table is n² bytes; above this only direct edges count
 CHUNK_PAIRS = 1 << 16        # tile-sharing pairs weighed at a time (× tile² floats)
 
 
@@ -85,7 +84,7 @@ def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu"
     first = np.r_[0, np.flatnonzero(px[1:] != px[:-1]) + 1]
     i, j = i[rest], j[rest]
     while True:
-        if n <= CLOSURE_MAX_STROKES:
+        if n <= REACHABILITY_MAX_STROKES:        # else only direct edges count as ordered
             free = ~reachability(neighbour_lists(edges, n, 0))[i, j]
         else:
             free = ~np.isin(i.astype(np.int64) * n + j, edges[:, 0] * n + edges[:, 1])

@@ -38,7 +38,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext, config_from_provenance, register_pass
 
 from .can_batches import paint_sequence
-from .precedence_dag import neighbour_lists, reachability
+from .precedence_dag import REACHABILITY_MAX_STROKES, neighbour_lists, reachability
 from .motion_model import MotionModel
 from .plan_metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from .occlusion import occlusion_edges
@@ -84,9 +84,6 @@ class OrderConfig(MotionModel):
             raise SaypaintError(f"option 'profile' is {self.profile!r}", "use spray or brush")
 
 
-REDUCE_MAX_STROKES = 8000   # the transitive reduction's reachability table is n² bytes
-
-
 @dataclass
 class Precedence:
     """Edges i → j (i must be painted before j) as CSR lists of successors and predecessors."""
@@ -99,9 +96,9 @@ class Precedence:
 
     def reduced(self) -> "Precedence":
         """The transitive reduction: the same orders are valid (an edge implied by a longer path is
-        dropped), and every search over it is cheaper. Skipped above REDUCE_MAX_STROKES (it needs the
+        dropped), and every search over it is cheaper. Skipped above REACHABILITY_MAX_STROKES (it needs the
         n × n reachability table)."""
-        if self.n > REDUCE_MAX_STROKES or len(self.edges) == 0:
+        if self.n > REACHABILITY_MAX_STROKES or len(self.edges) == 0:
             return self
         succ = self.lists(0)
         reach = reachability(succ)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+REACHABILITY_MAX_STROKES = 8000   # the (n, n) reachability table is n² bytes; larger jobs do without it
+
 
 def neighbour_lists(edges: np.ndarray, n: int, column: int) -> list[np.ndarray]:
     """Per stroke, the other end of the edges (E, 2) whose ``column`` end it is: successors for

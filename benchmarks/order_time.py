@@ -29,6 +29,7 @@ from saypaint.compiler import stroke_routes
 from saypaint.compiler.order_pass import start_point
 from saypaint.compiler.plan_metrics import endpoints, paint_changes, travel_lengths
 from saypaint.compiler.renderer import render_strokes
+from saypaint.compiler.route_bounds import route_figures
 from saypaint.ir import Canvas, Job, Plan
 
 
@@ -115,6 +116,11 @@ def main() -> None:
         summary = saypaint.job_summary(timed)
         inspect_s.append(time.perf_counter() - t0)
     travel_bound = summary.get("travel_length_lower_bound_m")
+    bound_s = []                               # the travel bound alone (precedences already worked out)
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        route_figures(timed)
+        bound_s.append(time.perf_counter() - t0)
     distance_summary = saypaint.job_summary(saypaint.run_pass("time", by_distance))
     out = {
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
@@ -126,6 +132,7 @@ def main() -> None:
         "order_s": float(np.median(order_s)), "time_s": float(np.median(time_s)),
         "order_runs_s": order_s, "time_runs_s": time_s,
         "inspect_s": float(np.median(inspect_s)), "inspect_runs_s": inspect_s,
+        "travel_bound_s": float(np.median(bound_s)),
         "duration_over_bound": summary["duration_over_bound"],
         "duration_s": summary["duration_s"], "duration_lower_bound_s": summary["duration_lower_bound_s"],
         "paint_time_s": summary["paint_time_s"], "can_change_time_s": summary["can_change_time_s"],
@@ -155,7 +162,8 @@ def main() -> None:
     for k in plans:
         print(f"{k:<22} {out['travel_m'][k]:>9.2f} {out['paint_changes'][k]:>12} {pixels[k]:>15}")
     if travel_bound is not None:
-        print(f"{'any keeping the picture':<22} {'≥ ' + format(travel_bound, '.2f'):>9} (lower bound on travel)")
+        print(f"{'any keeping the picture':<22} {'≥ ' + format(travel_bound, '.2f'):>9} (lower bound on travel, "
+              f"{out['travel_bound_s']:.2f} s)")
     print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s, inspect {out['inspect_s']:.2f} s "
           f"(medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f} "

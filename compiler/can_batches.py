@@ -12,12 +12,13 @@ its place to the next. Vectorised over the beam: one sparse product per step adv
 candidate's predecessor counts. The search runs both ways — from the first stroke forwards and
 from the last backwards over the reversed precedences — since its greedy choices differ and
 either may end with fewer batches (on the 1024-stroke benchmark job made as `compile` makes it,
-backwards saves 3 of 127 changes). ``fewest_batches_exact`` runs the same steps exhaustively,
+backwards saves 3 of 126 changes). ``fewest_batches_exact`` runs the same steps exhaustively,
 pruned by that bound and by dominance, to prove the true minimum on small jobs (a benchmark's
 yardstick).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,21 +181,23 @@ def _beam(g: _Graph, width: int) -> list[int]:
 
 
 def _searched_sequence(task: tuple) -> list[int]:
-    """One direction's paint sequence: the beam, then the local search. Pure, for a worker process."""
-    g, preds, width, rounds = task
+    """One direction's paint sequence: the beam, then the local search, its rounds in proportion to
+    the beam's sequence (a longer one has more batches to move). Pure, for a worker process."""
+    g, preds, width, rounds_per_batch = task
     colours = _beam(g, width)
+    rounds = math.ceil(rounds_per_batch * len(colours))
     if rounds > 0:
         colours = shorten(Replayer(preds, g.pid, g.n_paints), np.array(colours, dtype=np.int64), rounds).tolist()
     return colours
 
 
 def direction_tasks(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
-                    rounds: int) -> tuple[tuple, tuple]:
-    """The forwards and the backwards search: (graph, predecessor lists, width, rounds) each."""
+                    rounds_per_batch: float) -> tuple[tuple, tuple]:
+    """The forwards and the backwards search: (graph, predecessor lists, width, rounds per batch) each."""
     n = len(paints)
     b_succ, b_edges, b_paints = backwards(edges, paints)
-    return ((_Graph.of(succ, edges, paints), neighbour_lists(edges, n, 1), width, rounds),
-            (_Graph.of(b_succ, b_edges, b_paints), neighbour_lists(b_edges, n, 1), width, rounds))
+    return ((_Graph.of(succ, edges, paints), neighbour_lists(edges, n, 1), width, rounds_per_batch),
+            (_Graph.of(b_succ, b_edges, b_paints), neighbour_lists(b_edges, n, 1), width, rounds_per_batch))
 
 
 def backwards(edges: np.ndarray, paints: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
@@ -210,9 +213,10 @@ PARALLEL_MIN_STROKES = 256   # smaller jobs search both directions in this proce
 
 
 def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
-                   rounds: int = 0, exact_states: int = 0, workers: int = 1) -> list[np.ndarray]:
+                   rounds_per_batch: float = 0.0, exact_states: int = 0, workers: int = 1) -> list[np.ndarray]:
     """Batches (arrays of stroke indices, one paint each) in painting order. The beam, then
-    ``rounds`` of local search (``paint_sequences.shorten``), run twice — from the first stroke
+    ``rounds_per_batch`` rounds of local search for each batch of its sequence
+    (``paint_sequences.shorten``), run twice — from the first stroke
     forwards and from the last backwards (the search's choices differ, and either may end
     shorter) — side by side in two processes when ``workers`` (0: the CPU cores) allows two and
     the job has PARALLEL_MIN_STROKES strokes, keeping the fewer batches (forwards on a tie);
@@ -221,7 +225,7 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     level. The batches do not depend on ``workers``."""
     if len(paints) == 0:
         return []
-    ahead_task, behind_task = direction_tasks(succ, edges, paints, width, rounds)
+    ahead_task, behind_task = direction_tasks(succ, edges, paints, width, rounds_per_batch)
     g = ahead_task[0]
     parallel = len(paints) >= PARALLEL_MIN_STROKES and (workers or available_cores()) > 1
     ahead, behind = side_by_side(_searched_sequence, ahead_task, behind_task, parallel)

@@ -56,7 +56,8 @@ class OrderConfig(MotionModel):
     can_change_s: float = option(15.0, "time to change the spray can (s), weighed against travel")
     travel_speed: float = option(0.5, "average travel speed between strokes (m/s) for the objective")
     beam_width: int = option(32, "paint sequences the fewest-can-changes beam search keeps (0: greedy order only)")
-    sequence_rounds: int = option(60, "rounds of local search that shorten the beam's paint sequence (0: none)")
+    sequence_rounds: float = option(1.0, "rounds of local search that shorten the beam's paint sequence, per "
+                                    "run of one can in it (0: none)")
     exact_states: int = option(1000, "then an exhaustive search for fewer can changes, kept if it settles within "
                                "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely)")
     workers: int = option(0, "processes for the can-change search's two directions (0: two when the CPU has two "
@@ -74,7 +75,7 @@ class OrderConfig(MotionModel):
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
         check_range("beam_width", self.beam_width, 0, 4096)
-        check_range("sequence_rounds", self.sequence_rounds, 0, 100_000)
+        check_range("sequence_rounds", self.sequence_rounds, 0, 1000)
         check_range("exact_states", self.exact_states, 0, 1_000_000)
         check_range("workers", self.workers, 0, 256)
         check_range("max_run", self.max_run, 1, 16)

@@ -6,17 +6,18 @@ after the latest batch of its predecessors — one pass in topological levels, v
 candidate sequences at once. A sequence is feasible when every stroke lands somewhere. The search
 * prunes: drops any batch whose removal keeps the sequence feasible (its strokes move to later
   batches of the same paint), until none can go;
-* walks the plateau: moves one batch a few places (a feasible sequence of the same length),
-  preferring the move that makes batch sizes most uneven, so small batches drain until they
-  empty and drop out.
+* walks the plateau: moves one batch up to half the sequence away (a feasible sequence of the same
+  length), preferring the move that makes batch sizes most uneven, so small batches drain until
+  they empty and drop out. Far moves let the walk leave plateaus that near ones stall on (a
+  2048-stroke job: 4000 rounds of moves of up to 8 places stall at 227 changes, of up to 64 at 223).
 Seeded, so the same job gives the same sequence.
 """
 from __future__ import annotations
 
 import numpy as np
 
-MOVE_REACH = 8        # a batch moves at most this many places
-MOVE_SAMPLES = 48     # moves tried per round
+MOVE_REACH_MIN = 8    # a batch moves up to half the sequence's length of places, or at least this many
+MOVE_SAMPLES = 96     # moves tried per round
 PRUNE_EVERY = 5       # rounds between tries at dropping any batch (an emptied batch drops at once)
 
 
@@ -40,23 +41,26 @@ class Replayer:
             self.levels.append((nodes[counts == 0], inner, flat, starts))
 
     def batches(self, seqs: np.ndarray) -> np.ndarray:
-        """(K, n) batch of each stroke under each sequence (K, L); L where it lands in none."""
+        """(K, n) batch of each stroke under each sequence (K, L); L where it lands in none. Worked
+        out stroke-major, (n, K), so that gathering a level's predecessors takes whole rows, and the
+        next-batch table is read through flat indices (both far quicker than column gathers)."""
         k, length = seqs.shape
         dtype = np.int16 if length < 2 ** 15 - 2 else np.int32
-        nxt = np.empty((length + 2, k, self.n_paints), dtype=dtype)   # nxt[q, k, c]: first c-batch ≥ q
+        nxt = np.empty((length + 2, self.n_paints, k), dtype=dtype)   # nxt[q, c, k]: first c-batch ≥ q
         nxt[length:] = length
         rows = np.arange(k)
         for q in range(length - 1, -1, -1):
             nxt[q] = nxt[q + 1]
-            nxt[q, rows, seqs[:, q]] = q
-        out = np.empty((k, self.n), dtype=dtype)
+            nxt[q, seqs[:, q], rows] = q
+        table = nxt.reshape(-1)
+        out = np.empty((self.n, k), dtype=dtype)
         for roots, inner, flat, starts in self.levels:
             if len(roots):
-                out[:, roots] = nxt[0][:, self.pid[roots]]
+                out[roots] = nxt[0][self.pid[roots]]
             if len(inner):
-                after = np.minimum(np.maximum.reduceat(out[:, flat], starts, axis=1) + 1, length + 1)
-                out[:, inner] = nxt[after, rows[:, None], self.pid[inner][None, :]]
-        return out
+                after = np.minimum(np.maximum.reduceat(out[flat], starts, axis=0) + 1, length + 1)
+                out[inner] = table[(after.astype(np.int64) * self.n_paints + self.pid[inner][:, None]) * k + rows]
+        return out.T
 
     def feasible(self, seqs: np.ndarray) -> np.ndarray:
         return self.batches(seqs).max(axis=1, initial=-1) < seqs.shape[1]
@@ -98,8 +102,9 @@ def batch_sizes(batches: np.ndarray, length: int) -> np.ndarray:
 
 def shorten(rep: Replayer, seq: np.ndarray, rounds: int, seed: int = 0) -> np.ndarray:
     """Prune, then ``rounds`` of plateau moves: of MOVE_SAMPLES random moves of one batch by up to
-    MOVE_REACH places, take the feasible one with the most uneven batch sizes (Σ size², never
-    lower than now), so small batches drain until they empty and drop out."""
+    half the sequence (MOVE_REACH_MIN places at least), take the feasible one with the most uneven
+    batch sizes (Σ size², never lower than now), so small batches drain until they empty and drop
+    out."""
     rng = np.random.default_rng(seed)
     seq = prune(rep, np.asarray(seq))
     current = int((batch_sizes(rep.batches(seq[None]), len(seq)) ** 2).sum())
@@ -107,8 +112,9 @@ def shorten(rep: Replayer, seq: np.ndarray, rounds: int, seed: int = 0) -> np.nd
         length = len(seq)
         if length < 3:
             break
+        reach = max(MOVE_REACH_MIN, length // 2)
         src = rng.integers(0, length, MOVE_SAMPLES)
-        dst = np.clip(src + rng.integers(1, MOVE_REACH + 1, MOVE_SAMPLES) * rng.choice([-1, 1], MOVE_SAMPLES),
+        dst = np.clip(src + rng.integers(1, reach + 1, MOVE_SAMPLES) * rng.choice([-1, 1], MOVE_SAMPLES),
                       0, length - 1)
         useful = (dst != src) & (seq[src] != seq[dst])
         if not useful.any():

@@ -147,7 +147,7 @@ def test_local_search_keeps_the_sequence_feasible_and_never_longer(seed):
     assert len(short) >= fewest_batches(succ, colour)
     again = shorten(rep, start, rounds=60, seed=seed)
     assert again.tolist() == short.tolist()                   # seeded: the same job, the same sequence
-    batches = paint_sequence(succ, edges, colour, width=1, rounds=60)
+    batches = paint_sequence(succ, edges, colour, width=1, rounds_per_batch=6.0)
     assert batches_respect(batches, edges, 60) and len(batches) <= len(start)
 
 
@@ -268,7 +268,7 @@ def test_backwards_problem_has_the_reversed_orders():
 def test_the_search_keeps_the_better_of_forwards_and_backwards():
     from saypaint.compiler.can_batches import _searched_sequence, direction_tasks
     colour, edges, succ = random_dag(21, n=40, paints=4, density=0.08)
-    ahead_task, behind_task = direction_tasks(succ, edges, colour, width=1, rounds=0)
+    ahead_task, behind_task = direction_tasks(succ, edges, colour, width=1, rounds_per_batch=0.0)
     g = ahead_task[0]
     ahead = len(g.replay(_searched_sequence(ahead_task)))
     behind = len(g.replay(_searched_sequence(behind_task)[::-1]))
@@ -279,7 +279,39 @@ def test_the_search_keeps_the_better_of_forwards_and_backwards():
 
 def test_the_batches_do_not_depend_on_the_worker_processes():
     colour, edges, succ = random_dag(4, n=300, paints=6, density=0.02)    # big enough to fork
-    one = paint_sequence(succ, edges, colour, width=4, rounds=10, workers=1)
-    two = paint_sequence(succ, edges, colour, width=4, rounds=10, workers=2)
+    one = paint_sequence(succ, edges, colour, width=4, rounds_per_batch=1.0, workers=1)
+    two = paint_sequence(succ, edges, colour, width=4, rounds_per_batch=1.0, workers=2)
     assert [b.tolist() for b in one] == [b.tolist() for b in two] and batches_respect(two, edges, 300)
 
+
+
+@pytest.mark.parametrize("per_batch", [0.0, 0.5, 2.0])
+def test_the_local_search_runs_rounds_in_proportion_to_the_beams_sequence(monkeypatch, per_batch):
+    import saypaint.compiler.can_batches as can_batches
+    colour, edges, succ = random_dag(5, n=80, paints=5, density=0.06)
+    task, _ = can_batches.direction_tasks(succ, edges, colour, width=2, rounds_per_batch=per_batch)
+    beam = can_batches._beam(task[0], 2)
+    asked = []
+    monkeypatch.setattr(can_batches, "shorten", lambda rep, seq, rounds: asked.append(rounds) or seq)
+    assert can_batches._searched_sequence(task) == beam
+    assert asked == ([] if per_batch == 0 else [int(np.ceil(per_batch * len(beam)))]) and len(beam) > 8
+
+
+def test_the_local_search_moves_batches_beyond_the_near_places(monkeypatch):
+    # On a long sequence the plateau moves reach up to half of it, not only MOVE_REACH_MIN places.
+    import saypaint.compiler.paint_sequences as paint_sequences
+    colour, edges, succ = random_dag(6, n=200, paints=10, density=0.05)      # 53 batches
+    preds = [edges[edges[:, 1] == j, 0] for j in range(200)]
+    rep = Replayer(preds, colour, 10)
+    start = np.array([colour[b[0]] for b in paint_sequence(succ, edges, colour, width=1)])
+    assert len(start) > 4 * paint_sequences.MOVE_REACH_MIN
+    spans = []
+    real_moved = paint_sequences.moved
+
+    def moved(seq, src, dst):
+        spans.extend(np.abs(np.asarray(dst) - np.asarray(src)).tolist())
+        return real_moved(seq, src, dst)
+
+    monkeypatch.setattr(paint_sequences, "moved", moved)
+    shorten(rep, start, rounds=20, seed=0)
+    assert max(spans) > 2 * paint_sequences.MOVE_REACH_MIN

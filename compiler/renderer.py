@@ -123,8 +123,10 @@ def _rows(tile_id: torch.Tensor, stroke: torch.Tensor, n: int, n_tiles: int):
 
 
 @torch.no_grad()
-def _best_pieces(pieces: Pieces, piece, tx, ty, inverse, n_rows, local_x, local_y, tile, profile):
-    """For each (row, tile pixel), the index of the stroke's piece that covers it most."""
+def _best_pieces(pieces: Pieces, piece, tx, ty, inverse, n_rows, local_x, local_y, tile, profile,
+                 with_index: bool = True):
+    """For each (row, tile pixel), the most any of the stroke's pieces covers it, and (``with_index``)
+    the index of the piece that does, else None."""
     a, b = pieces.a[piece], pieces.b[piece]
     px = (tx * tile).to(local_x.dtype)[:, None] + local_x[None, :]
     py = (ty * tile).to(local_y.dtype)[:, None] + local_y[None, :]
@@ -135,10 +137,12 @@ def _best_pieces(pieces: Pieces, piece, tx, ty, inverse, n_rows, local_x, local_
     index = inverse[:, None].expand(-1, tt)
     row_max = torch.zeros(n_rows, tt, dtype=cov.dtype, device=cov.device).scatter_reduce_(
         0, index, cov, reduce="amax", include_self=True)
+    if not with_index:
+        return row_max, None
     cand = torch.where(cov >= row_max[inverse], piece[:, None], torch.full_like(piece[:, None], -1))
     best = torch.full((n_rows, tt), -1, dtype=torch.long, device=cov.device).scatter_reduce_(
         0, index, cand, reduce="amax", include_self=True)
-    return best
+    return row_max, best
 
 
 @torch.no_grad()
@@ -198,16 +202,19 @@ def alpha_rows(points, widths, opacity, n_segments, height: int, width: int, pro
     ly, lx = torch.meshgrid(torch.arange(tile, device=device), torch.arange(tile, device=device), indexing="ij")
     local_x = lx.reshape(-1).to(dtype) + 0.5
     local_y = ly.reshape(-1).to(dtype) + 0.5
-    best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile)
-
-    # Differentiable coverage, evaluated once per (stroke, tile pixel) with the piece that covers
-    # that pixel most: the union of a stroke's pieces is their max, whose gradient is the winner's.
+    grad = torch.is_grad_enabled()
+    row_max, best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile, grad)
     px = (row_tile % ntx).to(dtype)[:, None] * tile + local_x[None, :]
     py = (row_tile // ntx).to(dtype)[:, None] * tile + local_y[None, :]
-    a, b = pieces.a[best], pieces.b[best]
-    dist, t = _distance_xy(px, py, a[..., 0], a[..., 1], b[..., 0], b[..., 1])
-    wa, wb = pieces.wa[best], pieces.wb[best]
-    row_cov = coverage(profile, dist, wa + t * (wb - wa))
+    if grad:
+        # Differentiable coverage, evaluated once per (stroke, tile pixel) with the piece that covers
+        # that pixel most: the union of a stroke's pieces is their max, whose gradient is the winner's.
+        a, b = pieces.a[best], pieces.b[best]
+        dist, t = _distance_xy(px, py, a[..., 0], a[..., 1], b[..., 0], b[..., 1])
+        wa, wb = pieces.wa[best], pieces.wb[best]
+        row_cov = coverage(profile, dist, wa + t * (wb - wa))
+    else:                       # no gradient wanted: the max itself (the same numbers, one pass fewer)
+        row_cov = row_max
     # Pixels past the image's right or bottom edge (partial tiles) take no paint.
     inside = (px < width) & (py < height)
     alpha = opacity[row_stroke][:, None] * row_cov * inside

@@ -98,3 +98,23 @@ def test_strokes_off_the_image_and_empty_batches():
     empty = render(torch.zeros(0, 4, 2), torch.zeros(0, 4), torch.zeros(0, 3), torch.zeros(0),
                    torch.zeros(0, dtype=torch.long), 8, 8, BG)
     assert torch.equal(empty, torch.ones(8, 8, 3))
+
+
+@pytest.mark.parametrize("profile", ["brush", "spray"])
+def test_without_gradients_the_alpha_is_the_differentiable_one_exactly(profile):
+    # No gradient wanted (footprints, previews): each pixel's alpha is the max over the stroke's
+    # pieces itself, not re-evaluated on the winning piece — the same numbers, bit for bit.
+    from saypaint.compiler.renderer import alpha_rows
+    g = torch.Generator().manual_seed(3)
+    n, k = 40, 2
+    pts = torch.rand(n, 3 * k + 1, 2, generator=g, dtype=torch.float64) * 60 - 6   # some off the image
+    widths = 1 + torch.rand(n, 3 * k + 1, generator=g, dtype=torch.float64) * 9
+    opacity = 0.3 + 0.7 * torch.rand(n, generator=g, dtype=torch.float64)
+    segments = torch.randint(1, k + 1, (n,), generator=g)
+    with torch.enable_grad():
+        slow = alpha_rows(pts.requires_grad_(), widths, opacity, segments, 48, 50, profile=profile)
+    with torch.no_grad():
+        fast = alpha_rows(pts.detach(), widths, opacity, segments, 48, 50, profile=profile)
+    assert slow.alpha.requires_grad and not fast.alpha.requires_grad
+    assert torch.equal(slow.tile, fast.tile) and torch.equal(slow.stroke, fast.stroke)
+    assert torch.equal(slow.alpha.detach(), fast.alpha) and fast.alpha.max() > 0.3

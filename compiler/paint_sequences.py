@@ -9,7 +9,8 @@ candidate sequences at once. A sequence is feasible when every stroke lands some
 * walks the plateau: moves one batch up to half the sequence away (a feasible sequence of the same
   length), preferring the move that makes batch sizes most uneven, so small batches drain until
   they empty and drop out. Far moves let the walk leave plateaus that near ones stall on (a
-  2048-stroke job: 4000 rounds of moves of up to 8 places stall at 227 changes, of up to 64 at 223).
+  2048-stroke job, forwards: 4000 rounds of 48 moves by up to 8 places stall at 227 changes, by up
+  to 64 at 223).
 Seeded, so the same job gives the same sequence.
 """
 from __future__ import annotations

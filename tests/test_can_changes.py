@@ -284,7 +284,6 @@ def test_the_batches_do_not_depend_on_the_worker_processes():
     assert [b.tolist() for b in one] == [b.tolist() for b in two] and batches_respect(two, edges, 300)
 
 
-
 @pytest.mark.parametrize("per_batch", [0.0, 0.5, 2.0])
 def test_the_local_search_runs_rounds_in_proportion_to_the_beams_sequence(monkeypatch, per_batch):
     import saypaint.compiler.can_batches as can_batches

@@ -5,6 +5,10 @@ its gradients use) round differently as their threads happen to be scheduled: th
 by side on two cores gave three different sets of strokes (1e-8 apart), a fit alone always the same
 one. Torch's deterministic kernels remove that; on the GPU they are left off (some CUDA kernels
 have none, and bit-identical output is promised on the CPU only).
+
+The switch is thrown on torch's own flag: ``torch.use_deterministic_algorithms`` also imports
+``torch._inductor`` to set its compiler's flag, 1.2 s on the first pass of every command here, for
+a compiler saypaint never calls (its flag is kept in step once something else has imported it).
 """
 from __future__ import annotations
 
@@ -21,8 +25,23 @@ def deterministic(device: str) -> Iterator[None]:
     import torch
     before = torch.are_deterministic_algorithms_enabled()
     warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
-    torch.use_deterministic_algorithms(True)
+    _use_deterministic(True, False)
     try:
         yield
     finally:
-        torch.use_deterministic_algorithms(before, warn_only=warn_only)
+        _use_deterministic(before, warn_only)
+
+
+def _use_deterministic(mode: bool, warn_only: bool) -> None:
+    """``torch.use_deterministic_algorithms`` without importing torch's compiler (see above)."""
+    import sys
+
+    import torch
+    set_flag = getattr(torch._C, "_set_deterministic_algorithms", None)
+    if set_flag is None:                                     # a torch without it: the public call
+        torch.use_deterministic_algorithms(mode, warn_only=warn_only)
+        return
+    inductor = sys.modules.get("torch._inductor.config")
+    if inductor is not None:
+        inductor.deterministic = mode
+    set_flag(mode, warn_only=warn_only)

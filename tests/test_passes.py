@@ -1,5 +1,7 @@
 import dataclasses
 import json
+import subprocess
+import sys
 from dataclasses import dataclass
 from typing import Literal, Optional
 
@@ -144,3 +146,18 @@ def test_passes_run_with_torchs_deterministic_kernels_on_the_cpu_only(monkeypatc
         with deterministic("cpu"):
             raise RuntimeError("a failing pass")
     assert torch.are_deterministic_algorithms_enabled() == before
+
+
+def test_deterministic_kernels_switch_on_without_importing_torchs_compiler():
+    # torch.use_deterministic_algorithms imports torch._inductor (1.2 s a command); the flag alone is enough.
+    probe = ("import sys, torch\n"
+             "from saypaint.reproducible import deterministic\n"
+             "with deterministic('cpu'):\n"
+             "    on = torch.are_deterministic_algorithms_enabled()\n"
+             "print(on, torch.are_deterministic_algorithms_enabled(), 'torch._inductor' in sys.modules)\n"
+             "import torch._inductor.config as inductor\n"      # once something else loads the compiler ...
+             "with deterministic('cpu'):\n"
+             "    during = inductor.deterministic\n"
+             "print(during, inductor.deterministic)\n")            # ... its flag follows too
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["True", "False", "False", "True", "False"]

@@ -45,13 +45,22 @@ def robot_topics(job: Job):
     q_full = pin.neutral(model)
     tf_topic = Topic("/robot/transforms", "foxglove.FrameTransforms")
     js_topic = Topic("/robot/joint_states", "sensor_msgs/msg/JointState")
-    for k in animation_indices(jt.t):
-        for j, name in enumerate(jt.joint_names):
-            if name in index:
-                q_full[index[name]] = jt.q[k, j]
+    frames = animation_indices(jt.t)
+    poses = np.empty((len(frames), len(links), 4, 4))
+    known = [(j, index[name]) for j, name in enumerate(jt.joint_names) if name in index]
+    for f, k in enumerate(frames):
+        for j, at in known:
+            q_full[at] = jt.q[k, j]
         pin.framesForwardKinematics(model, data, q_full)
+        poses[f] = [data.oMf[i].homogeneous for i in links]
+    # Every link of every frame converted at once; the messages are built from plain floats.
+    rotations = foxglove.rotations_to_quaternions(poses[:, :, :3, :3]).tolist()
+    translations = poses[:, :, :3, 3].tolist()
+    names = [model.frames[i].name for i in links]
+    for f, k in enumerate(frames):
         t_ns = _ns(jt.t[k])
-        tfs = [foxglove.frame_transform(BASE_FRAME, model.frames[i].name, data.oMf[i].homogeneous, t_ns) for i in links]
+        tfs = [foxglove.transform(BASE_FRAME, name, xyz, xyzw, t_ns)
+               for name, xyz, xyzw in zip(names, translations[f], rotations[f])]
         tf_topic.messages.append((t_ns, foxglove.frame_transforms(tfs)))
         js_topic.messages.append((t_ns, foxglove.joint_state(jt.joint_names, jt.q[k], jt.qd[k], t_ns)))
     desc = Topic("/robot_description", "std_msgs/msg/String", [(0, {"data": jt.urdf})])

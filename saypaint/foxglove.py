@@ -102,28 +102,39 @@ def color(rgb: Sequence[float], a: float = 1.0) -> dict:
 IDENTITY_POSE = {"position": vec3((0, 0, 0)), "orientation": quat((0, 0, 0, 1))}
 
 
-def rotation_to_quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
-    """3×3 rotation matrix → (x, y, z, w), w ≥ 0 (Shepperd's method)."""
+def rotations_to_quaternions(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) → unit quaternions (..., 4) as (x, y, z, w), w ≥ 0, all at once
+    (a robot's animation has hundreds of thousands). Shepperd's method: from the trace where it is
+    positive, else from the largest diagonal entry, so no division comes near zero."""
     m = np.asarray(r, dtype=np.float64)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
-    else:
-        i = int(np.argmax(np.diag(m)))
+    shape = m.shape[:-2]
+    m = m.reshape(-1, 3, 3)
+    q = np.empty((len(m), 4))
+    tr = np.trace(m, axis1=1, axis2=2)
+    case = np.where(tr > 0, 3, np.argmax(np.diagonal(m, axis1=1, axis2=2), axis=1))
+    w = case == 3
+    s = 2.0 * np.sqrt(tr[w] + 1.0)
+    q[w] = np.column_stack([(m[w, 2, 1] - m[w, 1, 2]) / s, (m[w, 0, 2] - m[w, 2, 0]) / s,
+                            (m[w, 1, 0] - m[w, 0, 1]) / s, 0.25 * s])
+    for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        v = [0.0, 0.0, 0.0]
-        v[i] = 0.25 * s
-        v[j] = (m[j, i] + m[i, j]) / s
-        v[k] = (m[k, i] + m[i, k]) / s
-        w = (m[k, j] - m[j, k]) / s
-        q = (v[0], v[1], v[2], w)
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    if q[3] < 0:
-        q = -q
-    return tuple(float(x) for x in q)
+        rows = case == i
+        mi = m[rows]
+        s = 2.0 * np.sqrt(1.0 + mi[:, i, i] - mi[:, j, j] - mi[:, k, k])
+        part = np.empty((len(mi), 4))
+        part[:, i] = 0.25 * s
+        part[:, j] = (mi[:, j, i] + mi[:, i, j]) / s
+        part[:, k] = (mi[:, k, i] + mi[:, i, k]) / s
+        part[:, 3] = (mi[:, k, j] - mi[:, j, k]) / s
+        q[rows] = part
+    q /= np.sqrt(np.einsum("ni,ni->n", q, q))[:, None]
+    q[q[:, 3] < 0] *= -1.0
+    return q.reshape(shape + (4,))
+
+
+def rotation_to_quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
+    """One 3×3 rotation matrix → (x, y, z, w), w ≥ 0 (``rotations_to_quaternions``)."""
+    return tuple(rotations_to_quaternions(r).tolist())
 
 
 def compressed_image(png: bytes, frame_id: str, t_ns: int = 0) -> dict:
@@ -155,8 +166,15 @@ def scene_update(entities: Iterable[dict]) -> dict:
 
 
 def frame_transform(parent: str, child: str, pose: np.ndarray, t_ns: int = 0) -> dict:
+    """``child``'s pose in ``parent``, from a 4×4 homogeneous matrix."""
+    return transform(parent, child, pose[:3, 3], rotation_to_quaternion(pose[:3, :3]), t_ns)
+
+
+def transform(parent: str, child: str, translation: Sequence[float], rotation: Sequence[float],
+              t_ns: int = 0) -> dict:
+    """``child``'s pose in ``parent`` from a translation and an (x, y, z, w) quaternion."""
     return {"timestamp": stamp(t_ns), "parent_frame_id": parent, "child_frame_id": child,
-            "translation": vec3(pose[:3, 3]), "rotation": quat(rotation_to_quaternion(pose[:3, :3]))}
+            "translation": vec3(translation), "rotation": quat(rotation)}
 
 
 def joint_state(names, position, velocity, t_ns: int) -> dict:

@@ -26,7 +26,8 @@ def _palette(p: Palette) -> dict:
     return {"name": p.name, "paints": [{"name": c.name, "rgb": list(c.rgb)} for c in p.paints]}
 
 
-def _provenance(p: Provenance, timings: bool = True) -> dict:
+def provenance_dict(p: Provenance, timings: bool = True) -> dict:
+    """Provenance as JSON-ready data (the job file's metadata holds it too)."""
     return {
         "inputs": [{"path": i.path, "sha256": i.sha256, "kind": i.kind} for i in p.inputs],
         "seed": p.seed,
@@ -52,7 +53,7 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
         "joint_trajectory": None,
         "target": None,
         "prompt": job.prompt,
-        "provenance": _provenance(job.provenance, timings),
+        "provenance": provenance_dict(job.provenance, timings),
     }
     if job.trajectory is not None:
         t = job.trajectory

@@ -11,14 +11,16 @@ Writing goes to a temporary file renamed into place; reading validates every CRC
 from __future__ import annotations
 
 import base64
+import gc
 import io
 import json
 import os
 import tempfile
 import zlib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator
 
 from mcap.records import Attachment as Attachment_
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
@@ -96,13 +98,37 @@ def job_topics(job: Job) -> list["Topic | Attachment"]:
     return items
 
 
+_ENCODER = json.JSONEncoder(separators=(",", ":"), sort_keys=True, allow_nan=False)   # one for all messages
+
+
 def _encode(msg: dict) -> bytes:
-    return json.dumps(msg, separators=(",", ":"), sort_keys=True, allow_nan=False).encode("utf-8")
+    return _ENCODER.encode(msg).encode("utf-8")
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while a job file is built or read back: a long job's
+    messages and arrays are millions of small dicts and lists, none of them in a cycle, which the
+    collector would otherwise walk again and again as they pile up (a third of the time spent
+    building the messages of the 256-stroke astronaut example)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()) -> None:
     """Write the job file atomically: a temporary file in the same folder, renamed into place."""
-    path = Path(path)
+    with _collector_paused():
+        data = _job_file_bytes(job, attachments)
+    atomic_write(Path(path), data)
+
+
+def _job_file_bytes(job: Job, attachments: Iterable[Attachment]) -> bytes:
+    """The whole job file: every channel the providers give, the job, its files, metadata."""
     buf = io.BytesIO()
     writer = Writer(buf, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
     writer.start(profile=PROFILE, library=LIBRARY)
@@ -128,11 +154,11 @@ def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()
     for name in sorted(derived):
         att = derived[name]
         writer.add_attachment(create_time=0, log_time=0, name=att.name, media_type=att.media_type, data=att.data)
-    prov = jobjson.job_to_dict(job)["provenance"]
+    prov = jobjson.provenance_dict(job.provenance)
     writer.add_metadata("saypaint", {"schema_version": str(job.schema_version),
                                      "provenance": json.dumps(prov, sort_keys=True)})
     writer.finish()
-    atomic_write(path, buf.getvalue())
+    return buf.getvalue()
 
 
 def file_message(f: Attachment) -> dict:
@@ -216,6 +242,12 @@ def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
         raise SaypaintError(f"job file not found: {path}", "check the path") from None
     except OSError as exc:
         raise SaypaintError(f"cannot read {path}: {exc.strerror}", "check the file's permissions") from None
+    with _collector_paused():
+        return _job_file_from(path, data, messages)
+
+
+def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
+    """The job file in ``data`` (read from ``path``, which error messages name)."""
     header = None
     attachments: dict[str, bytes] = {}
     metadata: dict[str, dict[str, str]] = {}

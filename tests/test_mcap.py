@@ -5,7 +5,7 @@ import pytest
 import saypaint
 from saypaint import jobjson
 from saypaint.errors import SaypaintError
-from saypaint.foxglove import SCHEMAS, rotation_to_quaternion
+from saypaint.foxglove import SCHEMAS, rotation_to_quaternion, rotations_to_quaternions
 from saypaint.mcapio import read_job_file, write_job
 
 from conftest import random_job
@@ -80,3 +80,29 @@ def test_quaternion_from_rotation():
         r = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
         q = rotation_to_quaternion(r)
         assert np.allclose(q, [np.sin(angle / 2), 0, 0, np.cos(angle / 2)], atol=1e-9)
+
+
+def test_quaternions_of_many_rotations_at_once_take_every_branch():
+    from scipy.spatial.transform import Rotation
+    turns = [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]  # trace ≤ 0: each axis
+    m = np.concatenate([Rotation.random(200, random_state=3).as_matrix(), turns]).reshape(12, 17, 3, 3)
+    q = rotations_to_quaternions(m)
+    assert q.shape == (12, 17, 4) and np.all(q[..., 3] >= 0)
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-15)
+    assert np.allclose(Rotation.from_quat(q.reshape(-1, 4)).as_matrix(), m.reshape(-1, 3, 3), atol=1e-12)
+    assert np.allclose(q.reshape(-1, 4)[-3:, :3], np.eye(3))                 # 180° about x, y, z
+    assert rotation_to_quaternion(m[0, 5]) == tuple(q[0, 5])
+
+
+def test_the_garbage_collector_is_as_it_was_after_a_job_file_is_written_or_read(tmp_path, simple_svg):
+    import gc
+    job = saypaint.load_input(simple_svg)
+    for enabled in (True, False):
+        gc.enable() if enabled else gc.disable()
+        try:
+            write_job(job, tmp_path / "j.mcap")
+            assert gc.isenabled() == enabled
+            read_job_file(tmp_path / "j.mcap")
+            assert gc.isenabled() == enabled
+        finally:
+            gc.enable()

@@ -148,50 +148,79 @@ def stack(pieces: list[PieceSteps]) -> Stack:
                  points)
 
 
-def largest_acceleration(st: Stack, rows: np.ndarray, j: int, x: np.ndarray, amax: np.ndarray) -> np.ndarray:
-    """Û: the slope of a line V = x + 2·Û·σ over step j of pieces ``rows`` that no real profile
-    with ṡ² ≤ ``x`` at the step's start can cross — V' ≥ 2·U(s, V) all along it, so the comparison
-    principle keeps X ≤ V (+inf where no axis gives such a line).
+@dataclass
+class _StepSlopes:
+    """What Û (``largest_acceleration``) takes from each step's ranges alone, worked out for every
+    step of every piece before a sweep walks them (the sweep's loop then does only what depends on
+    the speed), step-major — (N − 1, P, ...) — so a step's pieces still going are a leading view."""
 
-    Per axis, u ≤ (a − c·y) / p with c the least q''_k and p = |q'_k| (c = −(largest q''_k) where
-    q'_k < 0), maximised over the step's ranges: the numerator over c, the divisor over p (its least
-    value for a positive numerator, its largest for a negative one). Along V, y runs from x to
-    x + 2·ℓ·Û, so Û solves one linear equation: where c ≥ 0 the numerator peaks at V's lower end."""
-    a = amax[:2]
-    p_lo, p_hi, c_lo, c_hi = st.p_lo[rows, j], st.p_hi[rows, j], st.c_lo[rows, j], st.c_hi[rows, j]
-    length = st.length[rows, j][:, None]
-    pos, neg = p_lo > 0, p_hi < 0
-    c = np.where(pos, c_lo, -c_hi)
-    p_small = np.where(pos, p_lo, np.where(neg, -p_hi, 1.0))
-    p_large = np.where(pos, p_hi, np.where(neg, -p_lo, 1.0))
-    y = x[:, None]
-    num = a - c * y
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slowing = num / (p_large + 2 * length * c)                  # c ≥ 0 and a negative numerator
-        falls_to_rest = y + 2 * length * slowing < 0                # V would reach ṡ² = 0: rise instead
-        bent = np.where(num >= 0, num / p_small, np.where(falls_to_rest, a / p_small, slowing))
-        growing = np.where(p_small + 2 * length * c > 0, num / (p_small + 2 * length * c), np.inf)
-    bound = np.where(c >= 0, bent, growing)
-    return np.min(np.where(pos | neg, bound, np.inf), axis=1)
+    c: np.ndarray            # per axis, the numerator's slope: the least q''_k (−the largest where q'_k < 0)
+    p_small: np.ndarray      # the least |q'_k| over the step
+    a_small: np.ndarray      # a_k / p_small
+    run: np.ndarray          # 2·ℓ, (N − 1, P, 1)
+    both_small: np.ndarray   # p_small + 2·ℓ·c
+    both_large: np.ndarray   # p_large + 2·ℓ·c, p_large the largest |q'_k|
+    grows: np.ndarray        # both_small > 0
+    bending: np.ndarray      # c ≥ 0
+    moves: np.ndarray        # q'_k keeps one sign over the step (an axis that does not sets no bound)
+
+    @classmethod
+    def of(cls, st: Stack, amax: np.ndarray) -> "_StepSlopes":
+        p_lo, p_hi, c_lo, c_hi = (np.swapaxes(v, 0, 1) for v in (st.p_lo, st.p_hi, st.c_lo, st.c_hi))
+        pos, neg = p_lo > 0, p_hi < 0
+        c = np.where(pos, c_lo, -c_hi)
+        p_small = np.where(pos, p_lo, np.where(neg, -p_hi, 1.0))
+        p_large = np.where(pos, p_hi, np.where(neg, -p_lo, 1.0))
+        run = 2 * np.swapaxes(st.length, 0, 1)[:, :, None]
+        both_small = p_small + run * c
+        return cls(c, p_small, amax[:2] / p_small, run, both_small, p_large + run * c, both_small > 0, c >= 0,
+                   pos | neg)
+
+    def largest_acceleration(self, j: int, pieces: int, x: np.ndarray, amax: np.ndarray) -> np.ndarray:
+        """Û: the slope of a line V = x + 2·Û·σ over step j of the first ``pieces`` pieces, one
+        per ṡ² at the step's start (``x``: (pieces, K)), that no real profile starting under ``x``
+        can cross — V' ≥ 2·U(s, V) all along it, so the comparison principle keeps X ≤ V (+inf
+        where no axis gives such a line); (pieces, K).
+
+        Per axis, u ≤ (a − c·y) / p with c the least q''_k and p = |q'_k| (c = −(largest q''_k)
+        where q'_k < 0), maximised over the step's ranges: the numerator over c, the divisor over p
+        (its least value for a positive numerator, its largest for a negative one). Along V, y runs
+        from x to x + 2·ℓ·Û, so Û solves one linear equation: where c ≥ 0 the numerator peaks at
+        V's lower end."""
+        at = (j, slice(0, pieces), None)
+        y = x[:, :, None]
+        num = amax[:2] - self.c[at] * y
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slowing = num / self.both_large[at]                       # c ≥ 0 and a negative numerator
+            falls_to_rest = y + self.run[at] * slowing < 0            # V would reach ṡ² = 0: rise instead
+            bent = np.where(num >= 0, num / self.p_small[at], np.where(falls_to_rest, self.a_small[at], slowing))
+            growing = np.where(self.grows[at], num / self.both_small[at], np.inf)
+        bound = np.where(self.bending[at], bent, growing)
+        return np.min(np.where(self.moves[at], bound, np.inf), axis=2)
 
 
-def sweep(st: Stack, rows: np.ndarray, start: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Forward sweeps of pieces ``rows`` (longest first) from ṡ² ≤ ``start``: the bound at each
-    sample point (R, N) and the slope Û of each step's line (R, N − 1); padding keeps the last value."""
+def sweep(st: Stack, start: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward sweeps of every piece (longest first) from each ṡ² ≤ ``start`` ((P, K): K starts a
+    piece): the bound at each sample point (P·K, N) and the slope Û of each step's line
+    (P·K, N − 1), piece-major; padding keeps the last value."""
+    p_count, k_count = start.shape
     n = st.limit.shape[1]
-    x = np.empty((len(rows), n))
-    slope = np.zeros((len(rows), n - 1))
-    x[:, 0] = np.minimum(start, st.limit[rows, 0])
-    points = st.points[rows]
+    slopes = _StepSlopes.of(st, amax)
+    limit = np.swapaxes(st.limit, 0, 1)
+    going = np.searchsorted(-st.points, -np.arange(1, n), side="left")   # per step j, the pieces with one
+    x = np.empty((n, p_count, k_count))
+    slope = np.zeros((n - 1, p_count, k_count))
+    x[0] = np.minimum(start, limit[0][:, None])
     for j in range(n - 1):
-        k = int(np.count_nonzero(points > j + 1))              # rows with a step j: a leading block
-        x[k:, j + 1] = x[k:, j]
-        u = largest_acceleration(st, rows[:k], j, x[:k, j], amax)
-        slope[:k, j] = u
+        k = int(going[j])                                   # a leading block: pieces come longest first
+        x[j + 1, k:] = x[j, k:]
+        u = slopes.largest_acceleration(j, k, x[j, :k], amax)
+        slope[j, :k] = u
         with np.errstate(invalid="ignore"):
-            grown = np.where(np.isfinite(u), np.maximum(x[:k, j] + 2 * st.length[rows[:k], j] * u, 0.0), np.inf)
-        x[:k, j + 1] = np.minimum(st.limit[rows[:k], j + 1], grown)
-    return x, slope
+            grown = np.where(np.isfinite(u), np.maximum(x[j, :k] + slopes.run[j, :k] * u, 0.0), np.inf)
+        x[j + 1, :k] = np.minimum(limit[j + 1, :k, None], grown)
+    return (np.moveaxis(x, 0, 2).reshape(p_count * k_count, n),
+            np.moveaxis(slope, 0, 2).reshape(p_count * k_count, n - 1))
 
 
 def chord_time(length, g0, g1) -> np.ndarray:
@@ -254,8 +283,8 @@ def pieces_time_bounds(pieces: list[PieceSteps], amax, start_speed, end_speed) -
     ahead, behind = stack(steps), stack([p.reversed() for p in steps])
     norms = np.array([p.end_norms for p in steps])
     ks, ke = start.shape[1], end.shape[1]
-    fx, fu = sweep(ahead, np.repeat(np.arange(len(pieces)), ks), ((start[order] / norms[:, :1]) ** 2).ravel(), amax)
-    bx, bu = sweep(behind, np.repeat(np.arange(len(pieces)), ke), ((end[order] / norms[:, 1:]) ** 2).ravel(), amax)
+    fx, fu = sweep(ahead, (start[order] / norms[:, :1]) ** 2, amax)
+    bx, bu = sweep(behind, (end[order] / norms[:, 1:]) ** 2, amax)
     # The backward sweeps in forward order: point j is their point n − 1 − j, step j their step n − 2 − j.
     n = np.repeat(ahead.points, ke)[:, None]
     j = np.arange(ahead.limit.shape[1])[None, :]

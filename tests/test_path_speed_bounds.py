@@ -114,10 +114,9 @@ def test_each_step_integrated_once_per_distinct_line_gives_every_pairs_sum():
     st_, amax = psb.stack(steps), np.array(CFG.max_acceleration)
     behind = psb.stack([p.reversed() for p in steps])
     speeds = np.array([0.0, 0.05, 0.1, np.inf])
-    rows = np.repeat(np.arange(len(steps)), len(speeds))
     norms = np.array([p.end_norms for p in steps])
-    fx, fu = psb.sweep(st_, rows, ((speeds[None] / norms[:, :1]) ** 2).ravel(), amax)
-    bx, bu = psb.sweep(behind, rows, ((speeds[None] / norms[:, 1:]) ** 2).ravel(), amax)
+    fx, fu = psb.sweep(st_, (speeds[None] / norms[:, :1]) ** 2, amax)
+    bx, bu = psb.sweep(behind, (speeds[None] / norms[:, 1:]) ** 2, amax)
     n = np.repeat(st_.points, len(speeds))[:, None]
     j = np.arange(st_.limit.shape[1])[None, :]
     bx = np.take_along_axis(bx, np.clip(n - 1 - j, 0, None), axis=1).reshape(len(steps), len(speeds), -1)

@@ -10,7 +10,6 @@ import os
 import sys
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 from skimage.color import deltaE_ciede2000, rgb2lab
 
@@ -47,12 +46,20 @@ def _objective(cost_w: np.ndarray, chosen: np.ndarray) -> float:
     return float(cost_w[:, chosen].min(axis=1).sum())
 
 
+def _cvxpy():
+    """cvxpy, imported when a selection or a design is solved: its half a second of importing would
+    otherwise fall on every command, most of which never solve one."""
+    import cvxpy
+    return cvxpy
+
+
 def _installed(names) -> list[str]:
-    have = set(cp.installed_solvers())
+    have = set(_cvxpy().installed_solvers())
     return [n for n in names if n in have]
 
 
 def _model(cost_w: np.ndarray, k: int, integer: bool):
+    cp = _cvxpy()
     n, m = cost_w.shape
     y = cp.Variable(m, boolean=integer)
     x = cp.Variable((n, m), nonneg=True)
@@ -205,6 +212,7 @@ def _lab_jacobian(rgb: np.ndarray, h: float = 1e-4) -> np.ndarray:
 def qp_centres(rgb0: np.ndarray, target_lab: np.ndarray, weights: np.ndarray, assignment: np.ndarray) -> np.ndarray:
     """One Gauss–Newton step of the centre update, as a QP with gamut box constraints: each centre c
     minimises Σ w_i ‖Lab(c₀) + J(c₀)(c − c₀) − Lab_i‖² over its strokes, 0 ≤ c ≤ 1 (OSQP)."""
+    cp = _cvxpy()
     k = len(rgb0)
     jac = _lab_jacobian(rgb0)
     lab0 = lab(rgb0)

@@ -161,3 +161,14 @@ def test_deterministic_kernels_switch_on_without_importing_torchs_compiler():
              "print(during, inductor.deterministic)\n")            # ... its flag follows too
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["True", "False", "False", "True", "False"]
+
+
+def test_loading_every_pass_leaves_cvxpy_unimported_until_a_palette_is_solved():
+    probe = ("import sys\n"
+             "from saypaint import passes\n"
+             "passes.registry()\n"
+             "print('cvxpy' in sys.modules)\n"
+             "from saypaint.compiler import palette_math\n"
+             "print(bool(palette_math._installed(('OSQP', 'HIGHS'))), 'cvxpy' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True", "True"]

@@ -154,6 +154,7 @@ class _StepSlopes:
     step of every piece before a sweep walks them (the sweep's loop then does only what depends on
     the speed), step-major — (N − 1, P, ...) — so a step's pieces still going are a leading view."""
 
+    a: np.ndarray            # the x and y acceleration bounds
     c: np.ndarray            # per axis, the numerator's slope: the least q''_k (−the largest where q'_k < 0)
     p_small: np.ndarray      # the least |q'_k| over the step
     a_small: np.ndarray      # a_k / p_small
@@ -173,10 +174,11 @@ class _StepSlopes:
         p_large = np.where(pos, p_hi, np.where(neg, -p_lo, 1.0))
         run = 2 * np.swapaxes(st.length, 0, 1)[:, :, None]
         both_small = p_small + run * c
-        return cls(c, p_small, amax[:2] / p_small, run, both_small, p_large + run * c, both_small > 0, c >= 0,
+        a = np.asarray(amax[:2], dtype=float)
+        return cls(a, c, p_small, a / p_small, run, both_small, p_large + run * c, both_small > 0, c >= 0,
                    pos | neg)
 
-    def largest_acceleration(self, j: int, pieces: int, x: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    def largest_acceleration(self, j: int, pieces: int, x: np.ndarray) -> np.ndarray:
         """Û: the slope of a line V = x + 2·Û·σ over step j of the first ``pieces`` pieces, one
         per ṡ² at the step's start (``x``: (pieces, K)), that no real profile starting under ``x``
         can cross — V' ≥ 2·U(s, V) all along it, so the comparison principle keeps X ≤ V (+inf
@@ -189,7 +191,7 @@ class _StepSlopes:
         V's lower end."""
         at = (j, slice(0, pieces), None)
         y = x[:, :, None]
-        num = amax[:2] - self.c[at] * y
+        num = self.a - self.c[at] * y
         with np.errstate(divide="ignore", invalid="ignore"):
             slowing = num / self.both_large[at]                       # c ≥ 0 and a negative numerator
             falls_to_rest = y + self.run[at] * slowing < 0            # V would reach ṡ² = 0: rise instead
@@ -214,7 +216,7 @@ def sweep(st: Stack, start: np.ndarray, amax: np.ndarray) -> tuple[np.ndarray, n
     for j in range(n - 1):
         k = int(going[j])                                   # a leading block: pieces come longest first
         x[j + 1, k:] = x[j, k:]
-        u = slopes.largest_acceleration(j, k, x[j, :k], amax)
+        u = slopes.largest_acceleration(j, k, x[j, :k])
         slope[j, :k] = u
         with np.errstate(invalid="ignore"):
             grown = np.where(np.isfinite(u), np.maximum(x[j, :k] + slopes.run[j, :k] * u, 0.0), np.inf)

@@ -7,7 +7,9 @@ the same greedy choosing by saypaint's objective (travel time + can-change time,
 precedence), (c) saypaint's order pass, the same with ``travel_model=distance`` (no travel-time stage), and saypaint
 with can changes free (``can_change_s=0``: travel alone); and the fewest metres any order the
 precedences allow can travel (``route_bounds``: a lower bound, so a precedence-keeping order
-shorter than greedy's exists only if it lies under greedy's travel).
+shorter than greedy's exists only if it lies under greedy's travel), and the same bound under the
+issue's rule as written alone — strokes of different paint whose footprints share a pixel stay
+ordered (``occlusion.overlap_edges``), without the per-pixel budget.
 Also times both passes and ``saypaint inspect``'s figures (the lower bound's search included), median of
 ``--repeats`` runs, and reports the duration's ratio to its lower bound.
 
@@ -26,10 +28,12 @@ from skimage import data
 
 import saypaint
 from saypaint.compiler import stroke_routes
+from saypaint.compiler.occlusion import overlap_edges
 from saypaint.compiler.order_pass import start_point
 from saypaint.compiler.plan_metrics import endpoints, paint_changes, travel_lengths
+from saypaint.compiler.precedence_dag import neighbour_lists
 from saypaint.compiler.renderer import render_strokes
-from saypaint.compiler.route_bounds import route_figures
+from saypaint.compiler.route_bounds import BOUND_MAX_STROKES, least_travel_m, route_figures
 from saypaint.ir import Canvas, Job, Plan
 
 
@@ -71,6 +75,16 @@ def nearest_by_objective(job: Job) -> Plan:
         left[i], paint = False, paints[i]
         pos = first[i] if rev else last[i]
     return Plan(order=np.array(order), reverse=np.array(reverse))
+
+
+def overlap_rule_travel_bound(job: Job) -> float | None:
+    """The fewest metres any order keeping the issue's rule alone can travel: strokes of different
+    paint whose footprints share a pixel (α_i·α_j > 0) keep the fit's order (None above
+    ``BOUND_MAX_STROKES``, as ``inspect``'s bound)."""
+    if len(job.strokes) > BOUND_MAX_STROKES:
+        return None
+    edges = overlap_edges(job.strokes, job.canvas)
+    return least_travel_m(*endpoints(job.strokes), neighbour_lists(edges, len(job.strokes), 0))
 
 
 def pixels_changed(job: Job, plan: Plan) -> int:
@@ -126,6 +140,7 @@ def main() -> None:
         "travel_m": {k: float(travel_lengths(job.strokes, p).sum()) for k, p in plans.items()},
         "paint_changes": {k: paint_changes(job.strokes, p.order) for k, p in plans.items()},
         "travel_lower_bound_m": travel_bound,
+        "travel_lower_bound_overlap_rule_m": overlap_rule_travel_bound(job),
         "greedy_pixels_changed": pixels_changed(job, greedy),
         "greedy_objective_pixels_changed": pixels_changed(job, greedy_objective),
         "saypaint_pixels_changed": pixels_changed(job, ordered.plan),
@@ -164,6 +179,9 @@ def main() -> None:
     if travel_bound is not None:
         print(f"{'any keeping the picture':<22} {'≥ ' + format(travel_bound, '.2f'):>9} (lower bound on travel, "
               f"{out['travel_bound_s']:.2f} s)")
+    if out["travel_lower_bound_overlap_rule_m"] is not None:
+        print(f"{'any keeping the rule':<22} {'≥ ' + format(out['travel_lower_bound_overlap_rule_m'], '.2f'):>9} "
+              f"(the issue's rule alone: different cans whose footprints share a pixel stay ordered)")
     print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s, inspect {out['inspect_s']:.2f} s "
           f"(medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f} "

@@ -41,6 +41,34 @@ def _unique_edges(i: np.ndarray, j: np.ndarray, n: int) -> np.ndarray:
     return np.stack([keys // n, keys % n], 1)
 
 
+def _paint_pairs(strokes, canvas, profile: str, device: str):
+    """Footprint rows and every pair (a, b) of rows of different paint sharing a tile."""
+    tiles, row_stroke, alpha = footprints(strokes, canvas, profile=profile, device=device)
+    a, b = _tile_pairs(tiles)
+    paints = stroke_paints(strokes)
+    differ = paints[row_stroke[a]] != paints[row_stroke[b]]
+    return tiles, row_stroke, alpha, a[differ], b[differ]
+
+
+def _overlapping(alpha: np.ndarray, a: np.ndarray, b: np.ndarray, threshold: float) -> np.ndarray:
+    """Which row pairs overlap by more than ``threshold`` (α_a·α_b) at some pixel of their tile."""
+    ordered = np.zeros(len(a), dtype=bool)
+    for lo in range(0, len(a), CHUNK_PAIRS):                 # bounded memory
+        sl = slice(lo, lo + CHUNK_PAIRS)
+        ordered[sl] = (alpha[a[sl]] * alpha[b[sl]]).max(axis=1) > threshold
+    return ordered
+
+
+def overlap_edges(strokes, canvas, profile: str = "spray", device: str = "cpu", threshold: float = 0.0) -> np.ndarray:
+    """The issue's precedence rule alone, edges i → j (i < j, (E, 2), sorted): strokes of different
+    paint whose footprints overlap, α_i·α_j > ``threshold`` at some pixel (0: they share a pixel at
+    all). Without the per-pixel budget no bound on what an order changes follows; benchmarks use it
+    to show what the rule as written allows."""
+    _, row_stroke, alpha, a, b = _paint_pairs(strokes, canvas, profile, device)
+    ordered = _overlapping(alpha, a, b, threshold)
+    return _unique_edges(row_stroke[a][ordered], row_stroke[b][ordered], len(strokes)).astype(np.int64)
+
+
 def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu",
                     budget: float = 0.5 / 255) -> np.ndarray:
     """Edges i → j (i < j, (E, 2), sorted): strokes of different paint whose footprints overlap
@@ -48,17 +76,10 @@ def occlusion_edges(strokes, canvas, profile: str = "spray", device: str = "cpu"
     edges changes any pixel channel of the fit's picture by more than ``budget`` (0: strokes of
     different paint that share a pixel stay ordered)."""
     n = len(strokes)
-    tiles, row_stroke, alpha = footprints(strokes, canvas, profile=profile, device=device)
-    a, b = _tile_pairs(tiles)
-    paints = stroke_paints(strokes)
-    differ = paints[row_stroke[a]] != paints[row_stroke[b]]
-    a, b = a[differ], b[differ]
+    tiles, row_stroke, alpha, a, b = _paint_pairs(strokes, canvas, profile, device)
     colours = np.array([s.color for s in strokes], dtype=np.float32).reshape(-1, 3)
     gap = np.abs(colours[row_stroke[a]] - colours[row_stroke[b]]).max(axis=1)
-    ordered = np.zeros(len(a), dtype=bool)
-    for lo in range(0, len(a), CHUNK_PAIRS):                 # bounded memory
-        sl = slice(lo, lo + CHUNK_PAIRS)
-        ordered[sl] = (alpha[a[sl]] * alpha[b[sl]]).max(axis=1) > budget
+    ordered = _overlapping(alpha, a, b, budget)
     i, j = row_stroke[a], row_stroke[b]                       # i < j: rows are sorted by stroke index
     edges = _unique_edges(i[ordered], j[ordered], n)
 

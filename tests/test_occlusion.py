@@ -4,7 +4,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import saypaint
-from saypaint.compiler.occlusion import occlusion_edges
+from saypaint.compiler.occlusion import occlusion_edges, overlap_edges
 from saypaint.compiler.order_pass import precedence, respects
 from saypaint.compiler.precedence_dag import neighbour_lists
 from saypaint.compiler.renderer import render_strokes
@@ -72,6 +72,24 @@ def test_faint_overlaps_are_weighed_by_how_far_apart_their_cans_are():
     opaque = [Stroke(points=LINE + [0, 0.01 * k], widths=np.full(4, 0.06), color=greys[k % 2], paint=k % 2)
               for k in range(3)]
     assert occlusion_edges(opaque, CANVAS, budget=TOLERANCE).tolist() == [[0, 1], [1, 2]]   # 0 and 2 share a can
+
+
+def test_the_issues_rule_alone_orders_every_overlap_and_nothing_that_adds_up():
+    # overlap_edges is the pair test without the per-pixel budget: on the black-and-white stack
+    # every pair of different cans overlaps (the spray profile's peak α is 0.038, α² = 0.00145),
+    # none by more than the budget, so the rule at the budget orders nothing (occlusion_edges:
+    # over 100 pairs, above).
+    stack = _faint_stack([(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)])
+    assert len(overlap_edges(stack, CANVAS)) == 12 * 12
+    assert len(overlap_edges(stack, CANVAS, threshold=TOLERANCE)) == 0
+    assert len(overlap_edges(stack, CANVAS, threshold=0.0014)) == 12 * 12
+    assert len(overlap_edges(stack, CANVAS, threshold=0.0015)) == 0
+    for seed in (1, 2):                           # in general: a subset of the budget's edges at the same test
+        job = _faint_job(seed, 30)
+        pairs = {tuple(e) for e in overlap_edges(job.strokes, CANVAS, threshold=TOLERANCE).tolist()}
+        budget = {tuple(e) for e in occlusion_edges(job.strokes, CANVAS, budget=TOLERANCE).tolist()}
+        touching = {tuple(e) for e in overlap_edges(job.strokes, CANVAS).tolist()}
+        assert pairs <= budget and pairs <= touching and len(pairs) > 0
 
 
 def _faint_job(seed: int, n: int) -> Job:

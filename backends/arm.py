@@ -21,7 +21,7 @@ import numpy as np
 from saypaint.errors import SaypaintError
 from saypaint.ir import Canvas, Job, JointTrajectory, Trajectory
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, register_backend
+from saypaint.passes import PassContext
 
 from .ik import IKSettings, NozzleIK
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
@@ -177,7 +177,6 @@ def solved_already(job: Job, cfg: ArmConfig) -> bool:
     return jt.robot == name and np.array_equal(jt.t, job.trajectory.t)
 
 
-@register_backend("arm", ArmConfig, requires=("trajectory",), provides=("joint_trajectory",))
 def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     """Solve the trajectory onto a URDF arm (Pinocchio IK), check joint limits, write JSON/CSV/URScript."""
     if solved_already(job, cfg):

@@ -16,7 +16,7 @@ import numpy as np
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, register_backend
+from saypaint.passes import PassContext
 
 from .programs import moving_samples
 
@@ -45,7 +45,6 @@ def cable_lengths(job: Job, anchors: np.ndarray) -> np.ndarray:
     return np.linalg.norm(xy[:, None, :] - anchors[None, :, :], axis=-1)
 
 
-@register_backend("cable", CableConfig, requires=("trajectory",))
 def cable_backend(job: Job, cfg: CableConfig, ctx: PassContext):
     """Four-cable planar robot: cable lengths over time, and x, y, spray, colour arrays."""
     anchors = anchor_points(job, cfg)

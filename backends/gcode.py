@@ -14,7 +14,7 @@ import numpy as np
 
 from saypaint.ir import Job
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, register_backend
+from saypaint.passes import PassContext
 
 from .programs import fmt, moving_samples, paint_loads, valve_commands
 
@@ -70,7 +70,6 @@ def gcode_program(job: Job, cfg: GcodeConfig) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
-@register_backend("gcode", GcodeConfig, requires=("trajectory",))
 def gcode_backend(job: Job, cfg: GcodeConfig, ctx: PassContext):
     """XYZ gantry / plotter G-code: G1 moves with feed rates from the timing, spray as M-codes."""
     data = gcode_program(job, cfg)

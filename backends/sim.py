@@ -1,28 +1,31 @@
 """``sim`` back end: replay the timed trajectory on a simulated canvas with a spray deposition model.
 
 Deposition. Every control sample while paint flows, the cap lays Q·dt of paint over its spot: the
-spot's diameter at standoff d is w = 2·d·tan(θ/2) (the cap of the ``time`` pass), its profile the
+spot's diameter at standoff d is w = 2·d·tan(θ/2) (the cap of the job's motion model), its profile the
 renderer's ``spray`` cross-section (σ = w/4, cut off at 0.75·w), normalised so the volume is
 conserved. So where the nozzle slows — corners, dots, starts and stops — more paint lands.
 Opacity accumulates physically: a film of thickness h hides the layer below by 1 − exp(−k·h),
 with k set so the target film hides ``hiding`` of it (stroke opacity scales that). Each stroke's
 paint is laid "over" what is there, in painting order.
 Outputs: the painting (PNG), the film thickness map (PNG, white = none, black ≥ 4× the target),
-a time-lapse (GIF), the painting's MSE against the target, and preview frames in the job file.
+a time-lapse (GIF), the painting's MSE against the target, and the painting and time-lapse frames
+as job-file channels (``/sim/painting``, ``/sim/timelapse``, on the robot's clock).
 """
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from PIL import Image
 
+from saypaint import foxglove
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
+from saypaint.mcapio import CANVAS_FRAME, Topic
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, config_from_provenance, register_backend
+from saypaint.passes import PassContext
+from saypaint.pictures import gif_bytes, png_bytes
 
 SPRAY_CUT = math.exp(-4.5)
 
@@ -39,20 +42,6 @@ class SimConfig:
         check_range("hiding", self.hiding, 0.01, 0.9999)
         check_range("frames", self.frames, 1, 1000)
         check_range("frame_ms", self.frame_ms, 10, 10000)
-
-
-@dataclass
-class Cap:
-    tan_half: float
-    flow_m3_s: float
-    film_m: float
-
-
-def cap_of(job: Job) -> Cap:
-    """The spray cap the ``time`` pass used (its configuration is in the job's provenance)."""
-    from saypaint.compiler.time_pass import TimeConfig
-    cfg = config_from_provenance(job, "time", TimeConfig)
-    return Cap(cfg.tan_half, cfg.flow_ml_s * 1e-6, cfg.film_um * 1e-6)
 
 
 def _spot(dx: np.ndarray, dy: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -72,7 +61,7 @@ class SimResult:
 
 def simulate(job: Job, cfg: SimConfig) -> SimResult:
     traj, canvas = job.trajectory, job.canvas
-    cap = cap_of(job)
+    cap = job.motion
     h = max(1, round(canvas.raster_height * cfg.scale))
     w = max(1, round(canvas.raster_width * cfg.scale))
     ppm = w / canvas.width_m
@@ -134,22 +123,23 @@ def film_image(film: np.ndarray, target_m: float) -> np.ndarray:
     return np.repeat((1 - v)[..., None], 3, axis=2)
 
 
-def gif_bytes(frames: list[np.ndarray], frame_ms: int) -> bytes:
-    from saypaint.compiler.renderer import to_uint8
-    images = [Image.fromarray(to_uint8(fr)) for fr in frames]
-    buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=frame_ms, loop=0)
-    return buf.getvalue()
+def sim_topics(job: Job, res: SimResult) -> list[Topic]:
+    """The simulated painting at the end of the job and the time-lapse frames at their robot times."""
+    end = foxglove.nanoseconds(job.trajectory.t[-1])
+    painting = Topic("/sim/painting", "foxglove.CompressedImage",
+                     [(end, foxglove.compressed_image(png_bytes(res.painting), CANVAS_FRAME, end))])
+    lapse = Topic("/sim/timelapse", "foxglove.CompressedImage",
+                  [(ns, foxglove.compressed_image(png_bytes(f), CANVAS_FRAME, ns))
+                   for ns, f in ((foxglove.nanoseconds(t), f) for t, f in zip(res.frame_times, res.frames))])
+    return [painting, lapse]
 
 
-@register_backend("sim", SimConfig, requires=("trajectory",))
 def sim_backend(job: Job, cfg: SimConfig, ctx: PassContext):
     """Replay the trajectory with a spray deposition model: painting, film map, time-lapse, MSE."""
-    from saypaint.compiler.log_topics import png_bytes
     if len(job.trajectory.t) == 0:
         raise SaypaintError("the job's trajectory is empty", "re-run the time pass")
     res = simulate(job, cfg)
-    cap = cap_of(job)
+    cap = job.motion
     painted = res.film > 0
     mean_film = float(res.film[painted].mean()) if painted.any() else 0.0
     msg = (f"simulated {job.trajectory.duration_s:.1f} s of painting; mean film where painted "
@@ -159,4 +149,4 @@ def sim_backend(job: Job, cfg: SimConfig, ctx: PassContext):
     ctx.log(msg)
     files = {"painting.png": png_bytes(res.painting), "film.png": png_bytes(film_image(res.film, cap.film_m)),
              "timelapse.gif": gif_bytes(res.frames, cfg.frame_ms)}
-    return job, files
+    return job, files, sim_topics(job, res)

@@ -31,18 +31,20 @@ def _first(mask: np.ndarray, t: np.ndarray) -> str:
 
 
 def check_trajectory(job: Job) -> list[str]:
-    from saypaint.compiler.time_pass import TimeConfig
     tr = job.trajectory
     if tr is None:
         return []
-    cfg = config_from_provenance(job, "time", TimeConfig)
+    motion = job.motion
+    if motion is None:
+        return ["the job has a trajectory but no motion model to check it against: compile it again"]
     out = []
     if np.any(np.diff(tr.t) <= 0):
         out.append("trajectory time is not strictly increasing")
     z = tr.position[:, 2]
-    bad = tr.spray & ((z < cfg.min_standoff_m - 1e-9) | (z > cfg.max_standoff_m + 1e-9))
+    lo, hi = motion.min_standoff_m, motion.max_standoff_m
+    bad = tr.spray & ((z < lo - 1e-9) | (z > hi + 1e-9))
     if bad.any():
-        out.append(f"standoff outside {cfg.min_standoff_m}–{cfg.max_standoff_m} m while spraying: {_first(bad, tr.t)}")
+        out.append(f"standoff outside {lo}–{hi} m while spraying: {_first(bad, tr.t)}")
     x, y = tr.position[:, 0], tr.position[:, 1]
     off = tr.spray & ((x < -CANVAS_MARGIN_M) | (y < -CANVAS_MARGIN_M) | (x > job.canvas.width_m + CANVAS_MARGIN_M)
                       | (y > job.canvas.height_m + CANVAS_MARGIN_M))

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import torch
+from order_time import fitted_job
 
 import saypaint
 from saypaint.backends.arm import ArmConfig, first_configuration, nozzle_targets, solve_all, wall_pose
@@ -30,8 +31,6 @@ from saypaint.backends.robots import load_robot
 from saypaint.backends.sim import SimConfig, simulate
 from saypaint.mcapio import Attachment, read_job, read_job_file, write_job
 from saypaint.passes import get_step, run_step
-
-from order_time import fitted_job
 
 
 def main() -> None:
@@ -52,11 +51,11 @@ def main() -> None:
     t0 = time.perf_counter()
     solve_all(ik, targets, axis, q0)
     ik_s = time.perf_counter() - t0
-    solved, _ = run_step(get_step("arm"), job)
+    solved = run_step(get_step("arm"), job).job
     t1 = time.perf_counter()
     programs = {}
     for name in ("arm", "gcode", "cable"):
-        _, files = run_step(get_step(name), solved)
+        files = run_step(get_step(name), solved).files
         programs.update(files)
     sizes = {k: len(v) for k, v in programs.items()}
     export_s = time.perf_counter() - t1
@@ -80,13 +79,13 @@ def main() -> None:
 
 def job_file_times(solved, programs: dict[str, bytes], repeats: int) -> dict:
     """Seconds to write the job file ``compile`` would write for ``solved`` and to read it back."""
-    simulated, _ = run_step(get_step("sim"), solved)
+    simulated = run_step(get_step("sim"), solved)
     files = [Attachment(name, "application/octet-stream", data) for name, data in programs.items()]
     times = {"job_file_write_s": [], "job_file_read_s": [], "job_file_read_all_s": []}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "job.mcap"
         for _ in range(repeats):
-            for key, step in (("job_file_write_s", lambda: write_job(simulated, path, files)),
+            for key, step in (("job_file_write_s", lambda: write_job(simulated.job, path, files, simulated.topics)),
                               ("job_file_read_s", lambda: read_job(path)),
                               ("job_file_read_all_s", lambda: read_job_file(path))):
                 t0 = time.perf_counter()

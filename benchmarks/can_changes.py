@@ -4,8 +4,8 @@ On the first m strokes of the order/time benchmark's job (``order_time.fitted_jo
 1 m canvas, 1024 strokes fitted from a random start, or ``--init image``), with the order pass's
 own precedences: the changes of the pass's beam search and local search, forwards and backwards (its defaults; without
 the pass's last, exhaustive step, whose cap the larger of these jobs exceed), the
-provable lower bound ``inspect`` divides by (``change_bound.fewest_changes``), and the true
-minimum, proven by exhaustive search (``can_batches.fewest_batches_exact``) when its levels stay
+provable lower bound ``inspect`` divides by (``analysis.changes.fewest_changes``), and the true
+minimum, proven by exhaustive search (``order.batches.fewest_batches_exact``) when its levels stay
 under ``--max-states`` (it grows exponentially with m: past that it reports none).
 
     python benchmarks/can_changes.py [--strokes 128 256] [--init random|image] [--max-states 50000] [--json]
@@ -17,18 +17,18 @@ import json
 import time
 
 import torch
-
 from order_time import fitted_job
-from saypaint.compiler.can_batches import fewest_batches_exact, paint_sequence
-from saypaint.compiler.change_bound import fewest_changes
-from saypaint.compiler.order_pass import OrderConfig, precedence
-from saypaint.compiler.plan_metrics import stroke_paints
+
+from saypaint.compiler.analysis.changes import fewest_changes
+from saypaint.compiler.order.batches import fewest_batches_exact, paint_sequence
+from saypaint.compiler.order.metrics import stroke_paints
+from saypaint.compiler.order.plan import OrderConfig, precedence
 
 
 def measure(job, m: int, max_states: int) -> dict:
     part = job.replace(strokes=job.strokes[:m])
     cfg = OrderConfig()
-    prec = precedence(part, cfg.profile, tolerance=cfg.overlap_tolerance).reduced()
+    prec = precedence(part, cfg.profile, overlap_tolerance=cfg.overlap_tolerance).reduced()
     succ, paints = prec.lists(0), stroke_paints(part.strokes)
     found = len(paint_sequence(succ, prec.edges, paints, cfg.beam_width, cfg.sequence_rounds))
     start = time.perf_counter()

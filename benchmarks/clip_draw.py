@@ -11,9 +11,10 @@ import time
 
 import torch
 
-from saypaint.compiler.clip_model import OPENAI_MEAN, OPENAI_STD, Clip
-from saypaint.compiler.draw import Augment, DrawConfig, _start, _step
-from saypaint.compiler.raster_fit import FitSettings
+from saypaint.compiler.clip.config import DrawConfig
+from saypaint.compiler.clip.draw import Augment, draw_step, start_run
+from saypaint.compiler.clip.model import OPENAI_MEAN, OPENAI_STD, Clip
+from saypaint.compiler.fit.raster import FitSettings
 from saypaint.ir import Canvas, Job
 from saypaint.palettes import load_palette
 
@@ -49,14 +50,14 @@ def main() -> None:
                            palette=tuple(map(tuple, cans.cpu().tolist())), tau_end=0.02)
     bg = torch.ones(3, device=device)
     text = clip.encode_texts([job.prompt])[0]
-    run = _start(cfg, job, settings, cans, bg, torch.Generator().manual_seed(0), device)
+    run = start_run(cfg, job, settings, cans, bg, torch.Generator().manual_seed(0), device)
     augment = Augment(224, 4)
-    _step(run, 0, cfg.iterations, cfg, settings, clip, text, None, cans, bg, augment, 224, 224)  # warm-up
+    draw_step(run, 0, cfg.iterations, cfg, settings, clip, text, None, cans, bg, augment, 224, 224)  # warm-up
     if device == "cuda":
         torch.cuda.synchronize()
     t0 = time.perf_counter()
     for it in range(1, args.iters + 1):
-        _step(run, it, cfg.iterations, cfg, settings, clip, text, None, cans, bg, augment, 224, 224)
+        draw_step(run, it, cfg.iterations, cfg, settings, clip, text, None, cans, bg, augment, 224, 224)
     if device == "cuda":
         torch.cuda.synchronize()
     rate = args.iters / (time.perf_counter() - t0)

@@ -14,8 +14,8 @@ import time
 import torch
 from skimage import data, transform
 
-from saypaint.compiler.gaussian_fit import GaussianSettings
-from saypaint.compiler.gaussian_regions import fit_gaussian_regions
+from saypaint.compiler.fit.gaussian import GaussianSettings
+from saypaint.compiler.fit.regions import fit_gaussian_regions
 from saypaint.reproducible import deterministic
 
 

@@ -17,8 +17,8 @@ import time
 import torch
 from skimage import data, transform
 
-from saypaint.compiler.raster_fit import FitSettings, final_mse, fit_strokes
-from saypaint.compiler.stroke_init import random_strokes
+from saypaint.compiler.fit.initial import random_strokes
+from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
 from saypaint.reproducible import deterministic
 
 DIFFVG_CPU = {64: (1.12, 0.108), 256: (1.71, 0.0152), 1024: (2.71, 0.0037)}  # s/iter, final MSE

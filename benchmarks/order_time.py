@@ -6,10 +6,10 @@ palette-constrained iterations with default-24, widths 8–40 mm). Compared: (a)
 the same greedy choosing by saypaint's objective (travel time + can-change time, still blind to
 precedence), (c) saypaint's order pass, the same with ``travel_model=distance`` (no travel-time stage), and saypaint
 with can changes free (``can_change_s=0``: travel alone); and the fewest metres any order the
-precedences allow can travel (``route_bounds``: a lower bound, so a precedence-keeping order
+precedences allow can travel (``analysis.routes``: a lower bound, so a precedence-keeping order
 shorter than greedy's exists only if it lies under greedy's travel), and the same bound under the
 issue's rule as written alone — strokes of different paint whose footprints share a pixel stay
-ordered (``occlusion.overlap_edges``), without the per-pixel budget.
+ordered (``order.occlusion.overlap_edges``), without the per-pixel budget.
 Also times both passes and ``saypaint inspect``'s figures (the lower bound's search included), median of
 ``--repeats`` runs, and reports the duration's ratio to its lower bound.
 
@@ -27,13 +27,13 @@ from PIL import Image
 from skimage import data
 
 import saypaint
-from saypaint.compiler import stroke_routes
-from saypaint.compiler.occlusion import overlap_edges
-from saypaint.compiler.order_pass import start_point
-from saypaint.compiler.plan_metrics import endpoints, paint_changes, travel_lengths
-from saypaint.compiler.precedence_dag import neighbour_lists
-from saypaint.compiler.renderer import render_strokes
-from saypaint.compiler.route_bounds import BOUND_MAX_STROKES, least_travel_m, route_figures
+from saypaint.compiler.analysis.overlap import overlap_edges
+from saypaint.compiler.analysis.routes import BOUND_MAX_STROKES, least_travel_m, route_figures
+from saypaint.compiler.order import routes as stroke_routes
+from saypaint.compiler.order.metrics import endpoints, paint_changes, travel_lengths
+from saypaint.compiler.order.plan import start_point
+from saypaint.compiler.order.precedence import neighbour_lists
+from saypaint.compiler.render.strokes import render_strokes
 from saypaint.ir import Canvas, Job, Plan
 
 
@@ -41,7 +41,7 @@ def fitted_job(n: int, width_m: float = 1.0, init: str = "random") -> Job:
     """The benchmark's job: ``init="random"`` is the quick default (40 iterations from a random
     start, curly strokes); ``"image"`` is what `compile` makes (the vectorize pass's defaults)."""
     img = np.asarray(Image.fromarray(data.astronaut()).resize((256, 256), Image.Resampling.LANCZOS))
-    job = Job(canvas=Canvas(width_m=width_m, height_m=width_m), target=img)
+    job = saypaint.run_pass("motion", Job(canvas=Canvas(width_m=width_m, height_m=width_m), target=img))
     if init == "image":
         return saypaint.run_pass("vectorize", job, strokes=n, segments=2, seed=0)
     return saypaint.run_pass("vectorize", job, strokes=n, iterations=40, init="random", segments=2, seed=0)
@@ -57,9 +57,9 @@ def nearest_neighbour(job: Job) -> Plan:
 def nearest_by_objective(job: Job) -> Plan:
     """Greedy nearest stroke end by the order pass's objective — travel / travel_speed plus
     can_change_s for a change (its defaults) — with flipping, blind to precedence."""
-    from saypaint.compiler.order_pass import OrderConfig
-    from saypaint.compiler.plan_metrics import stroke_paints
-    cfg = OrderConfig()
+    from saypaint.compiler.order.metrics import stroke_paints
+    from saypaint.compiler.order.plan import OrderConfig
+    cfg, change_s = OrderConfig(), job.motion.can_change_s
     first, last = endpoints(job.strokes)
     paints = stroke_paints(job.strokes)
     left = np.ones(len(first), dtype=bool)
@@ -67,7 +67,7 @@ def nearest_by_objective(job: Job) -> Plan:
     order, reverse = [], []
     for _ in range(len(first)):
         d0, d1 = np.hypot(*(first - pos).T), np.hypot(*(last - pos).T)
-        cost = np.minimum(d0, d1) / cfg.travel_speed + np.where((paints != paint) & (paint >= 0), cfg.can_change_s, 0.0)
+        cost = np.minimum(d0, d1) / cfg.travel_speed + np.where((paints != paint) & (paint >= 0), change_s, 0.0)
         i = int(np.argmin(np.where(left, cost, np.inf)))
         rev = bool(d1[i] < d0[i])
         order.append(i)
@@ -120,7 +120,8 @@ def main() -> None:
         t2 = time.perf_counter()
         order_s.append(t1 - t0)
         time_s.append(t2 - t1)
-    travel_only = saypaint.run_pass("order", job, can_change_s=0.0, **order_options)
+    changes_free = saypaint.run_pass("motion", job, can_change_s=0.0)
+    travel_only = saypaint.run_pass("order", changes_free, **order_options)
     by_distance = saypaint.run_pass("order", job, travel_model="distance", **order_options)
     plans = {"fit": fit, "greedy": greedy, "greedy_objective": greedy_objective, "saypaint": ordered.plan,
              "saypaint_by_distance": by_distance.plan, "saypaint_travel_only": travel_only.plan}

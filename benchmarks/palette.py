@@ -22,9 +22,9 @@ import numpy as np
 import torch
 from skimage import data, transform
 
-from saypaint.compiler.palette_math import assign, delta_e, lab, select
-from saypaint.compiler.raster_fit import FitSettings, final_mse, fit_strokes
-from saypaint.compiler.stroke_init import default_length_px, image_strokes
+from saypaint.compiler.fit.initial import default_length_px, image_strokes
+from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
+from saypaint.compiler.palette.colours import assign, delta_e, lab, select
 from saypaint.palettes import load_palette
 from saypaint.reproducible import deterministic
 

@@ -1,7 +1,7 @@
-"""saypaint's passes: front ends, vectorisers, CLIP stages, palette, ordering, timing.
+"""saypaint's passes, one folder per stage: ``frontends`` (SVG, picture, prompt), ``render`` (the
+differentiable stroke renderer), ``fit`` (raster → strokes), ``clip`` (retrieve and draw),
+``palette`` (cans), ``order`` (the plan), ``time`` (the motion model and the trajectory), and
+``analysis`` (lower bounds and inspect-only figures, never imported by a compile).
 
-Importing this package registers every pass with the pass manager, the job-file channels the
-passes' results appear on, and the figures ``saypaint inspect`` prints.
+Nothing is imported here: ``saypaint.catalog`` names every step by ``module:attr``.
 """
-from . import (draw, duration_bound, image_input, log_topics, order_pass, palette_pass, plan_metrics, prompt_input,  # noqa: F401
-               retrieve, route_bounds, svg_input, time_pass, vectorize)

@@ -4,8 +4,7 @@ Library entry points mirror the CLI: ``load_input`` (a front end), ``run_pass`` 
 ``read_job`` / ``write_job`` (the MCAP job file), ``job_summary`` (``saypaint inspect``).
 """
 from .errors import SaypaintError
-from .ir import (SCHEMA_VERSION, Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke,
-                 Trajectory)
+from .ir import SCHEMA_VERSION, Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke, Trajectory
 from .mcapio import read_job, read_job_file, write_job
 from .passes import load_input, registry, run_pass
 from .summary import job_summary

@@ -107,14 +107,14 @@ MEDIA_TYPES = {".json": "application/json", ".csv": "text/csv", ".script": "text
                ".png": "image/png", ".gif": "image/gif", ".txt": "text/plain"}
 
 
-def _write_outputs(job, out: Path, files: dict[str, bytes], previous=None) -> None:
-    """Write the job file with the back ends' files; files from an earlier job file are kept unless
-    a step rewrote them."""
+def _write_outputs(result, out: Path, previous=None) -> None:
+    """Write the job file with the back ends' files and channels; files from an earlier job file
+    are kept unless a step rewrote them."""
     from .mcapio import Attachment, write_job
     merged = dict(previous or {})
     merged.update({name: Attachment(name, MEDIA_TYPES.get(Path(name).suffix, "application/octet-stream"), data)
-                   for name, data in files.items()})
-    write_job(job, out, merged.values())
+                   for name, data in result.files.items()})
+    write_job(result.job, out, merged.values(), result.topics)
 
 
 @click.group(cls=FriendlyGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -172,11 +172,11 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
         else:
             click.echo(f"[{i + 1}/{n}] {spec.name} done in {wall:.2f} s", err=True)
 
-    job, files = run_pipeline(path, steps, options, seed=0 if seed is None else seed, device=device,
-                              check=check, show_progress=_progress(progress) and not quiet, on_step=report)
-    _write_outputs(job, out, files)
+    result = run_pipeline(path, steps, options, seed=0 if seed is None else seed, device=device,
+                          check=check, show_progress=_progress(progress) and not quiet, on_step=report)
+    _write_outputs(result, out)
     if not quiet:
-        click.echo(f"wrote {out} ({len(job.strokes)} strokes)", err=True)
+        click.echo(f"wrote {out} ({len(result.job.strokes)} strokes)", err=True)
 
 
 @main.command("run")
@@ -203,9 +203,9 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
         raise SaypaintError(f"'{step_name}' is a front end and reads an input file, not a job",
                             f"use 'saypaint compile {input_path} --stop-after {step_name} -o {output}'")
     jf = read_job_file(_input_file(input_path), messages=False)
-    new, files = run_step(spec, jf.job, options, seed=seed, device=device, check=check,
-                          show_progress=_progress(progress))
-    _write_outputs(new, out, files, jf.files)
+    result = run_step(spec, jf.job, options, seed=seed, device=device, check=check,
+                      show_progress=_progress(progress))
+    _write_outputs(result, out, jf.files)
 
 
 @main.command("passes")
@@ -214,9 +214,9 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
 def passes_cmd(as_json):
     """List every front end, pass and back end with its options."""
     from .options import describe_options
-    from .passes import registry
+    from .passes import STEP_KINDS, registry
 
-    steps = sorted(registry().values(), key=lambda s: (("frontend", "pass", "backend").index(s.kind), s.name))
+    steps = sorted(registry().values(), key=lambda s: (STEP_KINDS.index(s.kind), s.name))
     rows = [{"name": s.name, "kind": s.kind, "doc": s.doc, "requires": list(s.requires),
              "provides": list(s.provides), "suffixes": list(s.suffixes),
              "options": [{"name": n, "type": t, "default": d, "help": h} for n, t, d, h in describe_options(s.config)]}
@@ -256,8 +256,8 @@ def inspect_cmd(job_path, as_json):
 @friendly
 def render_cmd(job_path, output, scale, profile, device):
     """Render a job's strokes (in painting order) to a PNG."""
-    from saypaint.compiler.log_topics import png_bytes
-    from saypaint.compiler.renderer import render_strokes
+    from saypaint.compiler.render.strokes import render_strokes
+    from saypaint.pictures import png_bytes
 
     from .mcapio import atomic_write, read_job
     from .passes import resolve_device
@@ -293,7 +293,7 @@ def export_cmd(job_path, backend, output, assignments, device):
     if folder.exists() and not folder.is_dir():
         raise SaypaintError(f"output {folder} is a file", "give a folder for -o")
     job = read_job(_input_file(job_path))
-    _, files = run_step(spec, job, parse_assignments(assignments), device=device)
+    files = run_step(spec, job, parse_assignments(assignments), device=device).files
     folder.mkdir(parents=True, exist_ok=True)
     for name, data in sorted(files.items()):
         atomic_write(folder / name, data)
@@ -316,15 +316,16 @@ def export_cmd(job_path, backend, output, assignments, device):
 def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretrained, clip_checkpoint, cache_dir,
                  as_json, device):
     """Rank the pictures of --images for PROMPT (or --query-image) with CLIP; write a contact sheet."""
-    from saypaint.compiler.clip_model import load_clip
-    from saypaint.compiler.log_topics import png_bytes
-    from saypaint.compiler.retrieve import contact_sheet, list_images, rank, ranking_json
+    from saypaint.compiler.clip.model import load_clip
+    from saypaint.compiler.clip.retrieve import contact_sheet, list_images, rank, ranking_json
+    from saypaint.pictures import png_bytes
 
     from .mcapio import atomic_write
     from .passes import resolve_device
 
     if not prompt and not query_image:
-        raise SaypaintError("retrieve needs a prompt or --query-image", 'write saypaint retrieve "a sentence" --images DIR')
+        raise SaypaintError("retrieve needs a prompt or --query-image",
+                            'write saypaint retrieve "a sentence" --images DIR')
     if prompt is not None and not prompt.strip():
         raise SaypaintError("the prompt is empty", "write the sentence to search for")
     out = Path(output) if output else None

@@ -7,7 +7,8 @@ Builders always fill every field, so a message validates against its schema exac
 from __future__ import annotations
 
 import base64
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -80,6 +81,11 @@ SCHEMAS: dict[str, dict] = {
 }
 
 LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+
+
+def nanoseconds(t: float) -> int:
+    """Seconds on the robot's clock → integer nanoseconds, the log time of MCAP messages."""
+    return int(round(t * 1e9))
 
 
 def stamp(t_ns: int) -> dict:

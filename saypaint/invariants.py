@@ -1,30 +1,17 @@
 """IR invariants checked between passes with ``--check``.
 
 Construction already validates each field on its own; these checks relate fields to each other
-and a job to the one it came from. Passes can add their own with :func:`register_invariant`.
+and a job to the one it came from. ``saypaint.catalog.INVARIANTS`` names them and the step each
+runs after.
 """
 from __future__ import annotations
-
-from typing import Callable, Optional
 
 import numpy as np
 
 from .errors import SaypaintError
 from .ir import Job
 
-Check = Callable[[Optional[Job], Job], list[str]]
-_CHECKS: list[tuple[str | None, Check]] = []
 
-
-def register_invariant(after_pass: str | None = None):
-    """Register ``check(before, after) -> [problems]``; ``after_pass=None`` runs after every pass."""
-    def deco(fn: Check) -> Check:
-        _CHECKS.append((after_pass, fn))
-        return fn
-    return deco
-
-
-@register_invariant()
 def strokes_on_canvas(before: Job | None, after: Job) -> list[str]:
     c = after.canvas
     problems = []
@@ -36,7 +23,6 @@ def strokes_on_canvas(before: Job | None, after: Job) -> list[str]:
     return problems
 
 
-@register_invariant()
 def paints_match_palette(before: Job | None, after: Job) -> list[str]:
     if after.palette is None:
         return []
@@ -46,7 +32,6 @@ def paints_match_palette(before: Job | None, after: Job) -> list[str]:
             if s.paint is not None and not np.allclose(s.color, rgb[s.paint], atol=1e-9)]
 
 
-@register_invariant()
 def trajectory_spray_matches_paint(before: Job | None, after: Job) -> list[str]:
     t = after.trajectory
     if t is None:
@@ -55,7 +40,6 @@ def trajectory_spray_matches_paint(before: Job | None, after: Job) -> list[str]:
     return [f"trajectory sprays with no can loaded at t = {t.t[bad[0]]:.3f} s"] if len(bad) else []
 
 
-@register_invariant()
 def passes_do_not_drop_facets(before: Job | None, after: Job) -> list[str]:
     if before is None:
         return []
@@ -64,10 +48,11 @@ def passes_do_not_drop_facets(before: Job | None, after: Job) -> list[str]:
 
 
 def check_invariants(pass_name: str, before: Job | None, after: Job) -> None:
+    from .catalog import INVARIANTS, load
     problems = []
-    for scope, fn in _CHECKS:
+    for scope, ref in INVARIANTS.values():
         if scope is None or scope == pass_name:
-            problems += fn(before, after)
+            problems += load(ref)(before, after)
     if problems:
         more = f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""
         raise SaypaintError(f"invariant check failed after '{pass_name}': {'; '.join(problems[:3])}{more}",

@@ -13,14 +13,16 @@ top row first, so pixel row 0 is the canvas's top edge (y = height).
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from .errors import SaypaintError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MAX_RASTER_SIDE = 8192
 STROKE_KINDS = ("bezier", "polyline")
 
@@ -220,16 +222,84 @@ class Stroke:
 @dataclass(frozen=True)
 class Plan:
     """The painting order: ``order[i]`` is the index of the i-th stroke painted; ``reverse[i]`` says
-    whether it is painted from its last point to its first."""
+    whether it is painted from its last point to its first. ``precedence`` holds the edges i → j
+    (stroke i before stroke j) that every order keeping the picture respects, transitively reduced:
+    the constraints the order was chosen under, which later steps and figures reuse (``None``: not
+    known, as in a plan written by hand or by an older saypaint)."""
 
     order: np.ndarray
     reverse: np.ndarray
+    precedence: np.ndarray | None = None
 
     def __post_init__(self):
         order = frozen_array("plan.order", self.order, np.int64, (None,))
         reverse = frozen_array("plan.reverse", self.reverse, np.bool_, (len(order),))
         object.__setattr__(self, "order", order)
         object.__setattr__(self, "reverse", reverse)
+        if self.precedence is not None:
+            edges = frozen_array("plan.precedence", np.reshape(self.precedence, (-1, 2)), np.int64, (None, 2))
+            if len(edges) and (edges.min() < 0 or edges.max() >= len(order)):
+                raise _invalid("plan.precedence", f"names a stroke outside 0–{len(order) - 1}")
+            object.__setattr__(self, "precedence", edges)
+
+
+def _triple(where: str, value: Any) -> tuple[float, float, float]:
+    arr = frozen_array(where, value, np.float64, (3,))
+    if np.any(arr <= 0):
+        raise _invalid(where, f"must be three positive numbers, got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What the robot can do with its cap and axes, in SI units: the motion model that ``order``
+    weighs travel by, ``time`` flies, and ``sim`` and ``verify`` check against.
+
+    The cap sprays a cone of full angle ``spray_angle_rad`` at a volume flow ``flow_m3_s``; at
+    standoff d it paints a spot of diameter w = 2·d·tan(θ/2). Sweeping at speed v lays Q/(v·w) of
+    paint per unit area, so the target wet film ``film_m`` sets the paint speed Q/(h·w).
+    """
+
+    spray_angle_rad: float
+    min_standoff_m: float
+    max_standoff_m: float
+    flow_m3_s: float
+    film_m: float
+    max_velocity: tuple[float, float, float]
+    """Per axis x, y, z (m/s)."""
+    max_acceleration: tuple[float, float, float]
+    """Per axis x, y, z (m/s²)."""
+    retract_m: float
+    """Lift above the higher of two standoffs while travelling between strokes."""
+    can_change_s: float
+    """Time to swap the spray can, at rest at the safe standoff."""
+
+    def __post_init__(self):
+        for name in ("spray_angle_rad", "min_standoff_m", "max_standoff_m", "flow_m3_s", "film_m"):
+            object.__setattr__(self, name, _positive(f"motion.{name}", getattr(self, name)))
+        if self.spray_angle_rad >= math.pi:
+            raise _invalid("motion.spray_angle_rad", f"must be below π, got {self.spray_angle_rad!r}")
+        if self.max_standoff_m <= self.min_standoff_m:
+            raise _invalid("motion.max_standoff_m", "must exceed min_standoff_m")
+        object.__setattr__(self, "max_velocity", _triple("motion.max_velocity", self.max_velocity))
+        object.__setattr__(self, "max_acceleration", _triple("motion.max_acceleration", self.max_acceleration))
+        for name in ("retract_m", "can_change_s"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v < 0:
+                raise _invalid(f"motion.{name}", f"must be a non-negative finite number, got {v!r}")
+            object.__setattr__(self, name, v)
+
+    @property
+    def tan_half(self) -> float:
+        return math.tan(self.spray_angle_rad / 2)
+
+    def standoff(self, width):
+        """The standoff (m) at which the cone paints ``width`` (m)."""
+        return np.asarray(width) / (2 * self.tan_half)
+
+    def paint_speed(self, width):
+        """The speed (m/s) that lays the target film over a band of ``width`` (m): Q / (h·w)."""
+        return self.flow_m3_s / (self.film_m * np.asarray(width))
 
 
 @dataclass(frozen=True)
@@ -239,7 +309,9 @@ class Trajectory:
     ``position[:, :2]`` is the nozzle's (x, y) on the canvas, ``position[:, 2]`` its standoff z (m);
     ``spray`` is whether paint is flowing (physical state: a program commands the valve
     ``valve_on_lead_s`` earlier and ``valve_off_lead_s`` earlier to get it); ``paint`` is the loaded
-    can's palette index (-1 before the first can); ``stroke`` the stroke being painted (-1 in travel).
+    can's palette index (-1 before the first can); ``stroke`` the stroke being painted (-1 in travel);
+    ``path_grid_m`` the spacing of the centreline points the strokes were timed on (the duration's
+    lower bound cuts them the same way).
     """
 
     t: np.ndarray
@@ -250,6 +322,7 @@ class Trajectory:
     stroke: np.ndarray | None = None
     valve_on_lead_s: float = 0.0
     valve_off_lead_s: float = 0.0
+    path_grid_m: float = 0.004
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -268,6 +341,7 @@ class Trajectory:
             if not np.isfinite(v) or v < 0:
                 raise _invalid(f"trajectory.{name}", f"must be a non-negative number of seconds, got {v!r}")
             object.__setattr__(self, name, v)
+        object.__setattr__(self, "path_grid_m", _positive("trajectory.path_grid_m", self.path_grid_m))
 
     @property
     def duration_s(self) -> float:
@@ -336,6 +410,7 @@ class Job:
     canvas: Canvas
     strokes: tuple[Stroke, ...] = ()
     palette: Palette | None = None
+    motion: Motion | None = None
     plan: Plan | None = None
     trajectory: Trajectory | None = None
     joint_trajectory: JointTrajectory | None = None
@@ -367,6 +442,8 @@ class Job:
             n = len(self.strokes)
             if sorted(self.plan.order.tolist()) != list(range(n)):
                 raise _invalid("plan.order", f"is not a permutation of the job's {n} strokes")
+            if self.plan.precedence is not None and not respects(self.plan.order, self.plan.precedence):
+                raise _invalid("plan.order", "breaks the plan's own precedences")
 
     def facets(self) -> frozenset[str]:
         """Names of what this job holds; passes declare the facets they require and provide."""
@@ -375,10 +452,19 @@ class Job:
             have.add("strokes")
             if all(s.paint is not None for s in self.strokes):
                 have.add("paints")
-        for name in ("palette", "plan", "trajectory", "joint_trajectory", "target", "prompt"):
+        for name in ("palette", "motion", "plan", "trajectory", "joint_trajectory", "target", "prompt"):
             if getattr(self, name) is not None:
                 have.add(name)
         return frozenset(have)
 
-    def replace(self, **changes: Any) -> "Job":
+    def replace(self, **changes: Any) -> Job:
         return dataclasses.replace(self, **changes)
+
+
+def respects(order: np.ndarray, edges: np.ndarray) -> bool:
+    """Whether ``order`` paints every edge's first stroke before its second."""
+    if len(edges) == 0:
+        return True
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[np.asarray(order)] = np.arange(len(order))
+    return bool(np.all(rank[edges[:, 0]] < rank[edges[:, 1]]))

@@ -7,14 +7,29 @@ keys, no spaces) so equal jobs give equal bytes.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import json
+import math
 from typing import Any
 
 import numpy as np
 
 from .errors import SaypaintError
-from .ir import (Canvas, InputRecord, Job, JointTrajectory, Paint, Palette, PassRecord, Plan,
-                 Provenance, Stroke, Trajectory)
+from .ir import (
+    SCHEMA_VERSION,
+    Canvas,
+    InputRecord,
+    Job,
+    JointTrajectory,
+    Motion,
+    Paint,
+    Palette,
+    PassRecord,
+    Plan,
+    Provenance,
+    Stroke,
+    Trajectory,
+)
 
 
 def _stroke(s: Stroke) -> dict:
@@ -24,6 +39,16 @@ def _stroke(s: Stroke) -> dict:
 
 def _palette(p: Palette) -> dict:
     return {"name": p.name, "paints": [{"name": c.name, "rgb": list(c.rgb)} for c in p.paints]}
+
+
+def _motion(m: Motion) -> dict:
+    return {f.name: list(getattr(m, f.name)) if isinstance(getattr(m, f.name), tuple) else getattr(m, f.name)
+            for f in dataclasses.fields(Motion)}
+
+
+def _plan(p: Plan) -> dict:
+    return {"order": p.order.tolist(), "reverse": p.reverse.tolist(),
+            "precedence": None if p.precedence is None else p.precedence.tolist()}
 
 
 def provenance_dict(p: Provenance, timings: bool = True) -> dict:
@@ -47,8 +72,8 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
                    "pose": c.pose.tolist()},
         "strokes": [_stroke(s) for s in job.strokes],
         "palette": _palette(job.palette) if job.palette else None,
-        "plan": ({"order": job.plan.order.tolist(), "reverse": job.plan.reverse.tolist()}
-                 if job.plan else None),
+        "motion": _motion(job.motion) if job.motion else None,
+        "plan": _plan(job.plan) if job.plan else None,
         "trajectory": None,
         "joint_trajectory": None,
         "target": None,
@@ -59,7 +84,8 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
         t = job.trajectory
         out["trajectory"] = {"t": t.t.tolist(), "position": t.position.tolist(), "spray": t.spray.tolist(),
                              "paint": t.paint.tolist(), "rate_hz": t.rate_hz, "stroke": t.stroke.tolist(),
-                             "valve_on_lead_s": t.valve_on_lead_s, "valve_off_lead_s": t.valve_off_lead_s}
+                             "valve_on_lead_s": t.valve_on_lead_s, "valve_off_lead_s": t.valve_off_lead_s,
+                             "path_grid_m": t.path_grid_m}
     if job.joint_trajectory is not None:
         j = job.joint_trajectory
         out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": j.t.tolist(),
@@ -99,13 +125,21 @@ def job_from_dict(d: dict) -> Job:
             p = d["palette"]
             palette = Palette(paints=tuple(Paint(x["name"], tuple(x["rgb"])) for x in p["paints"]),
                               name=p["name"])
-        plan = Plan(order=d["plan"]["order"], reverse=d["plan"]["reverse"]) if d.get("plan") else None
+        plan = None
+        if d.get("plan"):
+            p = d["plan"]
+            edges = p.get("precedence")
+            plan = Plan(order=p["order"], reverse=p["reverse"],
+                        precedence=None if edges is None else np.array(edges, dtype=np.int64).reshape(-1, 2))
+        motion = Motion(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["motion"].items()}) \
+            if d.get("motion") else None
         traj = None
         if d.get("trajectory"):
             t = d["trajectory"]
             traj = Trajectory(t=t["t"], position=np.array(t["position"], dtype=np.float64).reshape(-1, 3),
                               spray=t["spray"], paint=t["paint"], rate_hz=t["rate_hz"], stroke=t["stroke"],
-                              valve_on_lead_s=t["valve_on_lead_s"], valve_off_lead_s=t["valve_off_lead_s"])
+                              valve_on_lead_s=t["valve_on_lead_s"], valve_off_lead_s=t["valve_off_lead_s"],
+                              path_grid_m=t["path_grid_m"])
         jt = None
         if d.get("joint_trajectory"):
             j = d["joint_trajectory"]
@@ -121,7 +155,7 @@ def job_from_dict(d: dict) -> Job:
             passes=tuple(PassRecord(r["name"], dict(r["config"]), float(r["wall_s"]),
                                     tuple((str(a), str(b)) for a, b in r["messages"])) for r in pv["passes"]),
             versions=dict(pv["versions"]))
-        return Job(canvas=canvas, strokes=strokes, palette=palette, plan=plan, trajectory=traj,
+        return Job(canvas=canvas, strokes=strokes, palette=palette, motion=motion, plan=plan, trajectory=traj,
                    joint_trajectory=jt, target=_target(d["target"]) if d.get("target") else None,
                    prompt=d.get("prompt"), provenance=prov, schema_version=d["schema_version"])
     except SaypaintError:
@@ -129,6 +163,34 @@ def job_from_dict(d: dict) -> Job:
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise SaypaintError(f"invalid job document: {type(exc).__name__}: {exc}",
                             "re-create the job with 'saypaint compile'") from None
+
+
+# The motion options of saypaint 0.1's ``time`` and ``order`` passes (job schema 1), in their units.
+_V1_MOTION = {"spray_angle_deg": 30.0, "min_standoff_m": 0.01, "max_standoff_m": 0.30, "flow_ml_s": 0.5,
+              "film_um": 40.0, "max_velocity": (0.6, 0.6, 0.4), "max_acceleration": (3.0, 3.0, 3.0),
+              "retract_m": 0.01, "can_change_s": 15.0}
+
+
+def migrate_v1(doc: dict) -> dict:
+    """A schema-1 job document as schema 2: the motion model, which schema 1 kept only in the
+    options of the ``time`` (else ``order``) pass that ran, becomes the job's ``motion`` facet, and
+    the trajectory records the path grid it was timed on."""
+    doc = dict(doc)
+    records = [r for r in doc.get("provenance", {}).get("passes", []) if isinstance(r, dict)]
+    source = next((r for name in ("time", "order") for r in reversed(records) if r.get("name") == name), None)
+    if source is not None:
+        opts = {**_V1_MOTION, **{k: v for k, v in dict(source.get("config", {})).items() if k in _V1_MOTION}}
+        doc["motion"] = {"spray_angle_rad": math.radians(opts["spray_angle_deg"]),
+                         "min_standoff_m": opts["min_standoff_m"], "max_standoff_m": opts["max_standoff_m"],
+                         "flow_m3_s": opts["flow_ml_s"] * 1e-6, "film_m": opts["film_um"] * 1e-6,
+                         "max_velocity": list(opts["max_velocity"]), "max_acceleration": list(opts["max_acceleration"]),
+                         "retract_m": opts["retract_m"], "can_change_s": opts["can_change_s"]}
+    timing = next((r for r in reversed(records) if r.get("name") == "time"), None)
+    if isinstance(doc.get("trajectory"), dict):
+        grid = dict(timing.get("config", {})).get("grid_m", 0.004) if timing is not None else 0.004
+        doc["trajectory"] = {**doc["trajectory"], "path_grid_m": grid}
+    doc["schema_version"] = SCHEMA_VERSION
+    return doc
 
 
 def loads(data: bytes) -> Job:
@@ -139,4 +201,6 @@ def loads(data: bytes) -> Job:
                             "re-create the job with 'saypaint compile'") from None
     if not isinstance(doc, dict):
         raise SaypaintError("job document is not a JSON object", "re-create the job with 'saypaint compile'")
+    if doc.get("schema_version") == 1:
+        doc = migrate_v1(doc)
     return job_from_dict(doc)

@@ -17,10 +17,10 @@ import json
 import os
 import tempfile
 import zlib
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Iterator
 
 from mcap.records import Attachment as Attachment_
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
@@ -28,6 +28,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from . import foxglove, jobjson
+from .catalog import TOPICS, load
 from .errors import SaypaintError
 from .ir import Job
 
@@ -60,41 +61,11 @@ class Attachment:
     data: bytes
 
 
-TopicProvider = Callable[[Job], Iterable["Topic | Attachment"]]
-_PROVIDERS: list[tuple[str, TopicProvider]] = []
-
-
-def register_topics(name: str):
-    """Register ``fn(job) -> [Topic | Attachment]``; every provider contributes to every job file."""
-    def deco(fn: TopicProvider) -> TopicProvider:
-        _PROVIDERS.append((name, fn))
-        return fn
-    return deco
-
-
-@register_topics("log")
-def _log_topic(job: Job) -> list[Topic]:
-    topic = Topic("/saypaint/log", "foxglove.Log")
-    for rec in job.provenance.passes:
-        for level, text in rec.messages:
-            topic.messages.append((0, foxglove.log(text, level, rec.name, 0)))
-    # Distinct, increasing log times keep the messages in pass order.
-    topic.messages = [(i, {**m, "timestamp": foxglove.stamp(i)}) for i, (_, m) in enumerate(topic.messages)]
-    return [topic] if topic.messages else []
-
-
-@register_topics("frames")
-def _frame_topic(job: Job) -> list[Topic]:
-    tf = foxglove.frame_transform(BASE_FRAME, CANVAS_FRAME, job.canvas.pose)
-    return [Topic("/tf", "foxglove.FrameTransforms", [(0, foxglove.frame_transforms([tf]))])]
-
-
-def job_topics(job: Job) -> list["Topic | Attachment"]:
-    from . import passes
-    passes.registry()  # make sure compiler and back-end providers are registered
+def job_topics(job: Job) -> list[Topic | Attachment]:
+    """Every channel the registry's topic providers derive from the job."""
     items: list = []
-    for _, provider in _PROVIDERS:
-        items.extend(provider(job))
+    for ref in TOPICS.values():
+        items.extend(load(ref)(job))
     return items
 
 
@@ -120,20 +91,23 @@ def _collector_paused() -> Iterator[None]:
             gc.enable()
 
 
-def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()) -> None:
-    """Write the job file atomically: a temporary file in the same folder, renamed into place."""
+def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = (),
+              topics: Iterable[Topic | Attachment] = ()) -> None:
+    """Write the job file atomically: a temporary file in the same folder, renamed into place.
+    ``attachments`` are the back ends' program files; ``topics`` the channels back ends computed."""
     with _collector_paused():
-        data = _job_file_bytes(job, attachments)
+        data = _job_file_bytes(job, attachments, list(topics))
     atomic_write(Path(path), data)
 
 
-def _job_file_bytes(job: Job, attachments: Iterable[Attachment]) -> bytes:
-    """The whole job file: every channel the providers give, the job, its files, metadata."""
+def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list) -> bytes:
+    """The whole job file: every channel the providers derive and the back ends computed, the job,
+    its files, metadata."""
     buf = io.BytesIO()
     writer = Writer(buf, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
     writer.start(profile=PROFILE, library=LIBRARY)
     schema_ids: dict[str, int] = {}
-    items = job_topics(job)
+    items = job_topics(job) + extra
     derived = {a.name: a for a in items if isinstance(a, Attachment)}
     for topic in sorted((t for t in items if isinstance(t, Topic)), key=lambda t: t.name):
         if topic.schema not in schema_ids:

@@ -10,18 +10,20 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from .catalog import STEPS, StepEntry, load
 from .errors import SaypaintError
 from .ir import Job, PassRecord
 from .options import build_config, config_to_dict
 from .reproducible import deterministic
 
-KINDS = ("frontend", "pass", "backend")
+STEP_KINDS = ("frontend", "pass", "backend")
 
 
 @dataclass
@@ -33,8 +35,6 @@ class PassContext:
     device: str = "cpu"
     show_progress: bool = False
     messages: list[tuple[str, str]] = field(default_factory=list)
-    output_dir: Path | None = None
-    """Where a back end writes its program files (None: keep them in memory only)."""
 
     def log(self, text: str, level: str = "info") -> None:
         self.messages.append((level, text))
@@ -54,60 +54,46 @@ class PassContext:
 
 @dataclass(frozen=True)
 class StepSpec:
+    """A registered step; its function and config class are imported on first use."""
+
     name: str
-    kind: str
-    fn: Callable[..., Any]
-    config: type
-    requires: tuple[str, ...] = ()
-    provides: tuple[str, ...] = ()
-    suffixes: tuple[str, ...] = ()
-    """Front ends only: the input file suffixes they read."""
+    entry: StepEntry
+
+    @property
+    def kind(self) -> str:
+        return self.entry.kind
+
+    @property
+    def requires(self) -> tuple[str, ...]:
+        return self.entry.requires
+
+    @property
+    def provides(self) -> tuple[str, ...]:
+        return self.entry.provides
+
+    @property
+    def suffixes(self) -> tuple[str, ...]:
+        return self.entry.suffixes
+
+    @property
+    def fn(self) -> Callable[..., Any]:
+        return load(self.entry.function)
+
+    @property
+    def config(self) -> type:
+        cls = load(self.entry.config)
+        if not dataclasses.is_dataclass(cls) or not cls.__dataclass_params__.frozen:
+            raise TypeError(f"{self.name}: config must be a frozen dataclass")
+        return cls
 
     @property
     def doc(self) -> str:
-        text = (self.fn.__doc__ or "").strip()
-        return text.splitlines()[0] if text else ""
-
-
-_REGISTRY: dict[str, StepSpec] = {}
-
-
-def _register(kind: str, name: str, config: type, requires=(), provides=(), suffixes=()):
-    if not dataclasses.is_dataclass(config) or not config.__dataclass_params__.frozen:
-        raise TypeError(f"{name}: config must be a frozen dataclass")
-
-    def deco(fn):
-        if name in _REGISTRY:
-            raise ValueError(f"step '{name}' is registered twice")
-        _REGISTRY[name] = StepSpec(name, kind, fn, config, tuple(requires), tuple(provides),
-                                   tuple(s.lower() for s in suffixes))
-        return fn
-    return deco
-
-
-def register_pass(name: str, config: type, requires=(), provides=()):
-    """Register ``fn(job, config, ctx) -> Job`` as a pass."""
-    return _register("pass", name, config, requires, provides)
-
-
-def register_frontend(name: str, config: type, suffixes: Iterable[str], provides=()):
-    """Register ``fn(path, config, ctx) -> Job`` as the front end for files with these suffixes."""
-    return _register("frontend", name, config, (), provides, tuple(suffixes))
-
-
-def register_backend(name: str, config: type, requires=(), provides=()):
-    """Register ``fn(job, config, ctx) -> (Job, {filename: bytes})`` as a back end."""
-    return _register("backend", name, config, requires, provides)
-
-
-def _load_builtin() -> None:
-    # Importing the packages registers their steps.
-    from . import backends, compiler  # noqa: F401
+        return self.entry.summary
 
 
 def registry() -> dict[str, StepSpec]:
-    _load_builtin()
-    return dict(_REGISTRY)
+    """Every step by name (nothing is imported until a step's function or config is used)."""
+    return {name: StepSpec(name, entry) for name, entry in STEPS.items()}
 
 
 def get_step(name: str, kind: str | None = None) -> StepSpec:
@@ -163,10 +149,22 @@ def _record(job: Job, name: str, cfg: Any, wall_s: float, ctx: PassContext) -> J
     return job.replace(provenance=prov)
 
 
+class StepResult(NamedTuple):
+    """What a step made: the new job, program files by name, and job-file channels it computed
+    (a back end's own results, such as the simulated painting)."""
+
+    job: Job
+    files: dict[str, bytes]
+    topics: list
+
+
 def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None, *,
              seed: int | None = None, device: str = "auto", show_progress: bool = False,
-             check: bool = False, output_dir: Path | None = None) -> tuple[Job, dict[str, bytes]]:
-    """Run one step on a job (or, for a front end, on a path); returns the new job and any files."""
+             check: bool = False) -> StepResult:
+    """Run one step on a job (or, for a front end, on a path).
+
+    Front ends are ``fn(path, config, ctx) -> Job``, passes ``fn(job, config, ctx) -> Job``, back
+    ends ``fn(job, config, ctx) -> (Job, files)`` or ``(Job, files, topics)``."""
     cfg = build_config(spec.config, dict(options or {}), spec.name)
     if spec.kind == "frontend":
         job_seed = 0 if seed is None else seed
@@ -174,15 +172,17 @@ def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None
         check_requires(spec, subject)
         job_seed = subject.provenance.seed if seed is None else seed
     ctx = PassContext(name=spec.name, seed=job_seed, device=resolve_device(device),
-                      show_progress=show_progress, output_dir=output_dir)
+                      show_progress=show_progress)
     start = time.perf_counter()
     files: dict[str, bytes] = {}
+    topics: list = []
     with deterministic(ctx.device):
         if spec.kind == "frontend":
             new = spec.fn(Path(subject), cfg, ctx)
             new = new.replace(provenance=dataclasses.replace(new.provenance, seed=job_seed))
         elif spec.kind == "backend":
-            new, files = spec.fn(subject, cfg, ctx)
+            new, files, *more = spec.fn(subject, cfg, ctx)
+            topics = list(more[0]) if more else []
         else:
             new = spec.fn(subject, cfg, ctx)
     if not isinstance(new, Job):
@@ -191,7 +191,7 @@ def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None
     if check:  # after recording, so invariants can read the configuration the step ran with
         from .invariants import check_invariants
         check_invariants(spec.name, None if spec.kind == "frontend" else subject, new)
-    return new, files
+    return StepResult(new, files, topics)
 
 
 def run_pass(name: str, job: Job, *, seed: int | None = None, device: str = "auto",
@@ -200,7 +200,7 @@ def run_pass(name: str, job: Job, *, seed: int | None = None, device: str = "aut
     spec = get_step(name)
     if spec.kind == "frontend":
         raise SaypaintError(f"'{name}' is a front end, not a pass", "use saypaint.load_input(path)")
-    return run_step(spec, job, options, seed=seed, device=device, check=check)[0]
+    return run_step(spec, job, options, seed=seed, device=device, check=check).job
 
 
 def config_from_provenance(job: Job, name: str, config_cls: type):
@@ -218,4 +218,4 @@ def load_input(path: str | Path, *, seed: int = 0, device: str = "auto", **optio
     p = Path(path)
     if not p.is_file():
         raise SaypaintError(f"input file not found: {p}", "check the path")
-    return run_step(frontend_for(p), p, options, seed=seed, device=device)[0]
+    return run_step(frontend_for(p), p, options, seed=seed, device=device).job

@@ -8,19 +8,18 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .errors import SaypaintError
-from .ir import Job
 from .options import build_config
-from .passes import StepSpec, frontend_for, registry, run_step
+from .passes import StepResult, StepSpec, frontend_for, registry, run_step
 
 DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
-    "svg": ("svg", "palette", "order", "time"),
-    "image": ("image", "vectorize", "palette", "order", "time"),
-    "prompt": ("prompt", "draw", "palette", "order", "time"),
+    "svg": ("svg", "motion", "palette", "order", "time"),
+    "image": ("image", "motion", "vectorize", "palette", "order", "time"),
+    "prompt": ("prompt", "motion", "draw", "palette", "order", "time"),
 }
 
 
@@ -66,21 +65,7 @@ def split_options(assignments: dict[str, str], steps: list[StepSpec]) -> dict[st
             raise SaypaintError(f"--set {key}: step '{step}' is not in this pipeline",
                                 f"steps are: {', '.join(names)}")
         out[step][opt] = value
-    follow_time_motion(steps, out)
     return out
-
-
-def follow_time_motion(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
-    """The order step weighs travel with the motion the time step will fly: a motion-model option
-    (cap, flux, axis bounds, retract) set for time applies to order too, unless set there."""
-    names = {s.name for s in steps}
-    if not {"order", "time"} <= names:
-        return
-    from saypaint.compiler.motion_model import MotionModel, motion_fields
-    shared = {key: options["time"][key] for key in motion_fields() & set(options["time"])}
-    build_config(MotionModel, shared, "time", set_prefix="time.")   # reported as the time step's
-    for key, value in shared.items():
-        options["order"].setdefault(key, value)
 
 
 def apply_shared_option(key: str, value: str, steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
@@ -102,12 +87,6 @@ def apply_palette_option(spec: str, steps: list[StepSpec], options: dict[str, di
         options[step.name]["palette"] = spec
 
 
-@dataclass
-class StepReport:
-    name: str
-    wall_s: float
-
-
 def check_options(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
     """Build every step's config before the first step runs, so a bad option fails at once and
     not after the steps before it (a fit can take minutes)."""
@@ -118,18 +97,21 @@ def check_options(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> 
 def run_pipeline(path: Path, steps: list[StepSpec], options: dict[str, dict[str, Any]], *, seed: int,
                  device: str, check: bool, show_progress: bool,
                  on_step: Callable[[int, int, StepSpec, float | None], None] | None = None
-                 ) -> tuple[Job, dict[str, bytes]]:
-    """Run the front end on ``path`` then every step; returns the job and all back-end files."""
+                 ) -> StepResult:
+    """Run the front end on ``path`` then every step; returns the job with every back end's files
+    and channels."""
     check_options(steps, options)
     subject: Any = path
     files: dict[str, bytes] = {}
+    topics: list = []
     for i, spec in enumerate(steps):
         if on_step:
             on_step(i, len(steps), spec, None)
         start = time.perf_counter()
-        subject, produced = run_step(spec, subject, options.get(spec.name, {}), seed=seed, device=device,
-                                     show_progress=show_progress, check=check)
+        subject, produced, channels = run_step(spec, subject, options.get(spec.name, {}), seed=seed, device=device,
+                                               show_progress=show_progress, check=check)
         files.update(produced)
+        topics += channels
         if on_step:
             on_step(i, len(steps), spec, time.perf_counter() - start)
-    return subject, files
+    return StepResult(subject, files, topics)

@@ -1,7 +1,7 @@
 """Progress bars on stderr (tqdm), silent unless asked for, so library calls stay quiet."""
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 
 def progress_bar(iterable: Iterable, total: int | None = None, desc: str = "", enabled: bool = False):

@@ -12,8 +12,8 @@ a compiler saypaint never calls (its flag is kept in step once something else ha
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 
 @contextmanager

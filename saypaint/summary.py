@@ -3,22 +3,15 @@ from __future__ import annotations
 
 from typing import Any
 
+from .catalog import FIGURES, load
 from .ir import Job
 
 SUMMARY_KEYS = ("schema_version", "canvas", "inputs", "seed", "strokes", "paints", "passes", "facets",
                 "paint_length_m", "travel_length_m", "duration_s", "paint_changes")
-_FIGURES: list = []
-
-
-def register_figures(fn):
-    """Register ``fn(job) -> dict`` adding figures (only keys in SUMMARY_KEYS or new documented ones)."""
-    _FIGURES.append(fn)
-    return fn
 
 
 def job_summary(job: Job) -> dict[str, Any]:
-    from .passes import registry
-    registry()  # the compiler's figure providers register on import
+    """The job's counts and every figure the registry's figure providers compute."""
     c = job.canvas
     out: dict[str, Any] = {
         "schema_version": job.schema_version,
@@ -35,8 +28,8 @@ def job_summary(job: Job) -> dict[str, Any]:
         "duration_s": job.trajectory.duration_s if job.trajectory is not None else None,
         "paint_changes": None,
     }
-    for fn in _FIGURES:
-        out.update(fn(job))
+    for ref in FIGURES.values():
+        out.update(load(ref)(job))
     return out
 
 

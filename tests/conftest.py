@@ -7,13 +7,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 
 
 def pytest_addoption(parser):
     parser.addoption("--update-golden", action="store_true", default=False,
-                     help="rewrite tests/golden/ from the current output instead of comparing")
+                     help="rewrite tests/backends/golden/ from the current output instead of comparing")
 
 
 @pytest.fixture
@@ -48,10 +50,15 @@ def simple_svg(tmp_path) -> Path:
     return p
 
 
+def default_motion():
+    """The motion model a compile gives a job when no option changes it."""
+    from saypaint.compiler.time.motion import MotionConfig
+    return MotionConfig().motion()
+
+
 def random_job(seed: int = 0, n: int = 5):
     """A job with awkward floats in every kind of field, for round-trip tests."""
-    from saypaint.ir import (Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke,
-                             Trajectory)
+    from saypaint.ir import Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke, Trajectory
     rng = np.random.default_rng(seed)
     canvas = Canvas(width_m=1.0 / 3, height_m=0.1 + 1e-17, background=(0.1, 0.2, 1 / 7),
                     raster_width=32, raster_height=10)
@@ -70,3 +77,23 @@ def random_job(seed: int = 0, n: int = 5):
     return Job(canvas=canvas, strokes=strokes, palette=palette, plan=Plan(order=rng.permutation(n),
                reverse=rng.uniform(size=n) > 0.5), trajectory=traj, joint_trajectory=jt, target=target,
                prompt="ünïcode prompt", provenance=Provenance(seed=seed))
+
+
+THREE_CANS = Palette(paints=(Paint("red", (0.9, 0.1, 0.1)), Paint("blue", (0.1, 0.2, 0.9)),
+                          Paint("green", (0.1, 0.7, 0.2))))
+
+
+def random_painted_job(seed: int, n: int, kinds=("bezier",)) -> Job:
+    """Short random strokes in three cans on a 1 m canvas, with the default motion model."""
+    rng = np.random.default_rng(seed)
+    strokes = []
+    for i in range(n):
+        kind = kinds[i % len(kinds)]
+        start = rng.uniform(0.1, 0.9, 2)
+        k = 4 if kind == "bezier" else int(rng.integers(2, 5))
+        pts = np.clip(start + np.cumsum(rng.uniform(-0.06, 0.06, (k, 2)), 0), 0.0, 1.0)
+        paint = int(rng.integers(0, 3))
+        strokes.append(Stroke(points=pts, widths=np.full(k, rng.uniform(0.01, 0.04)), kind=kind,
+                              color=THREE_CANS.paints[paint].rgb, paint=paint))
+    return Job(canvas=Canvas(width_m=1, height_m=1, raster_width=96, raster_height=96), strokes=tuple(strokes),
+               palette=THREE_CANS, motion=default_motion())

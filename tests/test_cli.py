@@ -1,7 +1,6 @@
 import json
 import os
 
-
 from saypaint import jobjson
 from saypaint.mcapio import read_job, read_job_file
 from saypaint.summary import SUMMARY_KEYS
@@ -57,8 +56,9 @@ def _bad_inputs(tmp_path, examples):
     notes = tmp_path / "notes.docx"
     notes.write_text("x")
     good_job = tmp_path / "good.mcap"
-    from saypaint.cli import main  # noqa: F401  (ensure registry import works)
     from click.testing import CliRunner
+
+    from saypaint.cli import main  # noqa: F401  (ensure registry import works)
     from saypaint.cli import main as entry
     CliRunner().invoke(entry, ["compile", str(examples / "girl_on_grass.svg"), "-o", str(good_job), "-q",
                                "--backend", "none"])
@@ -86,7 +86,7 @@ def _bad_inputs(tmp_path, examples):
         (["compile", svg, "--set", "width_m=1"], ["does not name a step"]),
         (["compile", svg, "--stop-after", "nope"], ["not a step"]),
         (["compile", svg, "--set", "order.travel_model=fast"], ["travel_model", "time, distance"]),
-        (["compile", svg, "--set", "time.max_velocity=1,1"], ["time option 'max_velocity'"]),
+        (["compile", svg, "--set", "motion.max_velocity=1,1"], ["motion option 'max_velocity'"]),
         (["run", "nope", good_job], ["unknown step 'nope'"]),
         (["run", "svg", good_job], ["front end"]),
         (["inspect", truncated], ["truncated or corrupt"]),
@@ -119,7 +119,7 @@ def test_a_late_steps_bad_option_stops_compile_before_the_first_step(cli, tmp_pa
                          ["order option 'beam_width'", "--set order.beam_width=<int>"]),
                         (["--set", "arm.velocity_scale=2"],
                          ["arm: option 'velocity_scale'", "--set arm.velocity_scale="]),
-                        (["--set", "time.min_standoff_m=0.5"], ["time: max_standoff_m must exceed min_standoff_m"]),
+                        (["--set", "motion.min_standoff_m=0.5"], ["motion: max_standoff_m must exceed min_standoff_m"]),
                         (["--palette", "nosuch"], ["palette: unknown palette 'nosuch'"]),
                         (["--set", "palette.cans=3"], ["has 24 cans, more than cans=3", "--set palette.mode=select"])):
         r = cli("compile", svg, "-o", tmp_path / "job.mcap", *args)

@@ -2,12 +2,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import random_job
 
 from saypaint import jobjson
 from saypaint.errors import SaypaintError
 from saypaint.ir import Canvas, Job, Plan, Stroke
-
-from conftest import random_job
 
 
 def test_json_round_trip_is_exact():

@@ -1,14 +1,13 @@
 import jsonschema
 import numpy as np
 import pytest
+from conftest import random_job
 
 import saypaint
 from saypaint import jobjson
 from saypaint.errors import SaypaintError
 from saypaint.foxglove import SCHEMAS, rotation_to_quaternion, rotations_to_quaternions
 from saypaint.mcapio import read_job_file, write_job
-
-from conftest import random_job
 
 
 def _foxglove_messages_match_schemas(jf):
@@ -36,7 +35,7 @@ def test_job_file_round_trip_and_channels(tmp_path, examples):
     scene = jf.topics["/saypaint/strokes"][0][1]
     strokes = [e for e in scene["entities"] if e["id"] == "strokes"][0]
     assert len(strokes["lines"]) == len(job.strokes)
-    assert jf.metadata["saypaint"]["schema_version"] == "1"
+    assert jf.metadata["saypaint"]["schema_version"] == str(saypaint.SCHEMA_VERSION)
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left
 
 

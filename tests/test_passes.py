@@ -3,7 +3,7 @@ import json
 import subprocess
 import sys
 from dataclasses import dataclass
-from typing import Literal, Optional
+from typing import Literal
 
 import pytest
 
@@ -20,22 +20,29 @@ class DemoConfig:
     mode: Literal["a", "b"] = option("a", "which mode")
     flag: bool = option(False, "a switch")
     pair: tuple[float, float] = option((1.0, 2.0), "two numbers")
-    maybe: Optional[int] = option(None, "optional")
+    maybe: int | None = option(None, "optional")
+
+
+def demo_scale(job, cfg, ctx):
+    """Scale every stroke's width."""
+    ctx.log(f"scaling by {cfg.factor}")
+    return job.replace(strokes=tuple(dataclasses.replace(s, widths=s.widths * cfg.factor) for s in job.strokes))
+
+
+def add_step(monkeypatch, name: str, function: str, **entry) -> str:
+    """Register a step of this module in the table for one test."""
+    from saypaint import catalog
+    steps = dict(catalog.STEPS)
+    steps[name] = catalog.StepEntry("pass", f"{__name__}:{function}", f"{__name__}:DemoConfig", **entry)
+    monkeypatch.setattr(catalog, "STEPS", steps)
+    monkeypatch.setattr(passes, "STEPS", steps)
+    return name
 
 
 @pytest.fixture
 def demo_pass(monkeypatch):
     """A temporary pass that scales stroke widths; it needs strokes and is removed afterwards."""
-    passes.registry()  # import the built-in steps first, so they register in the real registry
-    registry = dict(passes._REGISTRY)
-    monkeypatch.setattr(passes, "_REGISTRY", registry)
-
-    @passes.register_pass("demo_scale", DemoConfig, requires=("strokes",), provides=("strokes",))
-    def demo_scale(job, cfg, ctx):
-        """Scale every stroke's width."""
-        ctx.log(f"scaling by {cfg.factor}")
-        return job.replace(strokes=tuple(dataclasses.replace(s, widths=s.widths * cfg.factor) for s in job.strokes))
-    return "demo_scale"
+    return add_step(monkeypatch, "demo_scale", "demo_scale", requires=("strokes",), provides=("strokes",))
 
 
 def test_option_parsing_is_typed():
@@ -91,15 +98,6 @@ def test_every_registered_step_is_listed_by_the_cli_with_its_options(cli):
     assert text.exit_code == 0 and "svg [frontend]" in text.stdout
 
 
-def test_readme_documents_every_step_and_option():
-    from conftest import ROOT
-    readme = (ROOT / "README.md").read_text()
-    for name, spec in saypaint.registry().items():
-        assert f"`{name}`" in readme, f"README does not document step {name}"
-        for f in dataclasses.fields(spec.config):
-            assert f"`{f.name}`" in readme, f"README does not document option {name}.{f.name}"
-
-
 def test_device_resolution():
     assert passes.resolve_device("cpu") == "cpu"
     assert passes.resolve_device("auto") in ("cpu", "cuda")
@@ -108,33 +106,59 @@ def test_device_resolution():
 
 
 def test_a_retired_option_in_an_older_job_file_is_left_out():
-    """A job timed by an older saypaint records an option the time pass no longer has: its figures
-    still come from the options it does have."""
+    """A job ordered by an older saypaint records options the order pass no longer has (the motion
+    model's): the configuration read back keeps the options it does have."""
     import dataclasses as dc
 
-    from saypaint.compiler.time_pass import TimeConfig
+    from saypaint.compiler.order.plan import OrderConfig
     from saypaint.ir import Canvas, Job, PassRecord, Provenance
     from saypaint.passes import config_from_provenance
-    old = PassRecord("time", {"retract_m": 0.02, "lead_share": 0.5, "max_velocity": [1.0, 1.0, 0.5]})
+    old = PassRecord("order", {"travel_speed": 0.7, "can_change_s": 20.0, "max_velocity": [1.0, 1.0, 0.5]})
     job = Job(canvas=Canvas(width_m=1, height_m=1), provenance=dc.replace(Provenance(), passes=(old,)))
-    cfg = config_from_provenance(job, "time", TimeConfig)
-    assert cfg.retract_m == 0.02 and cfg.max_velocity == (1.0, 1.0, 0.5)
+    assert config_from_provenance(job, "order", OrderConfig) == OrderConfig(travel_speed=0.7)
+
+
+def test_a_schema_1_job_gets_its_motion_model_from_the_pass_that_flew_it():
+    """Schema 1 kept the motion model only in the time (else order) pass's options: reading such a
+    file migrates it into the job's motion facet, in SI units, once."""
+    import math
+
+    from saypaint import jobjson
+    from saypaint.compiler.time.motion import MotionConfig
+    from saypaint.ir import Canvas, Job, PassRecord, Provenance
+    records = (PassRecord("order", {"flow_ml_s": 0.9}),
+               PassRecord("time", {"flow_ml_s": 0.8, "film_um": 30.0, "max_velocity": [1.0, 1.0, 0.5],
+                                   "can_change_s": 20.0, "grid_m": 0.003}))
+    job = Job(canvas=Canvas(width_m=1, height_m=1), provenance=Provenance(passes=records))
+    doc = json.loads(jobjson.dumps(job))
+    doc["schema_version"] = 1
+    del doc["motion"]
+    motion = jobjson.loads(json.dumps(doc).encode()).motion
+    want = MotionConfig(flow_ml_s=0.8, film_um=30.0, max_velocity=(1.0, 1.0, 0.5), can_change_s=20.0).motion()
+    assert motion == want and motion.flow_m3_s == 0.8e-6 and motion.spray_angle_rad == math.radians(30)
+    doc["provenance"]["passes"] = doc["provenance"]["passes"][:1]              # ordered, never timed
+    assert jobjson.loads(json.dumps(doc).encode()).motion.flow_m3_s == 0.9e-6
+    doc["provenance"]["passes"] = []
+    assert jobjson.loads(json.dumps(doc).encode()).motion is None
+
+
+PROBED: list[bool] = []
+
+
+def demo_probe(job, cfg, ctx):
+    """Record whether torch's deterministic kernels are on."""
+    import torch
+    PROBED.append(torch.are_deterministic_algorithms_enabled())
+    return job
 
 
 def test_passes_run_with_torchs_deterministic_kernels_on_the_cpu_only(monkeypatch):
     import torch
 
     from saypaint.reproducible import deterministic
-    passes.registry()
-    registry = dict(passes._REGISTRY)
-    monkeypatch.setattr(passes, "_REGISTRY", registry)
-    seen = []
-
-    @passes.register_pass("demo_probe", DemoConfig)
-    def demo_probe(job, cfg, ctx):
-        """Record whether torch's deterministic kernels are on."""
-        seen.append(torch.are_deterministic_algorithms_enabled())
-        return job
+    add_step(monkeypatch, "demo_probe", "demo_probe")
+    seen = PROBED
+    seen.clear()
 
     job = saypaint.ir.Job(canvas=saypaint.ir.Canvas(width_m=1.0, height_m=1.0))
     before = torch.are_deterministic_algorithms_enabled()
@@ -166,9 +190,46 @@ def test_deterministic_kernels_switch_on_without_importing_torchs_compiler():
 def test_loading_every_pass_leaves_cvxpy_unimported_until_a_palette_is_solved():
     probe = ("import sys\n"
              "from saypaint import passes\n"
-             "passes.registry()\n"
+             "for step in passes.registry().values():\n"
+             "    step.fn, step.config\n"
              "print('cvxpy' in sys.modules)\n"
-             "from saypaint.compiler import palette_math\n"
-             "print(bool(palette_math._installed(('OSQP', 'HIGHS'))), 'cvxpy' in sys.modules)\n")
+             "from saypaint.compiler.palette import colours\n"
+             "print(bool(colours._installed(('OSQP', 'HIGHS'))), 'cvxpy' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "True", "True"]
+
+
+def test_the_reference_is_generated_from_the_code():
+    from conftest import ROOT
+
+    from saypaint.reference import reference_markdown
+    text = reference_markdown()
+    assert (ROOT / "docs" / "reference.md").read_text(encoding="utf-8") == text, \
+        "docs/reference.md is stale: run python -m saypaint.reference"
+    for name, spec in saypaint.registry().items():
+        assert f"#### `{name}`" in text
+        for f in dataclasses.fields(spec.config):
+            assert f"`{name}.{f.name}`" in text
+
+
+def test_each_steps_listing_line_is_where_its_docstring_starts():
+    for name, spec in saypaint.registry().items():
+        doc = " ".join((spec.fn.__doc__ or "").split())
+        assert spec.doc and doc.startswith(spec.doc), f"{name}: the catalog's summary and the docstring differ"
+
+
+def test_listing_imports_no_torch_and_a_compile_no_analysis(simple_svg, tmp_path):
+    """The catalog is lazy: `passes` and `--help` load no step's heavy code, and a compile (with
+    its default back ends) never loads the lower-bound machinery that only `inspect` needs."""
+    probe = ("import sys\n"
+             "from click.testing import CliRunner\n"
+             "from saypaint.cli import main\n"
+             "for args in (['passes'], ['--help']):\n"
+             "    assert CliRunner().invoke(main, args).exit_code == 0\n"
+             "print('torch' in sys.modules)\n"
+             "r = CliRunner().invoke(main, ['compile', sys.argv[1], '-o', sys.argv[2], '-q'])\n"
+             "assert r.exit_code == 0, r.output\n"
+             "print('torch' in sys.modules, sorted(m for m in sys.modules if '.analysis' in m))\n")
+    out = subprocess.run([sys.executable, "-c", probe, str(simple_svg), str(tmp_path / "j.mcap")],
+                         capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[:2] == ["False", "True []"]

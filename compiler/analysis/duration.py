@@ -1,0 +1,328 @@
+"""Timing figures of `saypaint inspect`, and a lower bound on how long the plan can take.
+
+The bound holds for any motion that obeys the time pass's model (the same centreline points, cut
+into the same pieces at cusps where the nozzle stops, the same standoffs and bounds, at full rather
+than margined velocity and acceleration), so duration / bound says how much the timing and the can
+changes leave on the table. Its terms:
+* paint: each stroke's pieces (cut at its cusps, where the time pass stops) as fast as the paint
+  speed Q / (h·w), the axis velocity bounds and the acceleration box allow — the box shared between
+  speeding up along the path and bending round it (``analysis.path_speed``); a dot is its dwell;
+* travel: between consecutive strokes the slowest axis — x and y a double integrator between the
+  velocities the strokes are left and entered with, no faster than their ends allow
+  (``time.axis_times.axis_gap_time``), at a can change also coming to rest on the way
+  (``axis_rest_gap_time``); z rises to the safe standoff (``retract_m`` above the higher
+  standoff), stands still at the top, and comes back down; at a can change all three stand still
+  at one moment, the leg to rest the slowest axis's and the leg on too (``analysis.common_rest``);
+* the job's ends: the wait for the valve and z coming down from rest at the safe standoff before
+  the first stroke, coming to rest and z back up after the last;
+* both together (the bound uses this): every stroke's entry and exit speed is chosen from
+  SPEED_CELLS cells by dynamic programming — ending slower shortens a U-turn but costs braking
+  while spraying, so the two take ``end_speed_tradeoff_s`` more together than apart;
+* can changes: the fewest any order that keeps the picture needs × can_change_s — the true minimum
+  when an exhaustive search proves it within EXACT_MAX_STATES states a level or the bound meets the
+  plan's count, else the lower bound from pairs and triples of paints (``analysis.changes``);
+  ``fewest_paint_changes_proven`` says which.
+``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
+distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from saypaint.compiler.analysis.changes import batch_bounds
+from saypaint.compiler.analysis.common_rest import SecondLeg, common_rest_time
+from saypaint.compiler.analysis.path_speed import piece_steps, pieces_time_bounds
+from saypaint.compiler.analysis.precedence import job_precedence
+from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
+from saypaint.compiler.order.batches import fewest_batches_exact
+from saypaint.compiler.order.metrics import sequence_ends, stroke_paints
+from saypaint.compiler.time.axis_times import axis_gap_time
+from saypaint.compiler.time.nozzle_paths import Dwell
+from saypaint.compiler.time.trajectory import pieces_of, stroke_cans
+from saypaint.ir import Job
+from saypaint.workers import ordered_map
+
+if TYPE_CHECKING:
+    from saypaint.compiler.order.plan import Precedence
+
+
+EXACT_MAX_STATES = 2000   # states a level the exhaustive change search may hold (the 2 s order pass: 1000)
+
+
+def fewest_changes_for(prec: Precedence, paints: np.ndarray, order: np.ndarray | None) -> tuple[int, bool]:
+    """Fewest can changes any order respecting ``prec`` needs, and whether that is the proven
+    minimum. Cheapest first: the paint-pair bound (``analysis.changes``), the proven minimum when the
+    plan's ``order`` meets it; else an exhaustive search (``order.batches.fewest_batches_exact``, the
+    order as the one to beat) that settles the minimum within EXACT_MAX_STATES states a level —
+    typical of 256-stroke jobs, rare at 1024 strokes, where it gives up within a second; else the
+    bound with every triple of paints too (seconds at 1024 strokes), proven when the order meets it."""
+    from saypaint.compiler.order.plan import respects
+    succ = prec.lists(0)
+    bounds = batch_bounds(succ, paints)
+    bound = max(next(bounds) - 1, 0)
+    found = None if order is None or not respects(order, prec) else \
+        int(np.count_nonzero(paints[order][1:] != paints[order][:-1]))
+    if found is not None:
+        if found <= bound:
+            return bound, True
+        minimum, _ = fewest_batches_exact(succ, prec.edges, paints, upper=found + 1, max_states=EXACT_MAX_STATES)
+        if minimum is not None:
+            return minimum - 1, True
+    for tighter in bounds:
+        bound = max(tighter - 1, 0)
+    return bound, found is not None and found <= bound
+
+
+def fewest_paint_changes(job: Job) -> tuple[int, bool]:
+    """Fewest can changes for the job's strokes under the order pass's precedences, and whether
+    it is the proven minimum (else a lower bound)."""
+    return fewest_changes_for(job_precedence(job), stroke_paints(job.strokes),
+                              None if job.plan is None else job.plan.order)
+
+
+SPEED_CELLS = 12  # a stroke's entry and exit speed, 0 to the fastest there, is split into this many cells
+
+
+@dataclass
+class StrokeEnds:
+    """Per stroke, in its own direction: at its first and last point the fastest speed the nozzle
+    can have there, the unit direction of travel, the standoff and dz per canvas metre; and
+    ``table[i, a, b]``, the fewest seconds spraying it takes when entered no faster than the top of
+    speed cell a and left no faster than the top of cell b (cell c: c/SPEED_CELLS to
+    (c + 1)/SPEED_CELLS of that fastest speed)."""
+
+    speed: np.ndarray     # (N, 2)
+    tangent: np.ndarray   # (N, 2, 2)
+    standoff: np.ndarray  # (N, 2)
+    slope: np.ndarray     # (N, 2)
+    table: np.ndarray     # (N, SPEED_CELLS, SPEED_CELLS)
+
+
+def speed_levels() -> np.ndarray:
+    return np.linspace(0.0, 1.0, SPEED_CELLS + 1)
+
+
+ENDS_CHUNKS = 8         # strokes are bounded in this many interleaved chunks: a fixed count, so the
+                        # figures do not depend on how many cores share them
+ENDS_PARALLEL_MIN = 64  # fewer strokes are bounded in this process (starting workers costs more)
+
+
+def stroke_ends(job: Job, grid_m: float) -> StrokeEnds:
+    """The strokes as the time pass flies them on a path grid of ``grid_m``: pieces cut at cusps (at
+    rest there; bounded by ``analysis.path_speed``), a dot a dwell on its spot. Strokes are bounded
+    in interleaved chunks, side by side in worker processes."""
+    n, cells = len(job.strokes), SPEED_CELLS
+    out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
+                     np.zeros((n, cells, cells)))
+    chunks = [np.arange(k, n, ENDS_CHUNKS) for k in range(min(ENDS_CHUNKS, n))]
+    tasks = [([(int(i), job.strokes[i]) for i in idx], job.motion, grid_m) for idx in chunks]
+    workers = 0 if n >= ENDS_PARALLEL_MIN else 1
+    for idx, part in zip(chunks, ordered_map(_chunk_ends, tasks, workers)):
+        for name in ("speed", "tangent", "standoff", "slope", "table"):
+            getattr(out, name)[idx] = getattr(part, name)
+    return out
+
+
+def _chunk_ends(task: tuple) -> StrokeEnds:
+    """``stroke_ends`` of a chunk of (index, stroke) pairs. Pure, for a worker process."""
+    strokes, motion, grid_m = task
+    n, cells = len(strokes), SPEED_CELLS
+    vmax, amax = np.array(motion.max_velocity), np.array(motion.max_acceleration)
+    out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
+                     np.zeros((n, cells, cells)))
+    pieces, owner = [], []
+    for i, (index, s) in enumerate(strokes):
+        items = pieces_of(index, s, False, motion, grid_m)
+        if isinstance(items[0], Dwell):
+            out.table[i] += items[0].duration
+            out.standoff[i] = items[0].position[2]
+            continue
+        steps = [piece_steps(p.way, vmax, amax) for p in items]
+        first, last = steps[0], steps[-1]
+        out.speed[i] = first.end_speeds[0], last.end_speeds[1]
+        out.tangent[i] = first.end_tangents[0], last.end_tangents[1]
+        out.slope[i] = first.end_rise[0], last.end_rise[1]
+        out.standoff[i] = items[0].way[0, 2], items[-1].way[-1, 2]
+        pieces += list(zip(items, steps))
+        owner += [i] * len(items)
+    tops = speed_levels()[1:]
+    for free_start in (False, True):           # a cusp end is at rest: one speed, not a cell each
+        for free_end in (False, True):
+            group = [k for k, (p, _) in enumerate(pieces) if (p.free_start, p.free_end) == (free_start, free_end)]
+            if not group:
+                continue
+            who = np.array([owner[k] for k in group])
+            start = tops * out.speed[who, :1] if free_start else np.zeros((len(group), 1))
+            end = tops * out.speed[who, 1:] if free_end else np.zeros((len(group), 1))
+            times = pieces_time_bounds([pieces[k][1] for k in group], amax, start, end)
+            np.add.at(out.table, who, times)      # (cells or 1) × (cells or 1), broadcast
+    return out
+
+
+def most_in_cell(rate, cell: int):
+    """The most a velocity component that is ``rate`` at full speed can be at a speed in ``cell``."""
+    levels = speed_levels()
+    return np.where(rate >= 0, rate * levels[cell + 1], rate * levels[cell])
+
+
+def job_ends(job: Job, ends: StrokeEnds) -> tuple[np.ndarray, np.ndarray]:
+    """(cells,) each: the fewest seconds before the first stroke when it is entered in cell b — the
+    wait for the valve, then z coming down from rest at the safe standoff (x and y may start
+    anywhere) — and after the last stroke when it is left in cell a: coming to rest, z back up at
+    the safe standoff."""
+    first, last = job.plan.order[0], job.plan.order[-1]
+    rev_first, rev_last = bool(job.plan.reverse[0]), bool(job.plan.reverse[-1])
+    motion, traj = job.motion, job.trajectory
+    amax, vmax = np.array(motion.max_acceleration), np.array(motion.max_velocity)
+    e_in, s_in = (1, -1.0) if rev_first else (0, 1.0)
+    e_out, s_out = (0, -1.0) if rev_last else (1, 1.0)
+    falling = -ends.slope[first, e_in] * s_in * ends.speed[first, e_in]
+    rising = ends.slope[last, e_out] * s_out * ends.speed[last, e_out]
+    wait = max(traj.valve_on_lead_s, 1.0 / traj.rate_hz)
+    before, after = np.empty(SPEED_CELLS), np.empty(SPEED_CELLS)
+    rest = np.zeros(1)
+    for c in range(SPEED_CELLS):
+        before[c] = wait + axis_gap_time(np.array([motion.retract_m]), rest, most_in_cell(np.array([falling]), c),
+                                         vmax[2], amax[2])[0]
+        least = np.abs(ends.tangent[last, e_out]) * ends.speed[last, e_out] * speed_levels()[c]
+        after[c] = max(float(np.max(least / amax[:2])),
+                       float(axis_gap_time(np.array([motion.retract_m]), most_in_cell(np.array([rising]), c), rest,
+                                           vmax[2], amax[2])[0]))
+    return before, after
+
+
+def cell_range(rate, cell: int) -> tuple:
+    """The least and most a velocity component that is ``rate`` at full speed can be in ``cell``."""
+    levels = speed_levels()
+    low, high = rate * levels[cell], rate * levels[cell + 1]
+    return np.minimum(low, high), np.maximum(low, high)
+
+
+def gap_tables(job: Job, ends: StrokeEnds) -> np.ndarray:
+    """(gaps, cells, cells): per gap of the plan, the fewest seconds travelling it takes when the
+    stroke before is left in speed cell a and the next entered in cell b — the slowest axis, x and
+    y a double integrator between the end velocities (a component heading away first stops:
+    ``axis_gap_time``; at a can change all of it comes to rest on the way, ``axis_rest_gap_time``),
+    z rising to the safe standoff (``retract_m`` above the higher standoff), standing still at the
+    top, and coming back down; at a can change x, y and z also rest at one moment, so the legs to
+    rest and on are each as long as their slowest axis's (``analysis.common_rest``)."""
+    order, rev = job.plan.order, job.plan.reverse
+    cans = stroke_cans(job.strokes)
+    change = cans[order[:-1]] != cans[order[1:]]         # where the time pass changes cans
+    motion = job.motion
+    vmax, amax = np.array(motion.max_velocity), np.array(motion.max_acceleration)
+    start, end = sequence_ends(job.strokes, order, rev)
+    out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from
+    in_end = 1 - out_end
+    sign = np.where(rev, -1.0, 1.0)
+    a, b = order[:-1], order[1:]
+    v_out, v_in = ends.speed[a, out_end[:-1]], ends.speed[b, in_end[1:]]
+    t_out = ends.tangent[a, out_end[:-1]] * sign[:-1, None]
+    t_in = ends.tangent[b, in_end[1:]] * sign[1:, None]
+    gap = start[1:] - end[:-1]
+    z_out, z_in = ends.standoff[a, out_end[:-1]], ends.standoff[b, in_end[1:]]
+    safe = np.maximum(z_out, z_in) + motion.retract_m
+    rising = ends.slope[a, out_end[:-1]] * sign[:-1] * v_out       # dz/dt leaving at full speed, upwards
+    falling = -ends.slope[b, in_end[1:]] * sign[1:] * v_in         # dz/dt arriving at full speed, downwards
+    out = np.empty((len(gap), SPEED_CELLS, SPEED_CELLS))
+    rest = np.zeros(len(gap))
+    for ca in range(SPEED_CELLS):
+        for cb in range(SPEED_CELLS):
+            times, legs = [], []
+            for k in range(2):
+                d = gap[:, k]
+                ways = []
+                for toward in (np.where(d < 0, -1.0, 1.0), np.where(d < 0, 1.0, -1.0)):
+                    ways.append(axis_gap_time(np.abs(d), most_in_cell(t_out[:, k] * toward * v_out, ca),
+                                              most_in_cell(t_in[:, k] * toward * v_in, cb), vmax[k], amax[k]))
+                free = np.where(d == 0, np.minimum(*ways), ways[0])          # at d = 0 either way is towards
+                if change.any():
+                    toward = np.where(d < 0, -1.0, 1.0)[change]
+                    leave = cell_range(t_out[change, k] * toward * v_out[change], ca)
+                    arrive = cell_range(t_in[change, k] * toward * v_in[change], cb)
+                    stopping = axis_rest_gap_time(np.abs(d[change]), leave, arrive, vmax[k], amax[k])
+                    free[change] = np.maximum(free[change], stopping)
+                    legs.append(SecondLeg(np.abs(d[change]), leave, arrive, vmax[k], amax[k]))
+                times.append(free)
+            z_up = axis_gap_time(safe - z_out, most_in_cell(rising, ca), rest, vmax[2], amax[2])
+            z_down = axis_gap_time(safe - z_in, most_in_cell(falling, cb), rest, vmax[2], amax[2])
+            times.append(z_up + z_down)
+            out[:, ca, cb] = np.max(times, axis=0)
+            if change.any():                 # x, y and z stand still together while the can is swapped
+                out[change, ca, cb] = np.maximum(out[change, ca, cb], common_rest_time(legs, z_up[change],
+                                                                                       z_down[change]))
+    return out
+
+
+def motion_bound(job: Job, ends: StrokeEnds) -> tuple[float, float, float]:
+    """Fewest seconds the plan's spraying takes, its travelling takes, and both take together: each
+    stroke's entry and exit speed cell chosen jointly by dynamic programming over the plan (ending
+    a stroke slower shortens a U-turn after it but costs braking while spraying)."""
+    order, rev = job.plan.order, job.plan.reverse
+    if len(order) == 0:
+        return 0.0, 0.0, 0.0
+    strokes = ends.table[order]
+    strokes[rev] = np.transpose(strokes[rev], (0, 2, 1))             # (entry cell, exit cell) when painted
+    gaps = gap_tables(job, ends) if len(order) > 1 else np.zeros((0, SPEED_CELLS, SPEED_CELLS))
+    before, after = job_ends(job, ends)
+    best = (before[:, None] + strokes[0]).min(axis=0)               # by the exit cell of the stroke so far
+    for k in range(1, len(order)):
+        entry = (best[:, None] + gaps[k - 1]).min(axis=0)
+        best = (entry[:, None] + strokes[k]).min(axis=0)
+    travel = float(gaps.min(axis=(1, 2)).sum() + before.min() + after.min())
+    return float(strokes.min(axis=(1, 2)).sum()), travel, float((best + after).min())
+
+
+def plain_bound_s(job: Job, changes: int) -> float:
+    """Paint length / paint speed (capped by the axis bounds) + per-axis distance / velocity bound
+    (z: the lift and back) + fewest changes: no accelerations."""
+    motion = job.motion
+    vmax = np.array(motion.max_velocity)
+    total = 0.0
+    for s in job.strokes:
+        pts = s.sample()
+        d = np.diff(pts, axis=0)
+        seg = np.linalg.norm(d, axis=1)
+        if not np.any(seg > 1e-9):
+            total += motion.film_m * np.pi * (float(np.max(s.widths)) / 2) ** 2 / motion.flow_m3_s
+            continue
+        w = np.interp(np.linspace(0, 1, len(pts)), np.linspace(0, 1, len(s.widths)), s.widths)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            axis_speed = np.min(np.where(np.abs(d) > 0, vmax[:2] / np.abs(d / seg[:, None]), np.inf), axis=1)
+        v = np.minimum(motion.paint_speed((w[1:] + w[:-1]) / 2), axis_speed)
+        total += float(np.sum(seg[seg > 0] / v[seg > 0]))
+    start, end = sequence_ends(job.strokes, job.plan.order, job.plan.reverse)
+    gap = np.abs(start[1:] - end[:-1])
+    if len(gap):
+        per_axis = np.column_stack([gap / vmax[:2], np.full(len(gap), 2 * motion.retract_m / vmax[2])])
+        total += float(per_axis.max(axis=1).sum())
+    return total + changes * motion.can_change_s
+
+
+def time_figures(job: Job) -> dict:
+    t = job.trajectory
+    if t is None or len(t.t) < 2:
+        return {}
+    dt = np.diff(t.t)
+    spraying = float(dt[t.spray[:-1]].sum())
+    changes = int(np.count_nonzero((t.paint[1:] != t.paint[:-1]) & (t.paint[:-1] >= 0)))
+    out = {"paint_time_s": spraying, "travel_time_s": t.duration_s - spraying, "trajectory_paint_changes": changes}
+    if job.plan is not None and job.motion is not None:
+        change_s = job.motion.can_change_s
+        # Without a palette the time pass loads one can for everything (time_pass), so no changes.
+        fewest, proven = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else (0, True)
+        paint, travel, together = motion_bound(job, stroke_ends(job, t.path_grid_m))
+        bound = together + fewest * change_s
+        out["can_change_time_s"] = changes * change_s
+        out["fewest_paint_changes"] = fewest
+        out["fewest_paint_changes_proven"] = proven
+        out["paint_time_lower_bound_s"] = paint
+        out["travel_time_lower_bound_s"] = travel
+        out["end_speed_tradeoff_s"] = together - paint - travel
+        out["duration_lower_bound_s"] = bound
+        out["duration_over_bound"] = t.duration_s / bound if bound > 0 else None
+        out["duration_lower_bound_plain_s"] = plain_bound_s(job, fewest)
+    return out

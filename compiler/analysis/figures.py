@@ -1,0 +1,12 @@
+"""The plan's figures for ``saypaint inspect``: travel length and can changes."""
+from __future__ import annotations
+
+from saypaint.compiler.order.metrics import paint_changes, travel_lengths
+from saypaint.ir import Job
+
+
+def plan_figures(job: Job) -> dict:
+    if job.plan is None or not job.strokes:
+        return {}
+    return {"travel_length_m": float(travel_lengths(job.strokes, job.plan).sum()),
+            "paint_changes": paint_changes(job.strokes, job.plan.order)}

@@ -1,0 +1,176 @@
+"""CLIP through open_clip: a named architecture with a pretrained tag, or local weights.
+
+``model`` is an open_clip architecture name (``ViT-B-32``) or a JSON model config file (its stem
+becomes the name); weights come from ``checkpoint`` (a local ``.pt`` or ``.safetensors`` state dict)
+or else the open_clip ``pretrained`` tag, looked up in the Hugging Face cache first. When the
+weights are neither cached nor downloadable the error says which weights and the two ways to
+provide them; random weights are never used silently. Loaded models are cached once per process.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import socket
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from urllib.parse import urlparse
+
+import torch
+import torch.nn.functional as F
+
+from saypaint.compiler.clip.config import DEFAULT_MODEL, DEFAULT_PRETRAINED
+from saypaint.errors import SaypaintError
+
+HF_FILES = ("open_clip_model.safetensors", "open_clip_pytorch_model.bin")
+OPENAI_MEAN = (0.48145466, 0.4578275, 0.40821073)
+OPENAI_STD = (0.26862954, 0.26130258, 0.27577711)
+
+
+@dataclass
+class Clip:
+    """A loaded CLIP: differentiable image encoder from [0, 1] RGB, text encoder, identity key."""
+
+    model: torch.nn.Module
+    tokenizer: object
+    mean: torch.Tensor
+    std: torch.Tensor
+    image_size: int
+    key: str
+    device: str
+
+    def encode_images(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) in [0, 1] → unit embeddings (B, D); differentiable."""
+        x = images
+        if x.shape[-1] != self.image_size or x.shape[-2] != self.image_size:
+            x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear", align_corners=False)
+        x = (x - self.mean[:, None, None]) / self.std[:, None, None]
+        return F.normalize(self.model.encode_image(x), dim=-1)
+
+    @torch.no_grad()
+    def encode_texts(self, texts: list[str]) -> torch.Tensor:
+        tokens = self.tokenizer(texts).to(self.device)
+        return F.normalize(self.model.encode_text(tokens), dim=-1)
+
+
+def _missing(name: str, tag: str, detail: str) -> SaypaintError:
+    return SaypaintError(
+        f"CLIP weights for {name} (open_clip pretrained tag '{tag}') are not on this machine and could not be "
+        f"downloaded ({detail})",
+        "either download them where there is internet into the Hugging Face cache and copy it here (HF_HOME), "
+        "or pass a local weights file with --clip-checkpoint FILE (.pt or .safetensors)")
+
+
+def _model_name(model: str) -> str:
+    import open_clip
+    if model.lower().endswith(".json"):
+        path = Path(model)
+        if not path.is_file():
+            raise SaypaintError(f"CLIP model config not found: {path}", "check the path of --clip-model")
+        open_clip.add_model_config(str(path))
+        return path.stem
+    if model not in open_clip.list_models():
+        raise SaypaintError(f"unknown CLIP model '{model}'",
+                            "use an open_clip architecture such as ViT-B-32 (open_clip.list_models()) or a "
+                            ".json config")
+    return model
+
+
+def _state_dict(path: Path) -> dict:
+    if not path.is_file():
+        raise SaypaintError(f"CLIP checkpoint not found: {path}", "check the path of --clip-checkpoint")
+    try:
+        if path.suffix.lower() == ".safetensors":
+            from safetensors.torch import load_file
+            sd = load_file(str(path))
+        else:
+            sd = torch.load(str(path), map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch and safetensors raise many types for damaged files
+        raise SaypaintError(f"cannot read CLIP checkpoint {path.name}: {exc}",
+                            "give a .pt or .safetensors state dict saved from an open_clip model") from None
+    if isinstance(sd, dict) and "state_dict" in sd and isinstance(sd["state_dict"], dict):
+        sd = sd["state_dict"]
+    if not isinstance(sd, dict):
+        raise SaypaintError(f"CLIP checkpoint {path.name} holds no state dict", "save model.state_dict()")
+    return {k[7:] if k.startswith("module.") else k: v for k, v in sd.items()}
+
+
+def _cached_hub_file(name: str, tag: str) -> bool:
+    """Whether the tag's weights are already in the Hugging Face cache."""
+    import open_clip
+    from huggingface_hub import try_to_load_from_cache
+    repo = (open_clip.get_pretrained_cfg(name, tag) or {}).get("hf_hub", "").strip("/")
+    return bool(repo) and any(isinstance(try_to_load_from_cache(repo, f), str) for f in HF_FILES)
+
+
+def _hub_unreachable() -> str:
+    """Why the Hugging Face endpoint cannot be reached ('' when it can be tried): a host that does
+    not resolve would otherwise cost half a minute of download retries before the same error."""
+    if os.environ.get("HF_HUB_OFFLINE", "").lower() in ("1", "true", "yes"):
+        return "Hugging Face is set offline and they are not cached"
+    host = urlparse(os.environ.get("HF_ENDPOINT") or "https://huggingface.co").hostname or "huggingface.co"
+    try:
+        socket.getaddrinfo(host, 443)
+    except OSError:
+        return f"they are not cached and {host} cannot be reached"
+    return ""
+
+
+@lru_cache(maxsize=4)
+def _load(model: str, pretrained: str, checkpoint: str, checkpoint_id: str, device: str) -> Clip:
+    import open_clip
+    name = _model_name(model)
+    if checkpoint:
+        # open_clip logs "initialized randomly" for an architecture built without a tag; the
+        # checkpoint's weights are loaded next, so that message would mislead.
+        root = logging.getLogger()
+        level = root.level
+        root.setLevel(logging.ERROR)
+        try:
+            net = open_clip.create_model(name, pretrained=None, device="cpu")
+        finally:
+            root.setLevel(level)
+        try:
+            net.load_state_dict(_state_dict(Path(checkpoint)))
+        except RuntimeError as exc:
+            first = str(exc).splitlines()[0]
+            raise SaypaintError(f"CLIP checkpoint {Path(checkpoint).name} does not fit model {name}: {first}",
+                                "pass the --clip-model the weights were trained for") from None
+        key = f"{name}|sha256:{checkpoint_id}"
+        mean, std = OPENAI_MEAN, OPENAI_STD
+    else:
+        cfg = open_clip.get_pretrained_cfg(name, pretrained)
+        if not cfg:
+            tags = ", ".join(open_clip.list_pretrained_tags_by_model(name)) or "none"
+            raise SaypaintError(f"open_clip has no pretrained tag '{pretrained}' for {name}",
+                                f"use one of: {tags}, or --clip-checkpoint FILE")
+        if not _cached_hub_file(name, pretrained) and (why := _hub_unreachable()):
+            raise _missing(name, pretrained, why)
+        try:
+            net = open_clip.create_model(name, pretrained=pretrained, device="cpu", require_pretrained=True)
+        except SaypaintError:
+            raise
+        except Exception as exc:  # network, hub and file errors
+            raise _missing(name, pretrained, type(exc).__name__) from None
+        key = f"{name}|{pretrained}"
+        mean, std = cfg.get("mean", OPENAI_MEAN), cfg.get("std", OPENAI_STD)
+    net = net.to(device).eval()
+    for p in net.parameters():
+        p.requires_grad_(False)
+    size = net.visual.image_size
+    size = size[0] if isinstance(size, (tuple, list)) else int(size)
+    return Clip(net, open_clip.get_tokenizer(name), torch.tensor(mean, device=device),
+                torch.tensor(std, device=device), size, key, device)
+
+
+def load_clip(model: str = DEFAULT_MODEL, pretrained: str = DEFAULT_PRETRAINED, checkpoint: str = "",
+              device: str = "cpu") -> Clip:
+    """A CLIP model, loaded once per process per (model, weights, device)."""
+    checkpoint_id = ""
+    if checkpoint:
+        p = Path(checkpoint)
+        if not p.is_file():
+            raise SaypaintError(f"CLIP checkpoint not found: {p}", "check the path of --clip-checkpoint")
+        checkpoint_id = hashlib.sha256(p.read_bytes()).hexdigest()
+    return _load(model, pretrained, str(Path(checkpoint).resolve()) if checkpoint else "", checkpoint_id, device)

@@ -1,0 +1,67 @@
+"""``vectorize``'s options, apart from the fitting code so that listing them imports no torch."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from saypaint.errors import SaypaintError
+from saypaint.options import check_range, option
+from saypaint.palettes import check_palette_option
+
+
+@dataclass(frozen=True)
+class VectorizeConfig:
+    method: Literal["bezier", "gaussian"] = option(
+        "bezier", "bezier: Bézier strokes fitted through the renderer; gaussian: the report's SLIC regions + "
+        "Gaussian trajectories")
+    strokes: int = option(256, "bezier: number of strokes to fit")
+    iterations: int | None = option(None, "optimisation steps (default: 150 for bezier, 80 for gaussian)")
+    segments: int = option(2, "cubic segments per stroke (random init: up to this many)")
+    init: Literal["image", "random"] = option("image", "image: placed where the error is largest, along "
+                                              "image structure; random: diffvg painterly style")
+    lr_points: float = option(1.0, "Adam learning rate for control points (pixels)")
+    lr_widths: float = option(0.1, "Adam learning rate for widths (pixels)")
+    lr_colors: float = option(0.01, "Adam learning rate for colours and opacity")
+    min_width_m: float = option(0.008, "narrowest stroke (m)")
+    max_width_m: float = option(0.04, "widest stroke (m)")
+    width_per_point: bool = option(False, "fit a width at every control point instead of one per stroke")
+    learn_opacity: bool = option(True, "fit each stroke's opacity (else opaque)")
+    profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")
+    edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
+    samples: int = option(16, "line pieces per Bézier segment in the renderer")
+    renderer: Literal["saypaint", "diffvg"] = option("saypaint", "differentiable renderer (diffvg needs pydiffvg)")
+    palette: str = option("default-24", "cans the fit is constrained to (shipped name or .gpl/.json file), "
+                          "or 'free' for unconstrained colours")
+    regions: int = option(50, "gaussian: SLIC regions K (the report suggests 20–70)")
+    points: int = option(8, "gaussian: Gaussians per region trajectory N")
+    adaptive_points: bool = option(False, "gaussian: N per region from its area and boundary raggedness")
+    min_points: int = option(4, "gaussian: fewest points per region with adaptive_points")
+    max_points: int = option(32, "gaussian: most points per region with adaptive_points")
+    circle_radius_px: float = option(10.0, "gaussian: radius r of the initial circle (fit pixels)")
+    sigma_c: float = option(2.0, "gaussian: c in the initial σ_i = c + i/N (fit pixels)")
+    alpha: float = option(10.0, "gaussian: weight α of the region-mask term")
+    beta: float = option(0.05, "gaussian: weight β of the trajectory-length term")
+    lr_xy: float = option(100.0, "gaussian: SGD learning rate for the Gaussians' means")
+    lr_sigma: float = option(0.004, "gaussian: SGD learning rate for σ")
+    fit_resolution: int = option(128, "gaussian: width in pixels the regions are fitted at")
+    compactness: float = option(10.0, "gaussian: SLIC compactness (higher: squarer regions)")
+    skip_background: bool = option(True, "gaussian: paint no stroke for regions of the canvas colour")
+
+    def __post_init__(self):
+        check_range("strokes", self.strokes, 1, 100_000)
+        if self.iterations is not None:
+            check_range("iterations", self.iterations, 0, 1_000_000)
+        check_range("segments", self.segments, 1, 16)
+        check_range("samples", self.samples, 2, 128)
+        check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
+        check_range("edge_weight", self.edge_weight, 0, None)
+        check_range("regions", self.regions, 1, 10_000)
+        check_range("points", self.points, 2, 1024)
+        check_range("fit_resolution", self.fit_resolution, 8, 4096)
+        check_palette_option(self.palette)
+        if self.min_points > self.max_points or self.min_points < 2:
+            raise SaypaintError(f"min_points ({self.min_points}) must be ≥ 2 and ≤ max_points ({self.max_points})",
+                                "set 2 ≤ min_points ≤ max_points")
+        if self.max_width_m < self.min_width_m:
+            raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
+                                "set max_width_m ≥ min_width_m")

@@ -1,0 +1,84 @@
+"""Run the Gaussian-region method on a picture and turn its trajectories into IR strokes.
+
+Stroke rule: region k's trajectory becomes a polyline through its Gaussians' means in order (the
+nozzle path, open like eq. 9's trajectory), coloured with the region's mean colour. Its width at
+point i is the diameter of the disc that Gaussian alone paints to I_out ≥ ½ in eq. 6:
+w_i = 2σ_i·sqrt(2·ln(W² / (2π σ_i² ln 3))) (fit pixels, W the fit width), ≈ 7σ at the report's
+σ ≈ 2–3 px on 128 px — the footprint the fit optimised, not the much narrower σ itself.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from saypaint.compiler.fit.gaussian import (
+    GaussianSettings,
+    Regions,
+    fit_regions,
+    masked_composite,
+    region_stats,
+    segment,
+)
+from saypaint.compiler.palette.colours import assign, delta_e, lab
+from saypaint.ir import Canvas, Palette, Stroke
+
+BACKGROUND_TOLERANCE = 0.02  # max |Δ| per sRGB channel for a region to count as the canvas colour
+
+
+@dataclass
+class GaussianResult:
+    regions: Regions
+    means: torch.Tensor
+    sigma: torch.Tensor
+    valid: torch.Tensor
+    composite: torch.Tensor
+    mse: float
+
+
+def fit_gaussian_regions(image: np.ndarray, s: GaussianSettings, background, device: str = "cpu",
+                         progress=lambda it: it) -> GaussianResult:
+    """Segment ``image`` (H, W, 3 in [0, 1]), fit every region's trajectory, composite (eq. 11)."""
+    h, w = image.shape[:2]
+    labels = segment(image, s.regions, s.compactness)
+    pad = int(np.ceil(s.radius_px + 3 * (s.sigma_c + 1)))
+    reg = region_stats(labels, image, pad, device)
+    means, sigma, valid = fit_regions(reg, s, h, w, progress)
+    bg = torch.tensor(background, dtype=torch.float32, device=device)
+    comp = masked_composite(means, sigma, valid, reg, bg, h, w)
+    target = torch.as_tensor(image, dtype=torch.float32, device=device)
+    return GaussianResult(reg, means, sigma, valid, comp, float(torch.mean((comp - target) ** 2)))
+
+
+def painted_diameter(sigma: np.ndarray, fit_width: int) -> np.ndarray:
+    """Diameter (fit pixels) where one Gaussian of eq. 6 reaches I_out = ½, i.e. Σ𝒩 = ln 3."""
+    amp = fit_width ** 2 / (2 * np.pi * sigma ** 2)
+    return 2 * sigma * np.sqrt(2 * np.log(np.maximum(amp / np.log(3.0), 1.0 + 1e-9)))
+
+
+def gaussian_strokes(result: GaussianResult, canvas: Canvas, fit_w: int, fit_h: int,
+                     skip_background: bool, palette: Palette | None = None) -> tuple[Stroke, ...]:
+    """One polyline stroke per region; with a palette, each region takes its nearest can (ΔE2000) —
+    the fit's geometry depends on the region masks only, so this is the constrained result."""
+    means = result.means.double().cpu().numpy()
+    sigma = result.sigma.double().cpu().numpy()
+    valid = result.valid.cpu().numpy()
+    colors = result.regions.colors.double().cpu().numpy().clip(0, 1)
+    bg = np.array(canvas.background)
+    paint = None
+    if palette is not None:
+        cans = palette.rgb_array()
+        paint = assign(delta_e(lab(colors), lab(cans)))
+    sx, sy = canvas.width_m / fit_w, canvas.height_m / fit_h
+    strokes = []
+    for k in range(len(means)):
+        if skip_background and np.max(np.abs(colors[k] - bg)) <= BACKGROUND_TOLERANCE:
+            continue
+        n = int(valid[k].sum())
+        xy = np.column_stack([means[k, :n, 0] * sx, canvas.height_m - means[k, :n, 1] * sy])
+        xy = np.clip(xy, [0, 0], [canvas.width_m, canvas.height_m])
+        color = tuple(colors[k]) if paint is None else tuple(cans[paint[k]])
+        strokes.append(Stroke(points=xy, widths=painted_diameter(sigma[k, :n], fit_w) * sx, color=color,
+                              kind="polyline", paint=None if paint is None else int(paint[k])))
+    return tuple(strokes)

@@ -1,0 +1,114 @@
+"""``vectorize`` pass: the job's target raster → strokes that reproduce it.
+
+Method ``bezier`` (report Stage II-B): N cubic-Bézier strokes fitted by Adam through the
+differentiable renderer, by default with colours tied to the palette's cans during the fit.
+Method ``gaussian`` (report Stage II-A): SLIC regions, each painted by a trajectory of Gaussians
+(``fit.gaussian``). Strokes come out in metres, in painting order.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from PIL import Image
+
+from saypaint.compiler.fit.config import VectorizeConfig
+from saypaint.compiler.fit.gaussian import GaussianSettings
+from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
+from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
+from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
+from saypaint.compiler.fit.regions import fit_gaussian_regions, gaussian_strokes
+from saypaint.compiler.render import diffvg as diffvg_adapter
+from saypaint.compiler.render.strokes import render
+from saypaint.errors import SaypaintError
+from saypaint.ir import Job, Palette
+from saypaint.palettes import load_palette
+from saypaint.passes import PassContext
+
+
+def target_tensor(job: Job, device: str) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(job.target, dtype=np.float32) / 255.0, device=device)
+
+
+def initial_strokes(cfg: VectorizeConfig, target: torch.Tensor, background: torch.Tensor,
+                    width_px: float, gen: torch.Generator) -> StrokeParams:
+    h, w = target.shape[:2]
+    if cfg.init == "random":
+        return random_strokes(cfg.strokes, h, w, cfg.segments, 0.025, width_px, gen, device=target.device)
+    return image_strokes(target, background, cfg.strokes, cfg.segments, width_px, default_length_px(h, w), gen,
+                         cfg.profile)
+
+
+def vectorize(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
+    """Target raster → strokes: Bézier strokes fitted through the renderer, or the report's Gaussian regions."""
+    if cfg.method == "gaussian":
+        return vectorize_gaussian(job, cfg, ctx)
+    return vectorize_bezier(job, cfg, ctx)
+
+
+def fit_palette(cfg: VectorizeConfig) -> Palette | None:
+    """The cans the fit is tied to, or None for free colours."""
+    if cfg.palette == "free":
+        return None
+    return load_palette(cfg.palette)
+
+
+def gaussian_settings(cfg: VectorizeConfig) -> GaussianSettings:
+    return GaussianSettings(regions=cfg.regions, points=cfg.points, adaptive_points=cfg.adaptive_points,
+                            min_points=cfg.min_points, max_points=cfg.max_points, radius_px=cfg.circle_radius_px,
+                            sigma_c=cfg.sigma_c, alpha=cfg.alpha, beta=cfg.beta, lr_xy=cfg.lr_xy,
+                            lr_sigma=cfg.lr_sigma, iterations=80 if cfg.iterations is None else cfg.iterations,
+                            compactness=cfg.compactness)
+
+
+def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
+    canvas = job.canvas
+    fit_w = cfg.fit_resolution
+    fit_h = max(1, round(fit_w * canvas.raster_height / canvas.raster_width))
+    image = np.asarray(Image.fromarray(job.target).resize((fit_w, fit_h), Image.Resampling.LANCZOS),
+                       dtype=np.float64) / 255.0
+    result = fit_gaussian_regions(image, gaussian_settings(cfg), canvas.background, ctx.device,
+                                  progress=lambda it: ctx.progress(it, total=cfg.iterations or 80, desc="gaussian"))
+    palette = fit_palette(cfg)
+    strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background, palette)
+    skipped = " (regions of the canvas colour left unpainted)" if cfg.skip_background else ""
+    ctx.log(f"{result.regions.colors.shape[0]} SLIC regions, {int(result.valid.sum())} Gaussians: masked MSE "
+            f"{result.mse:.5f}; {len(strokes)} strokes{skipped}")
+    if not strokes:
+        raise SaypaintError("the picture has nothing to paint: every region has the canvas colour",
+                            "use another background colour (image.background) or skip_background=false")
+    return job.replace(strokes=strokes, palette=palette, plan=None, trajectory=None, joint_trajectory=None)
+
+
+def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
+    renderer = render
+    if cfg.renderer == "diffvg":
+        renderer = diffvg_adapter.render_diffvg
+        if not diffvg_adapter.available():
+            raise SaypaintError("renderer=diffvg needs pydiffvg, which is not installed",
+                                "install pydiffvg, or use --set vectorize.renderer=saypaint")
+    canvas = job.canvas
+    target = target_tensor(job, ctx.device)
+    background = torch.tensor(canvas.background, dtype=torch.float32, device=ctx.device)
+    ppm = canvas.pixels_per_m
+    iterations = 150 if cfg.iterations is None else cfg.iterations
+    palette = fit_palette(cfg)
+    settings = FitSettings(iterations=iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
+                           lr_colors=cfg.lr_colors, min_width_px=cfg.min_width_m * ppm,
+                           max_width_px=cfg.max_width_m * ppm, learn_opacity=cfg.learn_opacity,
+                           profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
+                           palette=None if palette is None else tuple(map(tuple, palette.rgb_array())))
+    gen = torch.Generator().manual_seed(ctx.step_seed())
+    width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
+    params = initial_strokes(cfg, target, background, width_px, gen)
+    if cfg.width_per_point:
+        params.widths = params.point_widths().clone()
+    if not cfg.learn_opacity and cfg.init == "random":
+        params.opacity = torch.ones_like(params.opacity)
+    start_mse = final_mse(params, target, background, settings, renderer)
+    params, _ = fit_strokes(params, target, background, settings, renderer,
+                            progress=lambda it: ctx.progress(it, total=iterations, desc="vectorize"))
+    mse = final_mse(params, target, background, settings, renderer)
+    tied = f", colours tied to the {len(palette.paints)} cans of '{palette.name}'" if palette else ""
+    ctx.log(f"fitted {params.count} strokes in {iterations} iterations{tied}: MSE {start_mse:.5f} → {mse:.5f}")
+    return job.replace(strokes=to_ir_strokes(params, canvas, palette), palette=palette, plan=None, trajectory=None,
+                       joint_trajectory=None)

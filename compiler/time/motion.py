@@ -1,0 +1,61 @@
+"""``motion`` pass: the robot's motion model becomes part of the job.
+
+The cap (cone angle, flow, the film it should lay), the standoff range, the axis bounds, the lift
+between strokes and the can-change time are what ``order`` weighs travel by, what ``time`` flies,
+and what ``sim`` and ``verify`` check against. Setting them once, as a facet of the job, keeps
+those steps on one model; the options here are in the units spray-paint users quote, the job
+holds SI units.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from saypaint.errors import SaypaintError
+from saypaint.ir import Job, Motion
+from saypaint.options import check_range, option
+from saypaint.passes import PassContext
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    spray_angle_deg: float = option(30.0, "full angle θ of the cap's spray cone (degrees)")
+    min_standoff_m: float = option(0.01, "closest the nozzle may paint from the canvas (m)")
+    max_standoff_m: float = option(0.30, "farthest the nozzle may paint from the canvas (m)")
+    flow_ml_s: float = option(0.5, "paint flow of the cap Q (mL/s)")
+    film_um: float = option(40.0, "target wet film thickness h (µm); sets the paint speed Q/(h·w)")
+    max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
+    max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
+    retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
+    can_change_s: float = option(15.0, "time to change the spray can (s)")
+
+    def __post_init__(self):
+        check_range("spray_angle_deg", self.spray_angle_deg, 1, 170)
+        check_range("min_standoff_m", self.min_standoff_m, 0, None, lo_open=True)
+        if self.max_standoff_m <= self.min_standoff_m:
+            raise SaypaintError("max_standoff_m must exceed min_standoff_m", "set min_standoff_m < max_standoff_m")
+        check_range("flow_ml_s", self.flow_ml_s, 0, None, lo_open=True)
+        check_range("film_um", self.film_um, 0, None, lo_open=True)
+        for name in ("max_velocity", "max_acceleration"):
+            if any(v <= 0 for v in getattr(self, name)):
+                raise SaypaintError(f"option '{name}' needs three positive values", f"use --set {name}=1,1,0.5")
+        check_range("retract_m", self.retract_m, 0, None)
+        check_range("can_change_s", self.can_change_s, 0, None)
+
+    def motion(self) -> Motion:
+        """These options in the job's SI units."""
+        return Motion(spray_angle_rad=math.radians(self.spray_angle_deg), min_standoff_m=self.min_standoff_m,
+                      max_standoff_m=self.max_standoff_m, flow_m3_s=self.flow_ml_s * 1e-6,
+                      film_m=self.film_um * 1e-6, max_velocity=self.max_velocity,
+                      max_acceleration=self.max_acceleration, retract_m=self.retract_m,
+                      can_change_s=self.can_change_s)
+
+
+def motion_pass(job: Job, cfg: MotionConfig, ctx: PassContext) -> Job:
+    """Set the job's motion model: cap, film, standoff range, axis bounds, lift, can-change time."""
+    motion = cfg.motion()
+    if job.motion is None or job.motion == motion or job.trajectory is None:
+        return job.replace(motion=motion)
+    ctx.log("the motion model changed: the job's trajectory and joint trajectory were dropped; run 'time' again",
+            "warning")
+    return job.replace(motion=motion, trajectory=None, joint_trajectory=None)

@@ -1,0 +1,275 @@
+"""``time`` pass: the plan becomes a timed nozzle trajectory sampled at the control rate.
+
+Standoff from width. A spray cap makes a cone of full angle θ, so at standoff d it paints a spot of
+diameter w = 2·d·tan(θ/2): d = w / (2·tan(θ/2)), clamped to [d_min, d_max]; a stroke whose width
+needs a standoff outside that range by more than 0.5 % cannot be painted with this cap and is
+reported (all of them in one error, with the range of widths the cap can make).
+
+Flux model. The cap delivers paint at a volume flow Q (mL/s); sweeping a band of width w at speed v
+lays Q / (v·w) of paint per unit area. To lay the target wet film h (µm), the nozzle may go at most
+v_paint = Q / (h·w) along the canvas; slower lays more (which the simulated canvas shows).
+
+Motion. Each stroke is sprayed along its centreline, time-parameterised by TOPPRA under the per-axis
+velocity and acceleration bounds and ds/dt ≤ v_paint (``time.path_timing``), entered and left at the
+fastest speed from which the stroke stays controllable, so the film is even from its first
+millimetre and the spray switches at its ends instead of starting and stopping on the canvas
+(which pools paint). It stops only at cusps inside a stroke (spraying on through the stop) and
+for dots (a dwell laying the film over the spot). Between strokes the nozzle travels spray off
+(``time.axis_moves``): from the velocity one stroke ends with to the velocity the next starts with, x
+and y each time-optimal and synchronised, z rising to the safe standoff (``retract_m`` above the
+higher of the two standoffs, stopping there) and coming down. A can change comes to rest at the
+safe standoff (after braking, or where the next stroke's run-up starts: the quicker), waits
+``can_change_s`` there, and starts again from rest; the job starts and ends at rest the same way.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from saypaint.compiler.order.metrics import stroke_paints
+from saypaint.compiler.time.axis_moves import Move, plan_moves, stopping_point
+from saypaint.compiler.time.nozzle_paths import Dwell, stroke_pieces
+from saypaint.compiler.time.path_timing import TimedPiece, prepare, timed_piece
+from saypaint.errors import SaypaintError
+from saypaint.ir import Job, Motion, Trajectory
+from saypaint.options import check_range, option
+from saypaint.passes import PassContext
+from saypaint.workers import ordered_map
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    valve_on_lead_s: float = option(0.04, "valve opening latency: programs command it this much earlier (s)")
+    valve_off_lead_s: float = option(0.02, "valve closing latency: programs command it this much earlier (s)")
+    rate_hz: float = option(125.0, "control rate the trajectory is sampled at (Hz)")
+    grid_m: float = option(0.004, "TOPPRA grid spacing on gentle curves (m); finer where the path bends")
+    workers: int = option(0, "processes solving TOPPRA pieces in parallel (0: one per CPU core); "
+                          "the trajectory does not depend on it")
+
+    def __post_init__(self):
+        check_range("valve_on_lead_s", self.valve_on_lead_s, 0, 5)
+        check_range("valve_off_lead_s", self.valve_off_lead_s, 0, 5)
+        check_range("rate_hz", self.rate_hz, 1, 10000)
+        check_range("grid_m", self.grid_m, 1e-4, 0.1)
+        check_range("workers", self.workers, 0, 256)
+
+
+@dataclass
+class Segment:
+    """A stretch of the trajectory: its duration and a sampler t ↦ (positions (N, 3), loaded paint,
+    spray on?, stroke under the nozzle or −1), t from the segment's start."""
+
+    duration: float
+    sample: object
+
+
+def still(position: np.ndarray, duration: float, paint: int, stroke: int) -> Segment:
+    """Standing at one spot: spraying a dot (stroke ≥ 0) or waiting (stroke −1)."""
+    def sample(t):
+        n = len(t)
+        return np.repeat(position[None], n, 0), np.full(n, paint), np.full(n, stroke >= 0), np.full(n, stroke)
+    return Segment(duration, sample)
+
+
+def piece_segment(piece: TimedPiece, paint: int) -> Segment:
+    def sample(t):
+        n = len(t)
+        return piece.sample(t), np.full(n, paint), np.ones(n, dtype=bool), np.full(n, piece.stroke)
+    return Segment(piece.duration, sample)
+
+
+def move_segment(move: Move, paint: int) -> Segment:
+    def sample(t):
+        n = len(t)
+        return move(t), np.full(n, paint), np.zeros(n, dtype=bool), np.full(n, -1)
+    return Segment(move.duration, sample)
+
+
+def check_widths(job: Job, motion: Motion) -> None:
+    lo, hi = motion.min_standoff_m, motion.max_standoff_m
+    bad = []
+    for i, s in enumerate(job.strokes):
+        d = motion.standoff(s.widths)
+        if d.min() < lo * 0.995 or d.max() > hi * 1.005:
+            bad.append(f"{i} ({s.widths.min() * 1000:.1f}–{s.widths.max() * 1000:.1f} mm)")
+    if bad:
+        w_lo, w_hi = 2 * lo * motion.tan_half, 2 * hi * motion.tan_half
+        more = f" and {len(bad) - 8} more" if len(bad) > 8 else ""
+        raise SaypaintError(f"{len(bad)} stroke(s) are wider or narrower than the cap can spray: strokes "
+                            f"{', '.join(bad[:8])}{more}; this cap ({math.degrees(motion.spray_angle_rad):g}° cone, "
+                            f"standoff "
+                            f"{lo:g}–{hi:g} m) paints widths {w_lo * 1000:.1f}–{w_hi * 1000:.1f} mm",
+                            "change spray_angle_deg or the standoff range, or refit with widths in that range")
+
+
+def stroke_points(stroke, reverse: bool, grid_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centreline points evenly spaced along the arc, half a grid step apart, and the width at each,
+    in painting direction. Even spacing makes the turn between neighbours measure curvature, so only
+    real cusps read as corners, and wiggles far smaller than a spray spot are not followed."""
+    if stroke.kind == "polyline":
+        pts = stroke.points
+        widths = stroke.widths
+    else:
+        segments = max((len(stroke.points) - 1) // 3, 1)
+        pts = stroke.sample(max(16, int(math.ceil(8 * stroke.length_m() / segments / grid_m))))
+        widths = np.interp(np.linspace(0, 1, len(pts)), np.linspace(0, 1, len(stroke.widths)), stroke.widths)
+        arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+        if arc[-1] > 0:
+            at = np.linspace(0, arc[-1], max(2, int(math.ceil(2 * arc[-1] / grid_m)) + 1))
+            pts = np.column_stack([np.interp(at, arc, pts[:, 0]), np.interp(at, arc, pts[:, 1])])
+            widths = np.interp(at, arc, widths)
+    return (pts[::-1], widths[::-1]) if reverse else (pts, widths)
+
+
+def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float) -> list:
+    """What the nozzle does over one stroke in painting direction: a dwell (a dot) or the pieces
+    between its cusps (``time.nozzle_paths``). The duration's lower bound (``analysis``) uses the same."""
+    return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, motion.paint_speed,
+                         motion.film_m, motion.flow_m3_s, grid_m)
+
+
+PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)
+
+
+def time_run(args) -> list[list]:
+    """One can's run of strokes, (index, stroke, reversed?) in painting order → per stroke its
+    dwell or its TOPPRA-timed pieces. Pure, so runs can be timed in worker processes."""
+    strokes, motion, cfg = args
+    out = []
+    for i, s, rev in strokes:
+        items = pieces_of(i, s, rev, motion, cfg.grid_m)
+        out.append([p if isinstance(p, Dwell) else timed_piece(p, i, motion.max_velocity, motion.max_acceleration,
+                                                               cfg.grid_m, cfg.rate_hz) for p in items])
+    return out
+
+
+def stroke_cans(strokes) -> np.ndarray:
+    """The can each stroke is sprayed from: its paint, or one can for all without a palette."""
+    if all(s.paint is not None for s in strokes):
+        return stroke_paints(strokes)
+    return np.zeros(len(strokes), dtype=np.int64)
+
+
+def can_runs(plan, paints: np.ndarray) -> list[list[tuple[int, bool]]]:
+    """The plan split into runs of consecutive strokes with one paint."""
+    runs: list[list[tuple[int, bool]]] = []
+    for i, rev in zip(plan.order.tolist(), plan.reverse.tolist()):
+        if not runs or paints[runs[-1][-1][0]] != paints[i]:
+            runs.append([])
+        runs[-1].append((i, rev))
+    return runs
+
+
+def entry_state(items: list) -> tuple[np.ndarray, np.ndarray]:
+    """Where and how fast a stroke is entered (a dot: at rest on its spot)."""
+    first = items[0]
+    return (first.position, np.zeros(3)) if isinstance(first, Dwell) else (first.start, first.start_velocity)
+
+
+def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
+    last = items[-1]
+    return (last.position, np.zeros(3)) if isinstance(last, Dwell) else (last.end, last.end_velocity)
+
+
+def travel_plan(strokes: list[tuple[int, list]], motion: Motion) -> list[list[Move]]:
+    """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
+    first stroke and after each can change — and, last, the move to rest after the final stroke.
+    A can change stops at the safe standoff either where braking flat out after the last stroke
+    ends or where the run-up to the next one starts, whichever makes the two moves quicker. All
+    moves found in one vectorised search."""
+    amax = np.array(motion.max_acceleration)
+    legs = []        # (p0, v0, p1, v1, safe, gap, choice) — gap: before stroke k, or len for the end
+    for k, (paint, items) in enumerate(strokes):
+        p1, v1 = entry_state(items)
+        if k == 0:
+            safe = p1[2] + motion.retract_m
+            rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
+            legs.append((rest, np.zeros(3), p1, v1, safe, k, 0))
+        elif paint != strokes[k - 1][0]:
+            p0, v0 = exit_state(strokes[k - 1][1])
+            safe = max(p0[2], p1[2]) + motion.retract_m
+            for choice, xy in enumerate((stopping_point(p0[:2], v0[:2], amax[:2]),
+                                         stopping_point(p1[:2], -v1[:2], amax[:2]))):
+                rest = np.r_[xy, safe]
+                legs += [(p0, v0, rest, np.zeros(3), safe, k, choice), (rest, np.zeros(3), p1, v1, safe, k, choice)]
+        else:
+            p0, v0 = exit_state(strokes[k - 1][1])
+            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + motion.retract_m, k, 0))
+    p0, v0 = exit_state(strokes[-1][1])
+    safe = p0[2] + motion.retract_m
+    legs.append((p0, v0, np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe], np.zeros(3), safe,
+                 len(strokes), 0))
+    cols = list(zip(*legs))
+    moves = plan_moves(np.array(cols[0]), np.array(cols[1]), np.array(cols[2]), np.array(cols[3]),
+                       np.array(cols[4]), motion.max_velocity, motion.max_acceleration)
+    choices: list[dict[int, list[Move]]] = [{} for _ in range(len(strokes) + 1)]
+    for move, gap, choice in zip(moves, cols[5], cols[6]):
+        choices[gap].setdefault(choice, []).append(move)
+    return [min(c.values(), key=lambda ms: sum(m.duration for m in ms)) for c in choices]
+
+
+def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
+    """Plan → nozzle trajectory: standoff from width, TOPPRA under paint-speed and axis bounds, travel moves."""
+    motion = job.motion
+    check_widths(job, motion)
+    paints = stroke_cans(job.strokes)
+    runs = can_runs(job.plan, paints)
+    prepare(motion.max_velocity, motion.max_acceleration)
+    work = [([(i, job.strokes[i], rev) for i, rev in run], motion, cfg) for run in runs]
+    solved = ctx.progress(ordered_map(time_run, work, cfg.workers, PARALLEL_MIN_RUNS), total=len(runs), desc="time")
+    strokes = [(int(paints[run[0][0]]), items) for run, timed in zip(runs, solved) for items in timed]
+    moves = travel_plan(strokes, motion)
+    segments: list[Segment] = []
+    for k, (paint, items) in enumerate(strokes):
+        before = moves[k]
+        if k == 0:
+            # Wait at rest where the run-up starts, spray off, long enough for the valve to open in time.
+            segments.append(still(before[0](np.zeros(1))[0], max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz), paint, -1))
+        elif len(before) == 2:   # a can change: come to rest, wait (the can swapped halfway), go
+            old = strokes[k - 1][0]
+            segments.append(move_segment(before[0], old))
+            spot = before[1](np.zeros(1))[0]
+            half = motion.can_change_s / 2
+            segments += [still(spot, half, old, -1), still(spot, half, paint, -1)]
+        segments.append(move_segment(before[-1], paint))
+        for item in items:
+            segments.append(still(item.position, item.duration, paint, item.stroke) if isinstance(item, Dwell)
+                            else piece_segment(item, paint))
+    segments.append(move_segment(moves[-1][0], strokes[-1][0]))
+    traj = sample_segments(segments, cfg)
+    paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
+    ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {len(runs) - 1} can changes) at "
+            f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples")
+    return job.replace(trajectory=traj, joint_trajectory=None)
+
+
+def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:
+    """Sample every segment on one global clock at the control rate (strictly increasing times)."""
+    dt = 1.0 / cfg.rate_hz
+    ts, pos, spray, paint, stroke = [], [], [], [], []
+    t0 = 0.0
+    for seg in segments:
+        n0 = int(math.ceil(t0 / dt - 1e-9))
+        n1 = int(math.ceil((t0 + seg.duration) / dt - 1e-9))
+        t = np.arange(n0, n1) * dt
+        if len(t):
+            p, pt, sp, st = seg.sample(t - t0)
+            ts.append(t)
+            pos.append(p)
+            spray.append(sp)
+            paint.append(pt)
+            stroke.append(st)
+        t0 += seg.duration
+    last = segments[-1]
+    end_p, end_paint, _, _ = last.sample(np.array([last.duration]))
+    ts.append(np.array([max(t0, (ts[-1][-1] + dt) if ts else 0.0)]))
+    pos.append(end_p)
+    spray.append(np.array([False]))
+    paint.append(end_paint)
+    stroke.append(np.array([-1]))
+    return Trajectory(t=np.concatenate(ts), position=np.concatenate(pos), spray=np.concatenate(spray),
+                      paint=np.concatenate(paint), rate_hz=cfg.rate_hz, stroke=np.concatenate(stroke),
+                      valve_on_lead_s=cfg.valve_on_lead_s, valve_off_lead_s=cfg.valve_off_lead_s,
+                      path_grid_m=cfg.grid_m)

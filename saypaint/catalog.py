@@ -1,0 +1,127 @@
+"""The catalog: everything saypaint can run or derive, by name → ``"module:attr"``.
+
+Nothing here imports a step: a module is imported the first time one of its entries is used, so
+listing the steps (``saypaint passes``) or starting the CLI costs no heavy import. Four kinds of
+entry share the table's shape:
+
+* steps — front ends (a file → a new job), passes (job → job) and back ends (job → job and program
+  files), with the job facets they require and provide and, for front ends, the file suffixes;
+* topics — ``fn(job) -> [Topic | Attachment]``: job-file channels derived from the job itself;
+* figures — ``fn(job) -> dict``: what ``saypaint inspect`` prints beyond the job's own counts;
+* invariants — ``check(before, after) -> [problems]``, run with ``--check`` after the named step
+  (``None``: after every step).
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp", ".bmp", ".tif", ".tiff")
+
+
+@dataclass(frozen=True)
+class StepEntry:
+    kind: str
+    """frontend, pass or backend (``passes.STEP_KINDS``)."""
+    function: str
+    config: str
+    requires: tuple[str, ...] = ()
+    provides: tuple[str, ...] = ()
+    suffixes: tuple[str, ...] = ()
+    summary: str = ""
+    """One line for listings (the function's docstring starts with the same line)."""
+
+
+_C = "saypaint.compiler"
+_B = "saypaint.backends"
+
+STEPS: dict[str, StepEntry] = {
+    "svg": StepEntry(
+        "frontend", f"{_C}.frontends.svg:svg_frontend", f"{_C}.frontends.svg:SvgOptions",
+        provides=("strokes",), suffixes=(".svg",),
+        summary="SVG drawing → strokes: stroked paths as Bézier chains, fills as hatch lines, scaled to the canvas."),
+    "image": StepEntry(
+        "frontend", f"{_C}.frontends.image:image_frontend", f"{_C}.frontends.image:ImageOptions",
+        provides=("target",), suffixes=IMAGE_SUFFIXES,
+        summary="Picture → target raster, resized (anti-aliased) to the canvas raster resolution."),
+    "prompt": StepEntry(
+        "frontend", f"{_C}.frontends.prompt:prompt_frontend", f"{_C}.frontends.prompt:PromptOptions",
+        provides=("prompt",), suffixes=(".txt",),
+        summary="Text file → the prompt sentence (whitespace normalised) on a canvas, square by default."),
+    "motion": StepEntry(
+        "pass", f"{_C}.time.motion:motion_pass", f"{_C}.time.motion:MotionConfig",
+        provides=("motion",),
+        summary="Set the job's motion model: cap, film, standoff range, axis bounds, lift, can-change time."),
+    "retrieve": StepEntry(
+        "pass", f"{_C}.clip.retrieve:retrieve_pass", f"{_C}.clip.config:RetrieveConfig",
+        requires=("prompt",), provides=("target",),
+        summary="Prompt → target raster: the folder's picture CLIP ranks best for the prompt."),
+    "draw": StepEntry(
+        "pass", f"{_C}.clip.draw:draw_pass", f"{_C}.clip.config:DrawConfig",
+        requires=("prompt",), provides=("strokes",),
+        summary="Prompt → strokes: maximise CLIP similarity of augmented renders to the prompt (CLIPDraw)."),
+    "vectorize": StepEntry(
+        "pass", f"{_C}.fit.vectorize:vectorize", f"{_C}.fit.config:VectorizeConfig",
+        requires=("target",), provides=("strokes",),
+        summary="Target raster → strokes: Bézier strokes fitted through the renderer, or the report's Gaussian "
+                "regions."),
+    "palette": StepEntry(
+        "pass", f"{_C}.palette.assign:palette_pass", f"{_C}.palette.assign:PaletteConfig",
+        requires=("strokes",), provides=("palette", "paints"),
+        summary="Give every stroke a spray can: fixed cans, cans selected from a catalogue, or designed colours."),
+    "order": StepEntry(
+        "pass", f"{_C}.order.plan:order_pass", f"{_C}.order.plan:OrderConfig",
+        requires=("strokes", "motion"), provides=("plan",),
+        summary="Painting order and directions minimising travel and can changes, keeping the picture identical."),
+    "time": StepEntry(
+        "pass", f"{_C}.time.trajectory:time_pass", f"{_C}.time.trajectory:TimeConfig",
+        requires=("plan", "motion"), provides=("trajectory",),
+        summary="Plan → nozzle trajectory: standoff from width, TOPPRA under paint-speed and axis bounds, travel "
+                "moves."),
+    "arm": StepEntry(
+        "backend", f"{_B}.arm:arm_backend", f"{_B}.arm:ArmConfig",
+        requires=("trajectory",), provides=("joint_trajectory",),
+        summary="Solve the trajectory onto a URDF arm (Pinocchio IK), check joint limits, write JSON/CSV/URScript."),
+    "cable": StepEntry(
+        "backend", f"{_B}.cable:cable_backend", f"{_B}.cable:CableConfig",
+        requires=("trajectory",),
+        summary="Four-cable planar robot: cable lengths over time, and x, y, spray, colour arrays."),
+    "gcode": StepEntry(
+        "backend", f"{_B}.gcode:gcode_backend", f"{_B}.gcode:GcodeConfig",
+        requires=("trajectory",),
+        summary="XYZ gantry / plotter G-code: G1 moves with feed rates from the timing, spray as M-codes."),
+    "sim": StepEntry(
+        "backend", f"{_B}.sim:sim_backend", f"{_B}.sim:SimConfig",
+        requires=("trajectory", "motion"),
+        summary="Replay the trajectory with a spray deposition model: painting, film map, time-lapse, MSE."),
+}
+
+TOPICS: dict[str, str] = {
+    "log": "saypaint.channels:log_topics",
+    "frames": "saypaint.channels:frame_topics",
+    "images": "saypaint.channels:image_topics",
+    "strokes": "saypaint.channels:stroke_topics",
+    "robot": "saypaint.channels:robot_topics",
+    "nozzle": "saypaint.channels:nozzle_topics",
+}
+
+FIGURES: dict[str, str] = {
+    "plan": f"{_C}.analysis.figures:plan_figures",
+    "duration": f"{_C}.analysis.duration:time_figures",
+    "routes": f"{_C}.analysis.routes:route_figures",
+}
+
+INVARIANTS: dict[str, tuple[str | None, str]] = {
+    "strokes_on_canvas": (None, "saypaint.invariants:strokes_on_canvas"),
+    "paints_match_palette": (None, "saypaint.invariants:paints_match_palette"),
+    "trajectory_spray_matches_paint": (None, "saypaint.invariants:trajectory_spray_matches_paint"),
+    "passes_do_not_drop_facets": (None, "saypaint.invariants:passes_do_not_drop_facets"),
+    "order_keeps_the_picture": ("order", f"{_C}.order.plan:order_keeps_the_picture"),
+}
+
+
+def load(ref: str) -> Any:
+    """The object a ``"module:attr"`` reference names, importing its module on first use."""
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)

@@ -1,9 +1,10 @@
 """Command-line latency: what a user waits for, start-up included.
 
-Times, as fresh processes, ``saypaint passes`` (the registry: every pass module imported),
-``saypaint compile examples/girl_on_grass.svg`` (44 strokes: six passes) and ``saypaint inspect``
-of its job file, median of ``--repeats`` runs each, and splits compile's wall time into the passes'
-own time (their ``wall_s`` in the file's provenance) and the rest (start-up, imports, writing).
+Times, as fresh processes, ``saypaint passes`` (every step listed with its options),
+``saypaint --help``, ``saypaint compile examples/girl_on_grass.svg`` (44 strokes) and ``saypaint
+inspect`` of its job file, median of ``--repeats`` runs each, and splits compile's wall time into
+the passes' own time (their ``wall_s`` in the file's provenance) and the rest (start-up, imports,
+writing).
 
     python benchmarks/cli.py [--repeats 5] [--json]
 """
@@ -37,10 +38,11 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         job = str(Path(tmp) / "job.mcap")
-        runs = {"passes": [], "compile": [], "inspect": []}
+        runs = {"passes": [], "help": [], "compile": [], "inspect": []}
         passes_s = []
         for _ in range(args.repeats):
             runs["passes"].append(wall_s(["passes"]))
+            runs["help"].append(wall_s(["--help"]))
             runs["compile"].append(wall_s(["compile", str(EXAMPLE), "-o", job, "-q"]))
             passes_s.append(sum(r.wall_s for r in read_job_file(Path(job)).job.provenance.passes))
             runs["inspect"].append(wall_s(["inspect", job]))
@@ -52,7 +54,8 @@ def main() -> None:
         print(json.dumps(out))
         return
     print(f"{'command':<44} {'median s':>9} {'range s':>14}")
-    for name, label in (("passes", "saypaint passes"), ("compile", f"saypaint compile {EXAMPLE.name}"),
+    for name, label in (("passes", "saypaint passes"), ("help", "saypaint --help"),
+                        ("compile", f"saypaint compile {EXAMPLE.name}"),
                         ("inspect", "saypaint inspect job.mcap")):
         v = runs[name]
         print(f"{label:<44} {out[name + '_s']:>9.2f} {min(v):>6.2f}–{max(v):<6.2f}")

@@ -8,8 +8,8 @@ precedence), (c) saypaint's order pass, the same with ``travel_model=distance`` 
 with can changes free (``can_change_s=0``: travel alone); and the fewest metres any order the
 precedences allow can travel (``analysis.routes``: a lower bound, so a precedence-keeping order
 shorter than greedy's exists only if it lies under greedy's travel), and the same bound under the
-issue's rule as written alone — strokes of different paint whose footprints share a pixel stay
-ordered (``order.occlusion.overlap_edges``), without the per-pixel budget.
+plain overlap rule alone — strokes of different paint whose footprints share a pixel stay
+ordered (``analysis.overlap.overlap_edges``), without the per-pixel budget.
 Also times both passes and ``saypaint inspect``'s figures (the lower bound's search included), median of
 ``--repeats`` runs, and reports the duration's ratio to its lower bound.
 
@@ -78,7 +78,7 @@ def nearest_by_objective(job: Job) -> Plan:
 
 
 def overlap_rule_travel_bound(job: Job) -> float | None:
-    """The fewest metres any order keeping the issue's rule alone can travel: strokes of different
+    """The fewest metres any order keeping the plain overlap rule alone can travel: strokes of different
     paint whose footprints share a pixel (α_i·α_j > 0) keep the fit's order (None above
     ``BOUND_MAX_STROKES``, as ``inspect``'s bound)."""
     if len(job.strokes) > BOUND_MAX_STROKES:
@@ -182,7 +182,7 @@ def main() -> None:
               f"{out['travel_bound_s']:.2f} s)")
     if out["travel_lower_bound_overlap_rule_m"] is not None:
         print(f"{'any keeping the rule':<22} {'≥ ' + format(out['travel_lower_bound_overlap_rule_m'], '.2f'):>9} "
-              f"(the issue's rule alone: different cans whose footprints share a pixel stay ordered)")
+              f"(the plain overlap rule: different cans whose footprints share a pixel stay ordered)")
     print(f"order pass {out['order_s']:.2f} s, time pass {out['time_s']:.2f} s, inspect {out['inspect_s']:.2f} s "
           f"(medians of {args.repeats}), "
           f"duration / lower bound {out['duration_over_bound']:.3f} "

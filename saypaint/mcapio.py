@@ -80,8 +80,7 @@ def _encode(msg: dict) -> bytes:
 def _collector_paused() -> Iterator[None]:
     """Python's cyclic garbage collector off while a job file is built or read back: a long job's
     messages and arrays are millions of small dicts and lists, none of them in a cycle, which the
-    collector would otherwise walk again and again as they pile up (building the messages of the
-    256-stroke astronaut example took 2.6–3.0 s with it running, 1.1 s without)."""
+    collector would otherwise walk again and again as they pile up."""
     enabled = gc.isenabled()
     gc.disable()
     try:

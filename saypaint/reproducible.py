@@ -7,7 +7,7 @@ one. Torch's deterministic kernels remove that; on the GPU they are left off (so
 have none, and bit-identical output is promised on the CPU only).
 
 The switch is thrown on torch's own flag: ``torch.use_deterministic_algorithms`` also imports
-``torch._inductor`` to set its compiler's flag, 1.2 s on the first pass of every command here, for
+``torch._inductor`` to set its compiler's flag, a slow import on the first pass of every command, for
 a compiler saypaint never calls (its flag is kept in step once something else has imported it).
 """
 from __future__ import annotations

@@ -49,7 +49,7 @@ if TYPE_CHECKING:
     from saypaint.compiler.order.plan import Precedence
 
 
-EXACT_MAX_STATES = 2000   # states a level the exhaustive change search may hold (the 2 s order pass: 1000)
+EXACT_MAX_STATES = 2000   # states a level the exhaustive change search may hold (twice the order pass's)
 
 
 def fewest_changes_for(prec: Precedence, paints: np.ndarray, order: np.ndarray | None) -> tuple[int, bool]:

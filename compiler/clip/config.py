@@ -41,7 +41,7 @@ class RetrieveConfig(ClipOptions):
 @dataclass(frozen=True)
 class DrawConfig(ClipOptions):
     strokes: int = option(256, "number of strokes")
-    iterations: int = option(200, "optimisation steps (CLIPDraw ran 1000; ~1 s each on 2 CPU cores)")
+    iterations: int = option(200, "optimisation steps (CLIPDraw ran 1000)")
     segments: int = option(3, "up to this many cubic segments per stroke")
     augmentations: int = option(4, "augmented copies per step")
     negative: tuple[str, ...] = option((), "negative prompts, comma-separated")

@@ -6,12 +6,12 @@ Over a pixel's background, painting layer i then j instead of j then i changes t
 chain of such adjacent swaps, one per pair of layers it inverts, so it changes each channel by at
 most Σ α_i·α_j·|c_i − c_j|∞ over the inverted pairs. Strokes of one paint swap exactly.
 
-So two strokes of different paint are ordered where their footprints overlap: α_i·α_j above the
-overlap_tolerance at some pixel (the issue's test; the colours are not weighed there). The fainter overlaps
-left may swap, but many can meet at one pixel. Wherever the pairs that no path of edges orders
-could add up past the overlap_tolerance, the largest of them get edges too, until no pixel can. Pairs ordered
+So two strokes of different paint are ordered where their footprints overlap: α_i·α_j above
+``overlap_tolerance`` at some pixel (the colours are not weighed there). The fainter overlaps left
+may swap, but many can meet at one pixel. Wherever the pairs that no path of edges orders could add
+up past ``overlap_tolerance``, the largest of them get edges too, until no pixel can. Pairs ordered
 through a chain of other strokes can never be inverted, so they do not count. Every order that
-keeps the edges then changes no channel by more than the overlap_tolerance.
+keeps the edges then changes no channel by more than ``overlap_tolerance``.
 """
 from __future__ import annotations
 

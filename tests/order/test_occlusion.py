@@ -67,7 +67,7 @@ def _faint_stack(colours) -> list[Stroke]:
 def test_faint_overlaps_are_weighed_by_how_far_apart_their_cans_are():
     # The same faint stack from two greys 0.002 apart: all 144 swaps together stay under the
     # budget, so none is ordered; from black and white nearly all are. Overlapping footprints are
-    # ordered whatever the cans, as the issue says: opaque strokes of near greys keep their order.
+    # ordered whatever the cans, as the plain rule says: opaque strokes of near greys keep their order.
     greys = [(0.5, 0.5, 0.5), (0.502, 0.5, 0.5)]
     assert len(occlusion_edges(_faint_stack(greys), CANVAS, overlap_tolerance=TOLERANCE)) == 0
     black_white = _faint_stack([(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)])

@@ -25,7 +25,7 @@ from saypaint.passes import PassContext
 
 from .ik import IKSettings, NozzleIK
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
-from .robots import load_robot
+from .robots import check_robot_spec, load_robot
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
 UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
@@ -50,6 +50,7 @@ class ArmConfig:
         check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
         check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
         check_range("spray_output", self.spray_output, 0, 15)
+        check_robot_spec(self.robot)
 
 
 def wall_pose(canvas: Canvas, centre, yaw_deg: float) -> np.ndarray:
@@ -151,7 +152,12 @@ def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndar
     idx = np.clip(np.searchsorted(traj.t, src, side="right") - 1, 0, len(traj.t) - 1)
     pos = np.column_stack([np.interp(src, traj.t, traj.position[:, i]) for i in range(3)])
     qn = np.column_stack([np.interp(src, traj.t, q[:, i]) for i in range(q.shape[1])])
-    new = replace(traj, t=t_new + traj.t[0], position=pos, spray=traj.spray[idx], paint=traj.paint[idx],
+    # A resampled point between two old samples lies between their positions: it sprays only where
+    # both did, so paint never flows on the way out of a stroke into its travel move.
+    after = np.minimum(idx + 1, len(traj.t) - 1)
+    on_sample = np.isclose(src, traj.t[idx], rtol=0, atol=1e-12)
+    spray = traj.spray[idx] & (traj.spray[after] | on_sample)
+    new = replace(traj, t=t_new + traj.t[0], position=pos, spray=spray, paint=traj.paint[idx],
                   stroke=traj.stroke[idx])
     return new, qn
 

@@ -8,15 +8,21 @@ with the can's name in a comment.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
+from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
-from .programs import fmt, moving_samples, paint_loads, valve_commands
+from .program_text import gcode_comment
+from .programs import can_label, fmt, moving_samples, paint_loads, valve_commands
+
+# One line of G-code words (a letter and a number each), such as "M3 S1000" or "M106 P1 S255".
+_GCODE_LINE = re.compile(r"[A-Za-z][+-]?[0-9]*\.?[0-9]*( +[A-Za-z][+-]?[0-9]*\.?[0-9]*)*")
 
 
 @dataclass(frozen=True)
@@ -27,6 +33,11 @@ class GcodeConfig:
 
     def __post_init__(self):
         check_range("decimate", self.decimate, 1, 1000)
+        for name in ("spray_on", "spray_off"):
+            code = getattr(self, name)
+            if len(code) > 40 or not _GCODE_LINE.fullmatch(code):
+                raise SaypaintError(f"option '{name}' is {code[:40]!r}, not one line of G-code words",
+                                    f"give letters with numbers only, e.g. --set {name}=M3 S1000")
 
 
 def _mm(v: float) -> str:
@@ -52,8 +63,7 @@ def gcode_program(job: Job, cfg: GcodeConfig) -> bytes:
     idx = np.unique(np.r_[moving[::cfg.decimate], moving[-1]])
     events = [(t, 0, cfg.spray_on if on else cfg.spray_off) for t, on in valve_commands(tr)]
     for t, p in paint_loads(tr):
-        name = job.palette.paints[p].name if job.palette is not None and p < len(job.palette.paints) else f"can {p}"
-        events.append((t, -1, f"M0 (load spray can {p}: {name})"))
+        events.append((t, -1, f"M0 (load spray can {p}: {gcode_comment(can_label(job.palette, p))})"))
     events.sort(key=lambda e: (e[0], e[1]))
     lines = [f"(saypaint: {len(idx)} moves, {fmt(tr.duration_s)} s, canvas {fmt(job.canvas.width_m)} x "
              f"{fmt(job.canvas.height_m)} m)", "G21", "G90", cfg.spray_off]

@@ -11,6 +11,8 @@ import numpy as np
 
 from saypaint.ir import JointTrajectory, Palette, Trajectory
 
+from .program_text import csv_field, identifier, urscript_string
+
 FLOAT = "{:.6f}"
 
 
@@ -71,6 +73,13 @@ def paint_loads(traj: Trajectory) -> list[tuple[float, int]]:
     return [(float(traj.t[i]), int(paint[i])) for i in idx[change]]
 
 
+def can_label(palette: Palette | None, index: int) -> str:
+    """The can's name as the palette gives it (raw: each program format makes it safe itself)."""
+    if palette is not None and 0 <= index < len(palette.paints):
+        return palette.paints[index].name
+    return f"can {index}"
+
+
 @dataclass
 class JointText:
     """The joint trajectory's moving samples formatted once, shared by every program writer."""
@@ -103,7 +112,7 @@ def joint_trajectory_json(jt: JointTrajectory, traj: Trajectory, text: JointText
 def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText | None = None) -> bytes:
     """t, positions, velocities, accelerations, spray, paint; standing-still runs keep their ends."""
     text = text or joint_text(jt, traj)
-    names = list(jt.joint_names)
+    names = [csv_field(n) for n in jt.joint_names]
     head = ["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names] + \
         ["spray", "paint"]
     k = text.keep
@@ -118,13 +127,14 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
     (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
     for any other time the arm stands still."""
     dt = 1.0 / traj.rate_hz
+    name = identifier(name)
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
              f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)",
              "  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)"]
     events = [(t, 0, f"  set_digital_out({output}, {'True' if on else 'False'})") for t, on in valve_commands(traj)]
     for t, p in paint_loads(traj):
-        label = palette.paints[p].name if palette is not None and p < len(palette.paints) else f"can {p}"
-        events.append((t, -1, f'  popup("Load spray can {p}: {label}", title="saypaint", blocking=True)'))
+        events.append((t, -1, f'  popup("Load spray can {p}: {urscript_string(can_label(palette, p))}", '
+                              f'title="saypaint", blocking=True)'))
     events.sort(key=lambda e: (e[0], e[1]))
     e = 0
     text = text or joint_text(jt, traj)

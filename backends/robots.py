@@ -42,6 +42,17 @@ class Robot:
         return self.name.lower().startswith("ur")
 
 
+def check_robot_spec(spec: str) -> None:
+    """A robot option that cannot name a robot fails when the options are read, before any step runs."""
+    if spec.lower() in NAMED:
+        return
+    path = Path(spec)
+    if path.suffix.lower() != ".urdf":
+        raise SaypaintError(f"unknown robot '{spec}'", f"give one of {', '.join(NAMED)} or a .urdf file")
+    if not path.is_file():
+        raise SaypaintError(f"robot file not found: {path}", "check the path of arm.robot")
+
+
 def load_robot(spec: str, tool_frame: str = "") -> Robot:
     """``spec`` is a name in NAMED or a path to a .urdf file; ``tool_frame`` overrides the default."""
     import pinocchio as pin
@@ -51,11 +62,8 @@ def load_robot(spec: str, tool_frame: str = "") -> Robot:
         path = robots_dir() / rel
         name = spec.lower()
     else:
+        check_robot_spec(spec)
         path = Path(spec)
-        if path.suffix.lower() != ".urdf":
-            raise SaypaintError(f"unknown robot '{spec}'", f"give one of {', '.join(NAMED)} or a .urdf file")
-        if not path.is_file():
-            raise SaypaintError(f"robot file not found: {path}", "check the path")
         default_frame, name = "", path.stem
     try:
         model = pin.buildModelFromUrdf(str(path))

@@ -1,28 +1,54 @@
 """``saypaint verify``: check a job — and program files exported from it — before a robot runs them.
 
-Checks: time strictly increasing; standoff within the cap's range while spraying; the nozzle over
-the canvas while spraying; spray off throughout travel and only with a can loaded; joint positions
-within the URDF limits; joint velocities (from the positions, not trusting stored derivatives)
-within the URDF limits and accelerations within the arm's limit. A joint-trajectory program (ROS
-JSON, CSV or URScript) must pass the same joint checks and follow the job's joint trajectory.
+The checker trusts only what saypaint loads itself: joint limits come from the robot model it
+loads (example-robot-data by the job's robot name, or the URDF named with ``--robot``), never
+from the URDF or options embedded in the job under test, and a job whose embedded URDF differs
+from that model fails. The acceleration limit, which URDFs do not carry, is the command's option.
+
+Checks on the job: time strictly increasing; standoff within the motion model's range while
+spraying; the nozzle over the canvas while spraying; spray off throughout travel and only with a
+can loaded; joint positions within the limits, velocities (from the positions, not the stored
+derivatives) within the limits and accelerations within the arm's limit.
+
+Checks on a program: it parses (URScript against the grammar of what the back end writes, every
+statement); every number is finite; it covers the whole job, pose for pose; its own motion —
+rebuilt from the program alone (servoj targets and periods, sleeps, valve outputs, popups) — keeps
+the same joint limits and follows the job's joint trajectory and timing; its valve opens and
+closes and its cans are loaded where the job's spray plan says.
 """
 from __future__ import annotations
 
 import csv
 import io
 import json
-import re
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
-from saypaint.passes import config_from_provenance
+
+from .program_text import csv_field
+from .programs import moving_samples, paint_loads, valve_commands
+from .urscript_grammar import ScriptError, parse
 
 TOLERANCE = 0.05          # 5 % over a velocity or acceleration bound (finite differences at 125 Hz)
 CANVAS_MARGIN_M = 1e-3
 MATCH_RAD = 1e-4           # program positions carry 6 decimals
+MATCH_S = 2e-6             # program times carry 6 decimals
+DEFAULT_ACCELERATION_LIMIT = 15.0   # rad/s², the arm back end's default
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per joint of the job, in its order: position range and velocity limit; one acceleration limit."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    acceleration: float
 
 
 def _first(mask: np.ndarray, t: np.ndarray) -> str:
@@ -59,28 +85,36 @@ def check_trajectory(job: Job) -> list[str]:
     return out
 
 
-def _limits(job: Job):
-    from .arm import ArmConfig
-    from .robots import load_robot
+def trusted_limits(job: Job, robot: str | None, acceleration_limit: float) -> tuple[Limits | None, list[str]]:
+    """The limits of the robot saypaint loads itself for the job's joints, and the problems found
+    on the way (an embedded URDF that differs, joints the model lacks)."""
+    from .robots import NAMED, load_robot
     jt = job.joint_trajectory
-    import pinocchio as pin
-    model = pin.buildModelFromXML(jt.urdf) if jt.urdf else load_robot(jt.robot).model
-    lo, hi, vel = [], [], []
-    for name in jt.joint_names:
-        j = model.joints[model.getJointId(name)]
-        lo.append(model.lowerPositionLimit[j.idx_q])
-        hi.append(model.upperPositionLimit[j.idx_q])
-        vel.append(model.velocityLimit[j.idx_v])
-    arm = config_from_provenance(job, "arm", ArmConfig)
-    return np.array(lo), np.array(hi), np.array(vel) * arm.velocity_scale, arm.acceleration_limit
+    spec = robot or jt.robot
+    if robot is None and spec.lower() not in NAMED:
+        raise SaypaintError(f"the job's robot '{jt.robot}' is not one saypaint ships, so its limits are unknown",
+                            "name its URDF with --robot FILE.urdf")
+    model = load_robot(spec)
+    problems = []
+    if jt.urdf and jt.urdf != model.urdf_text:
+        problems.append(f"the job's embedded URDF differs from robot {model.name}'s model ({model.urdf_path.name}): "
+                        "its limits are not trusted")
+    missing = [n for n in jt.joint_names if n not in model.joint_names]
+    if missing:
+        problems.append(f"joints {', '.join(missing)} are not joints of robot {model.name} "
+                        f"({', '.join(model.joint_names)})")
+        return None, problems
+    at = [model.joint_names.index(n) for n in jt.joint_names]
+    return Limits(model.lower[at], model.upper[at], model.velocity_limit[at], acceleration_limit), problems
 
 
-def check_joints(job: Job, t: np.ndarray, q: np.ndarray, names, what: str = "joint trajectory") -> list[str]:
-    lo, hi, vmax, amax = _limits(job)
+def check_joints(limits: Limits, t: np.ndarray, q: np.ndarray, names, what: str = "joint trajectory") -> list[str]:
     out = []
+    if not np.all(np.isfinite(q)) or not np.all(np.isfinite(t)):
+        return [f"{what}: holds positions or times that are not finite numbers"]
     if np.any(np.diff(t) <= 0):
-        out.append(f"{what}: time is not strictly increasing")
-        return out
+        return [f"{what}: time is not strictly increasing"]
+    lo, hi, vmax, amax = limits.lower, limits.upper, limits.velocity, limits.acceleration
     for j, name in enumerate(names):
         below, above = q[:, j] < lo[j] - 1e-9, q[:, j] > hi[j] + 1e-9
         if below.any() or above.any():
@@ -100,65 +134,209 @@ def check_joints(job: Job, t: np.ndarray, q: np.ndarray, names, what: str = "joi
     return out
 
 
-def read_program(path: Path) -> tuple[np.ndarray | None, np.ndarray, list[str] | None]:
-    """(times or None, positions, joint names or None) from a ROS-JSON, CSV or URScript program."""
+@dataclass
+class Program:
+    """What a program commands, rebuilt from its text alone."""
+
+    t: np.ndarray | None
+    """Pose times on the program's own clock (None: the format has no clock of its own)."""
+    q: np.ndarray
+    names: list[str] | None
+    script: list | None = None
+    """URScript statements, when the program is a script."""
+
+
+def _unreadable(path: Path, what: str) -> SaypaintError:
+    return SaypaintError(f"cannot read program {path.name} as an arm's joint trajectory ({what})",
+                         "verify the arm back end's files from 'saypaint export': joint_trajectory.json, "
+                         "joint_trajectory.csv, program.script")
+
+
+def read_program(path: Path) -> Program:
+    """A ROS-JSON, CSV or URScript program as poses (and times where the format has them)."""
     suffix = path.suffix.lower()
     if suffix not in (".json", ".csv", ".script"):
         raise SaypaintError(f"unsupported program type {path.suffix} for {path.name}",
                             "verify .json, .csv or .script programs")
     try:
         text = path.read_text(encoding="utf-8")     # a binary file fails here (UnicodeDecodeError)
+    except UnicodeDecodeError:
+        raise _unreadable(path, "it is not UTF-8 text") from None
+    try:
         if suffix == ".json":
-            doc = json.loads(text)
+            doc = json.loads(text, parse_constant=lambda c: math.nan)
             pts = doc["points"]
-            t = np.array([p["time_from_start"]["sec"] + p["time_from_start"]["nanosec"] * 1e-9 for p in pts])
-            return t, np.array([p["positions"] for p in pts], dtype=float), list(doc["joint_names"])
+            if not isinstance(pts, list) or not pts:
+                raise _unreadable(path, "it has no points")
+            t = np.array([p["time_from_start"]["sec"] + p["time_from_start"]["nanosec"] * 1e-9 for p in pts],
+                         dtype=float)
+            q = np.array([p["positions"] for p in pts], dtype=float)
+            return Program(t, q.reshape(len(pts), -1), [str(n) for n in doc["joint_names"]])
         if suffix == ".csv":
             rows = list(csv.reader(io.StringIO(text)))
+            if len(rows) < 2:
+                raise _unreadable(path, "it has no rows")
             head = rows[0]
             cols = [i for i, h in enumerate(head) if h.startswith("q_")]
             data = np.array([[float(r[i]) for i in [0] + cols] for r in rows[1:]])
-            return data[:, 0], data[:, 1:], [head[i][2:] for i in cols]
-        # .script: poses only (sleeps and popups make its timing the job's)
-        qs = [[float(v) for v in m.group(1).split(",")] for m in re.finditer(r"servoj\(\[([^\]]*)\]", text)]
-        return None, np.array(qs, dtype=float), None
-    except (KeyError, IndexError, ValueError, TypeError, json.JSONDecodeError) as exc:
+            return Program(data[:, 0], data[:, 1:], [head[i][2:] for i in cols])
+        statements = parse(text)        # a ScriptError is a violation, not a reading error: the caller's
+        q = np.array([s.args[0] for s in statements if s.kind == "servoj"], dtype=float)
+        return Program(None, q, None, statements)
+    except (SaypaintError, ScriptError):
+        raise
+    except RecursionError:
+        raise _unreadable(path, "it is nested too deeply") from None
+    except (KeyError, IndexError, ValueError, TypeError, AttributeError, json.JSONDecodeError) as exc:
         what = f"no {exc} field" if isinstance(exc, KeyError) else str(exc)
-        raise SaypaintError(f"cannot read program {path.name} as an arm's joint trajectory ({what})",
-                            "verify the arm back end's files from 'saypaint export': joint_trajectory.json, "
-                            "joint_trajectory.csv, program.script") from None
+        raise _unreadable(path, what) from None
 
 
-def check_program(job: Job, path: Path) -> list[str]:
-    t, q, names = read_program(path)       # an unreadable program is the user's error, whatever the job
-    jt = job.joint_trajectory
-    if jt is None:
-        return [f"{path.name}: the job has no joint trajectory to check it against"]
-    from .programs import moving_samples
-    names = names or list(jt.joint_names)
-    if names != list(jt.joint_names):
-        return [f"{path.name}: joints {names} differ from the job's {list(jt.joint_names)}"]
-    if t is None:
-        idx = moving_samples(jt.q, job.trajectory.spray, job.trajectory.paint)  # the poses a script lists
-        t = jt.t[idx[:len(q)]]
-    else:
-        idx = np.clip(np.searchsorted(jt.t, t - 1e-7), 0, len(jt.t) - 1)
-    out = check_joints(job, t, q, names, path.name)
-    if len(q) != len(idx) or len(q) == 0:
-        out.append(f"{path.name}: {len(q)} poses where the job has {len(idx)}")
+def _event_poses(times: list[float], pose_t: np.ndarray) -> list[int]:
+    """For each event time, how many of the program's poses come before it (events are written
+    before the first pose at or after their time)."""
+    return [int(np.searchsorted(pose_t, t - 1e-9, side="left")) for t in times]
+
+
+def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int) -> list[str]:
+    """A URScript program against the job: its own clock, valve, cans and start move."""
+    jt, traj = job.joint_trajectory, job.trajectory
+    keep = moving_samples(jt.q, traj.spray, traj.paint)
+    pose_t = jt.t[keep]
+    dt = 1.0 / traj.rate_hz
+    out: list[str] = []
+    statements = prog.script
+    moves = [s for s in statements if s.kind == "movej"]
+    if len(moves) != 1 or statements.index(moves[0]) > 2:
+        out.append(f"{name}: expected one movej to the start before the first pose, found {len(moves)}")
+    elif np.abs(np.array(moves[0].args[0]) - jt.q[0]).max() > MATCH_RAD:
+        out.append(f"{name}: movej goes to {list(moves[0].args[0])}, not the job's first pose")
+    elif moves[0].args[1] > limits.acceleration or moves[0].args[2] > float(limits.velocity.min()):
+        out.append(f"{name}: movej's a={moves[0].args[1]} or v={moves[0].args[2]} exceed the arm's limits")
+    # The program's own clock: each servoj takes its t, each sleep its seconds; a popup blocks
+    # (the can change's wait is the operator's), adding none.
+    # The writer's framing: the valve shut before the start move and again as the last statement.
+    framing = [s for s in statements[:statements.index(moves[0])] if s.kind == "set_digital_out"][:1] if moves else []
+    if statements[-1].kind == "set_digital_out":
+        framing.append(statements[-1])
+    if len(framing) != 2 or any(s.args != (output, False) for s in framing):
+        out.append(f"{name}: the valve is not shut before the start move and at the end")
+    clock, times, periods, waits, events, since_pose = 0.0, [], [], [], [], 0.0
+    for s in statements:
+        if any(s is f for f in framing):
+            continue
+        if s.kind == "servoj":
+            clock += s.args[1]
+            times.append(clock)
+            periods.append(s.args[1])
+            waits.append(since_pose)
+            since_pose = 0.0
+        elif s.kind == "sleep":
+            clock += s.args[0]
+            since_pose += s.args[0]
+        elif s.kind == "set_digital_out":
+            if s.args[0] != output:
+                out.append(f"{name}: line {s.line} sets digital output {s.args[0]}, not the valve's {output}")
+            events.append((len(times), "valve", s.args[1]))
+        elif s.kind == "popup":
+            events.append((len(times), "can", s.args[0]))
+    if len(times) != len(keep):
+        out.append(f"{name}: {len(times)} poses where the job has {len(keep)}: it does not cover the whole job")
         return out
-    dev = np.abs(q - jt.q[idx]).max(axis=1)
+    wrong_period = np.abs(np.array(periods) - dt) > MATCH_S
+    if wrong_period.any():
+        k = int(np.flatnonzero(wrong_period)[0])
+        out.append(f"{name}: servoj t={periods[k]} at pose {k}, where the control period is {dt:.6f} s")
+    # Between two poses the program waits what the job stands still, except where a can is loaded
+    # in between: there the popup waits for the operator.
+    loads = [t for t, _ in paint_loads(traj)]
+    expected = np.r_[0.0, np.diff(pose_t) - dt]
+    load_t = np.array(loads)
+    for i in range(1, len(expected)):
+        if len(load_t) and np.any((load_t >= pose_t[i - 1] - 1e-9) & (load_t <= pose_t[i] + 1e-9)):
+            expected[i] = 0.0
+    gap = np.abs(np.array(waits) - expected) > MATCH_S
+    if gap.any():
+        k = int(np.flatnonzero(gap)[0])
+        out.append(f"{name}: waits {waits[k]:.6f} s before pose {k}, where the job waits {expected[k]:.6f} s")
+    dev = np.abs(prog.q - jt.q[keep]).max(axis=1)
     if np.any(dev > MATCH_RAD):
-        out.append(f"{path.name}: departs from the job's joint trajectory by up to {dev.max():.4f} rad: "
-                   f"{_first(dev > MATCH_RAD, t)}")
+        out.append(f"{name}: departs from the job's joint trajectory by up to {dev.max():.4f} rad: "
+                   f"{_first(dev > MATCH_RAD, pose_t)}")
+    out += check_joints(limits, np.array(times), prog.q, list(jt.joint_names), name)
+    # The valve and the cans where the spray plan puts them, and the valve shut at the end.
+    valve = [(i, "valve", on) for i, (_, on) in zip(_event_poses([t for t, _ in valve_commands(traj)], pose_t),
+                                                    valve_commands(traj))]
+    cans = [(i, "can", p) for i, (_, p) in zip(_event_poses(loads, pose_t), paint_loads(traj))]
+    want = valve
+    got = [e for e in events if e[1] == "valve"]
+    if got != want:
+        first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
+        g = got[first] if first < len(got) else None
+        w = want[first] if first < len(want) else None
+        out.append(f"{name}: the valve does not follow the job's spray plan: the program's command {first + 1} "
+                   f"is {_describe(g)}, the job's {_describe(w)}")
+    got_cans = [(i, p) for i, kind, p in events if kind == "can"]
+    if [i for i, _ in got_cans] != [i for i, _, _ in cans] or \
+            any(not text.startswith(f"Load spray can {p}:") for (_, text), (_, _, p) in zip(got_cans, cans)):
+        out.append(f"{name}: loads cans at {len(got_cans)} places where the job changes can {len(cans)} times, "
+                   "or not the job's cans")
     return out
 
 
-def verify(job: Job, programs: list[Path]) -> list[str]:
+def _describe(event) -> str:
+    if event is None:
+        return "missing"
+    return f"{'open' if event[2] else 'close'} before pose {event[0]}"
+
+
+def check_program(job: Job, limits: Limits | None, path: Path, output: int) -> list[str]:
+    try:
+        prog = read_program(path)   # an unreadable program is the user's error, whatever the job
+    except ScriptError as exc:
+        return [f"{path.name} is not a program saypaint writes, so it is not run: {exc}"]
+    jt = job.joint_trajectory
+    if jt is None:
+        return [f"{path.name}: the job has no joint trajectory to check it against"]
+    if limits is None:
+        return []                   # the joints themselves are already reported
+    if prog.script is not None:
+        return check_script(job, limits, prog, path.name, output)
+    expected = [csv_field(n) for n in jt.joint_names] if path.suffix.lower() == ".csv" else list(jt.joint_names)
+    if prog.names != expected:
+        return [f"{path.name}: joints {prog.names} differ from the job's {expected}"]
+    keep = moving_samples(jt.q, job.trajectory.spray, job.trajectory.paint)
+    out = check_joints(limits, prog.t, prog.q, prog.names, path.name)
+    if len(prog.q) != len(keep):
+        out.append(f"{path.name}: {len(prog.q)} poses where the job has {len(keep)}: it does not cover the whole job")
+        return out
+    late = np.abs(prog.t - jt.t[keep]) > MATCH_S
+    if late.any():
+        out.append(f"{path.name}: its times depart from the job's: {_first(late, jt.t[keep])}")
+    dev = np.abs(prog.q - jt.q[keep]).max(axis=1)
+    if np.all(np.isfinite(dev)) and np.any(dev > MATCH_RAD):
+        out.append(f"{path.name}: departs from the job's joint trajectory by up to {dev.max():.4f} rad: "
+                   f"{_first(dev > MATCH_RAD, jt.t[keep])}")
+    return out
+
+
+def verify(job: Job, programs: list[Path], robot: str | None = None,
+           acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT) -> list[str]:
+    """Every problem found with the job and each program (an empty list: all hold)."""
+    from saypaint.passes import config_from_provenance
+
+    from .arm import ArmConfig
+    if not (math.isfinite(acceleration_limit) and acceleration_limit > 0):
+        raise SaypaintError(f"--acceleration-limit is {acceleration_limit}", "give a positive number of rad/s²")
     problems = check_trajectory(job)
+    limits = None
     if job.joint_trajectory is not None:
         jt = job.joint_trajectory
-        problems += check_joints(job, jt.t, jt.q, jt.joint_names)
+        limits, found = trusted_limits(job, robot, acceleration_limit)
+        problems += found
+        if limits is not None:
+            problems += check_joints(limits, jt.t, jt.q, jt.joint_names)
+    output = config_from_provenance(job, "arm", ArmConfig).spray_output
     for p in programs:
-        problems += check_program(job, p)
+        problems += check_program(job, limits, p, output)
     return problems

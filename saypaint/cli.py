@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -18,6 +19,7 @@ from .errors import SaypaintError
 from .reproducible import deterministic
 
 EXIT_USER_ERROR = 2
+MAX_RENDER_MEGAPIXELS = 64.0   # a render's size in memory grows with it (float RGB and the renderer's tiles)
 
 
 def _fail(message: str) -> None:
@@ -105,6 +107,14 @@ def _progress(flag: bool | None) -> bool:
 
 MEDIA_TYPES = {".json": "application/json", ".csv": "text/csv", ".script": "text/plain", ".gcode": "text/plain",
                ".png": "image/png", ".gif": "image/gif", ".txt": "text/plain"}
+
+
+def still_valid_files(before, after, files: dict) -> dict:
+    """The program files of an earlier job file that still describe the new job: every back end
+    writes them from the trajectory and the joint trajectory, so a step that changed either
+    leaves none of them."""
+    same = after.trajectory is before.trajectory and after.joint_trajectory is before.joint_trajectory
+    return dict(files) if same else {}
 
 
 def _write_outputs(result, out: Path, previous=None) -> None:
@@ -205,7 +215,11 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
     jf = read_job_file(_input_file(input_path), messages=False)
     result = run_step(spec, jf.job, options, seed=seed, device=device, check=check,
                       show_progress=_progress(progress))
-    _write_outputs(result, out, jf.files)
+    kept = still_valid_files(jf.job, result.job, jf.files)
+    if len(kept) < len(jf.files):
+        click.echo(f"dropped {', '.join(sorted(set(jf.files) - set(kept)))}: written for the trajectory "
+                   f"'{step_name}' replaced", err=True)
+    _write_outputs(result, out, kept)
 
 
 @main.command("passes")
@@ -268,6 +282,12 @@ def render_cmd(job_path, output, scale, profile, device):
     if not job.strokes:
         raise SaypaintError(f"{job_path} has no strokes to render",
                             "compile it further (an SVG, or a picture once vectorised)")
+    pixels = job.canvas.raster_width * job.canvas.raster_height
+    if pixels * scale * scale > MAX_RENDER_MEGAPIXELS * 1e6:
+        largest = math.sqrt(MAX_RENDER_MEGAPIXELS * 1e6 / pixels)
+        raise SaypaintError(f"--scale {scale:g} would render {pixels * scale * scale / 1e6:,.0f} million pixels, "
+                            f"more than the {MAX_RENDER_MEGAPIXELS:g} million render allows",
+                            f"lower --scale to {largest:.2f} or less")
     order = job.plan.order if job.plan is not None else None
     where = resolve_device(device)
     with deterministic(where):
@@ -352,18 +372,24 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
 @main.command("verify")
 @click.argument("job_path", metavar="JOB")
 @click.argument("programs", nargs=-1, metavar="[PROGRAM]...")
+@click.option("--robot", default=None, metavar="NAME|FILE",
+              help="Robot whose limits to check against: ur3, ur5, ur10, panda or a .urdf file "
+                   "(default: the job's robot, loaded from example-robot-data).")
+@click.option("--acceleration-limit", type=click.FloatRange(min=0, min_open=True), default=15.0, show_default=True,
+              help="Joint acceleration limit (rad/s²); URDFs carry none.")
 @friendly
-def verify_cmd(job_path, programs):
+def verify_cmd(job_path, programs, robot, acceleration_limit):
     """Check JOB (and exported PROGRAM files) against the robot's and the cap's limits.
 
-    Exit status 0 when everything holds; 1 listing every violation.
+    The limits come from the robot model saypaint loads itself, never from the job. Exit status 0
+    when everything holds; 1 listing every violation.
     """
     from saypaint.backends.verify import verify
 
     from .mcapio import read_job
 
     job = read_job(_input_file(job_path))
-    problems = verify(job, [_input_file(p) for p in programs])
+    problems = verify(job, [_input_file(p) for p in programs], robot=robot, acceleration_limit=acceleration_limit)
     if problems:
         for p in problems:
             click.echo(f"violation: {p}")

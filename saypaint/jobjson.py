@@ -199,6 +199,9 @@ def loads(data: bytes) -> Job:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise SaypaintError(f"job document is not valid JSON: {exc}",
                             "re-create the job with 'saypaint compile'") from None
+    except RecursionError:
+        raise SaypaintError("job document is nested too deeply to be a job",
+                            "re-create the job with 'saypaint compile'") from None
     if not isinstance(doc, dict):
         raise SaypaintError("job document is not a JSON object", "re-create the job with 'saypaint compile'")
     if doc.get("schema_version") == 1:

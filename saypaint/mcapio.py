@@ -11,6 +11,7 @@ Writing goes to a temporary file renamed into place; reading validates every CRC
 from __future__ import annotations
 
 import base64
+import errno
 import gc
 import io
 import json
@@ -148,14 +149,27 @@ def file_from_message(msg: dict) -> Attachment:
 
 
 def atomic_write(path: Path, data: bytes) -> None:
-    """Write bytes to ``path`` via a temporary file and rename; nothing partial is ever left."""
+    """Write bytes to ``path`` so that it is either the old file or the whole new one, and nothing
+    else is ever left: the data goes into an unnamed file (Linux ``O_TMPFILE``) that gets a name
+    only once complete, so even a SIGKILL leaves nothing behind. Where the file system has no
+    unnamed files, a named temporary is used, and the leftovers of a killed writer are removed the
+    next time one writes into that folder."""
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise SaypaintError(f"cannot write {path}: folder {folder} does not exist",
                             "create the folder or choose another output path")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        _write_unnamed(folder, path, data)
+        return
+    except _NoUnnamedFiles:
+        pass
+    except OSError as exc:
+        raise SaypaintError(f"cannot write {path}: {exc.strerror}",
+                            "choose an output path you can write to") from None
+    _remove_leftovers(folder, path.name)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=folder)
     except OSError as exc:
         raise SaypaintError(f"cannot write {path}: {exc.strerror}",
                             "choose an output folder you can write to") from None
@@ -173,6 +187,74 @@ def atomic_write(path: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+class _NoUnnamedFiles(Exception):
+    """The platform or file system has no O_TMPFILE."""
+
+
+def _write_unnamed(folder: Path, path: Path, data: bytes) -> None:
+    flag = getattr(os, "O_TMPFILE", None)
+    if flag is None or not Path("/proc/self/fd").is_dir():
+        raise _NoUnnamedFiles
+    try:
+        fd = os.open(folder, flag | os.O_WRONLY, 0o644)
+    except OSError as exc:
+        if exc.errno in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL, errno.ENOENT):
+            raise _NoUnnamedFiles from None
+        raise
+    try:
+        with os.fdopen(fd, "wb", closefd=False) as f:
+            f.write(data)
+            f.flush()
+            os.fsync(fd)
+        os.fchmod(fd, 0o644)
+        # The complete file gets a name beside the target, then takes the target's place.
+        staged = folder / f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
+        if not _link_unnamed(fd, staged):
+            raise _NoUnnamedFiles
+        try:
+            os.replace(staged, path)
+        except BaseException:
+            staged.unlink(missing_ok=True)
+            raise
+    finally:
+        os.close(fd)
+
+
+_AT_FDCWD, _AT_EMPTY_PATH = -100, 0x1000
+
+
+def _link_unnamed(fd: int, target: Path) -> bool:
+    """Give the unnamed file ``fd`` the name ``target``: linkat with AT_EMPTY_PATH (it needs
+    CAP_DAC_READ_SEARCH), else through /proc/self/fd; False when neither is allowed here."""
+    import ctypes
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.linkat(fd, b"", _AT_FDCWD, os.fsencode(target), _AT_EMPTY_PATH) == 0:
+            return True
+    except (OSError, AttributeError):
+        pass
+    try:
+        os.link(f"/proc/self/fd/{fd}", target, follow_symlinks=True)
+        return True
+    except OSError:
+        return False
+
+
+def _remove_leftovers(folder: Path, name: str) -> None:
+    """Temporaries of writers of ``name`` in ``folder`` whose process is gone (killed mid-write)."""
+    for tmp in folder.glob(f".{name}.*.tmp"):
+        parts = tmp.name[len(name) + 2:].split(".")
+        pid = int(parts[0]) if parts and parts[0].isdigit() else None
+        if pid is None:
+            continue
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+        except PermissionError:
+            pass
 
 
 _MAGIC_LEN = 8

@@ -37,7 +37,9 @@ def _bad(source: str, problem: str) -> SaypaintError:
 
 
 def _channel(source: str, where: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 255:
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 255:
         raise _bad(source, f"{where} has channel value {value!r}; channels are integers 0–255")
     return float(value) / 255.0
 
@@ -86,12 +88,16 @@ def parse_json(text: str, source: str) -> tuple[str, list[tuple[str, tuple[float
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise _bad(source, f"is not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise _bad(source, "is nested too deeply to be a palette") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("paints"), list):
         raise _bad(source, "needs an object with a 'paints' list")
     entries = []
     for i, p in enumerate(doc["paints"]):
         if not isinstance(p, dict) or not isinstance(p.get("name"), str) or "color" not in p:
             raise _bad(source, f"paint {i} needs 'name' (text) and 'color'")
+        if not p["name"].strip():
+            raise _bad(source, f"paint {i} has an empty name; every can needs one")
         entries.append((p["name"], _color(source, f"paint '{p['name']}'", p["color"])))
     return str(doc.get("name") or Path(source).stem), entries
 

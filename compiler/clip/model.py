@@ -87,7 +87,9 @@ def _state_dict(path: Path) -> dict:
         else:
             sd = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch and safetensors raise many types for damaged files
-        raise SaypaintError(f"cannot read CLIP checkpoint {path.name}: {exc}",
+        why = str(exc).strip()
+        why = f"{type(exc).__name__}: {why}" if why and not why.isdigit() else "it is not a saved state dict"
+        raise SaypaintError(f"cannot read CLIP checkpoint {path.name} ({why[:200]})",
                             "give a .pt or .safetensors state dict saved from an open_clip model") from None
     if isinstance(sd, dict) and "state_dict" in sd and isinstance(sd["state_dict"], dict):
         sd = sd["state_dict"]

@@ -12,6 +12,9 @@ from saypaint.errors import SaypaintError
 from saypaint.ir import MAX_RASTER_SIDE, Canvas, InputRecord, Provenance
 from saypaint.options import check_range, option
 
+MAX_CANVAS_M = 1000.0
+"""Widest canvas a job may have (m): a wall larger than any robot paints."""
+
 VERSIONED_PACKAGES = ("saypaint", "numpy", "scipy", "torch", "scikit-image", "pillow", "svgelements",
                       "mcap")
 
@@ -24,8 +27,8 @@ class CanvasOptions:
     background: str = option("#ffffff", "canvas colour (CSS colour: name, #rrggbb, rgb(...))")
 
     def __post_init__(self):
-        check_range("width_m", self.width_m, 0, None, lo_open=True)
-        check_range("height_m", self.height_m, 0, None)
+        check_range("width_m", self.width_m, 0, MAX_CANVAS_M, lo_open=True)
+        check_range("height_m", self.height_m, 0, MAX_CANVAS_M)
         check_range("raster", self.raster, 1, MAX_RASTER_SIDE)
         parse_color(self.background, "background")
 

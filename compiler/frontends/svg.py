@@ -9,6 +9,8 @@ canvas frame (y up).
 """
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -32,9 +34,15 @@ class SvgOptions(CanvasOptions):
     hatch_overlap: float = option(0.4, "fraction of a hatch line's width the next line overlaps")
     min_width_m: float = option(0.006, "thinnest stroke kept (m); thinner SVG strokes are widened to it "
                                 "(the default cap paints ≥ 5.4 mm)")
+    max_file_mb: float = option(10.0, "largest SVG file read (MB)")
+    max_segments: int = option(200_000, "most path commands and shapes read")
+    max_strokes: int = option(20_000, "most strokes a drawing may become (hatch lines included)")
 
     def __post_init__(self):
         super().__post_init__()
+        check_range("max_file_mb", self.max_file_mb, 0, 10_000, lo_open=True)
+        check_range("max_segments", self.max_segments, 1, 100_000_000)
+        check_range("max_strokes", self.max_strokes, 1, 10_000_000)
         check_range("margin", self.margin, 0, 0.45)
         check_range("hatch_width_m", self.hatch_width_m, 0, None, lo_open=True)
         check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
@@ -90,12 +98,24 @@ def _flatten(chain: np.ndarray, per_segment: int = 12) -> np.ndarray:
     return np.einsum("sj,kjd->ksd", basis, segs).reshape(-1, 2)
 
 
-def hatch_spans(polygons: list[np.ndarray], spacing: float, inset: float) -> list[tuple[float, float, float]]:
-    """Horizontal (y, x_start, x_end) spans inside the polygons (even-odd rule), inset at both ends."""
+def hatch_spans(polygons: list[np.ndarray], spacing: float, inset: float,
+                clip_y: tuple[float, float] | None = None, limit: int | None = None
+                ) -> list[tuple[float, float, float]] | None:
+    """Horizontal (y, x_start, x_end) spans inside the polygons (even-odd rule), inset at both ends;
+    only lines within ``clip_y`` (the part of the drawing the canvas shows); None when there would
+    be more than ``limit`` lines, before any is made."""
     pts = np.concatenate(polygons)
     y0, y1 = pts[:, 1].min(), pts[:, 1].max()
     n = int(np.floor((y1 - y0) / spacing))
-    ys = y0 + (np.arange(n) + 0.5) * spacing + ((y1 - y0) - n * spacing) / 2
+    first, stop = 0, n
+    if clip_y is not None:       # the lines' grid stays the shape's own; only visible ones are made
+        lo, hi = min(clip_y), max(clip_y)
+        shift = y0 + 0.5 * spacing + ((y1 - y0) - n * spacing) / 2
+        first = max(0, int(np.floor((lo - shift) / spacing)))
+        stop = min(n, int(np.ceil((hi - shift) / spacing)) + 1)
+    if limit is not None and stop - first > limit:
+        return None
+    ys = y0 + (np.arange(first, max(first, stop)) + 0.5) * spacing + ((y1 - y0) - n * spacing) / 2
     edges = [(p, np.roll(p, -1, axis=0)) for p in polygons]
     a = np.concatenate([e[0] for e in edges])
     b = np.concatenate([e[1] for e in edges])
@@ -120,18 +140,61 @@ def _painted(color) -> bool:
     return color is not None and color.value is not None and color.alpha > 0
 
 
-def parse_svg(data: bytes, name: str) -> tuple[float, float, list[tuple]]:
-    """(viewport width, height, [(kind, chains or spans, rgb, opacity, width)]) in SVG user units."""
+# Geometry attributes whose text may hold a number (a NaN parsed as 0 would paint at the origin).
+_GEOMETRY = ("x", "y", "x1", "y1", "x2", "y2", "cx", "cy", "r", "rx", "ry", "width", "height", "points", "d",
+             "transform", "stroke-width")
+_NOT_FINITE = re.compile(r"(?i)(?<![a-z])(nan|inf(inity)?)(?![a-z])")
+_COMMANDS = re.compile(rb"[MLHVCSQTAZmlhvcsqtaz]|<(path|line|polyline|polygon|rect|circle|ellipse)\b")
+EXTENT = 1e6
+"""Geometry further out than this many viewport sizes is dropped, as browsers drop it."""
+
+
+def check_size(data: bytes, name: str, cfg: SvgOptions) -> None:
+    """Refuse, before parsing, a file or a path count larger than the options allow: parsing is
+    the slow part, so it is bounded up front."""
+    if len(data) > cfg.max_file_mb * 1e6:
+        raise SaypaintError(f"{name} is {len(data) / 1e6:.1f} MB, more than the {cfg.max_file_mb:g} MB saypaint "
+                            "reads", "simplify the drawing, or raise the limit with --set svg.max_file_mb=N")
+    count = sum(1 for _ in zip(range(cfg.max_segments + 1), _COMMANDS.finditer(data)))
+    if count > cfg.max_segments:
+        raise SaypaintError(f"{name} has more than {cfg.max_segments} path commands and shapes",
+                            "simplify the drawing, or raise the limit with --set svg.max_segments=N")
+
+
+def _label(e) -> str:
+    ident = e.values.get("id") if hasattr(e, "values") else None
+    tag = e.values.get("tag", type(e).__name__.lower()) if hasattr(e, "values") else type(e).__name__.lower()
+    return f"<{tag} id=\"{ident}\">" if ident else f"<{tag}> #{getattr(e, '_index', '?')}"
+
+
+def parse_svg(data: bytes, name: str) -> tuple[float, float, list[tuple], list[str]]:
+    """(viewport width, height, [(kind, chains or spans, rgb, opacity, width)] in SVG user units,
+    [elements dropped for geometry that is not finite or far outside the viewport])."""
     import io
     try:
         svg = se.SVG.parse(io.BytesIO(data), reify=True)
-    except (ParseError, ValueError, AttributeError, TypeError) as exc:
+        if not isinstance(svg, se.SVG):
+            raise ValueError("its root element is not <svg>")
+        elements = list(svg.elements())
+    except (ParseError, ValueError, AttributeError, TypeError, OverflowError, ZeroDivisionError) as exc:
         raise SaypaintError(f"{name} is not a readable SVG file: {exc}",
                             "check that it is a well-formed SVG document") from None
-    items = []
-    shapes = [e for e in svg.elements() if isinstance(e, se.Shape)]
-    for e in shapes:
-        chains = _subpaths(e)
+    vw = float(svg.width) if svg.width else 0.0
+    vh = float(svg.height) if svg.height else 0.0
+    reach = EXTENT * max(vw, vh, 1e-9)
+    items, dropped = [], []
+    shapes = [e for e in elements if isinstance(e, se.Shape)]
+    for index, e in enumerate(shapes):
+        e._index = index
+        raw = " ".join(str(e.values.get(a, "")) for a in _GEOMETRY) if hasattr(e, "values") else ""
+        try:
+            chains = [] if _NOT_FINITE.search(raw) else _subpaths(e)
+        except (ValueError, OverflowError, ZeroDivisionError, TypeError):
+            chains = None
+        if chains is None or _NOT_FINITE.search(raw) or any(
+                not np.all(np.isfinite(c)) or np.abs(c).max() > reach for c in chains):
+            dropped.append(_label(e))
+            continue
         if not chains:
             continue
         if _painted(e.fill) and any(len(c) >= 4 for c in chains):
@@ -141,23 +204,26 @@ def parse_svg(data: bytes, name: str) -> tuple[float, float, list[tuple]]:
         if _painted(e.stroke) and width > 0:
             rgb, alpha = _rgb(e.stroke)
             items.append(("stroke", chains, rgb, alpha, width))
-    vw = float(svg.width) if svg.width else 0.0
-    vh = float(svg.height) if svg.height else 0.0
-    return vw, vh, items
+    return vw, vh, items, dropped
 
 
 def svg_frontend(path: Path, cfg: SvgOptions, ctx: PassContext) -> Job:
     """SVG drawing → strokes: stroked paths as Bézier chains, fills as hatch lines, scaled to the canvas."""
     data = read_input(path)
-    vw, vh, items = parse_svg(data, path.name)
+    check_size(data, path.name, cfg)
+    vw, vh, items, dropped = parse_svg(data, path.name)
+    if dropped:
+        more = f" and {len(dropped) - 5} more" if len(dropped) > 5 else ""
+        ctx.log(f"dropped {len(dropped)} element(s) whose geometry is not finite or lies beyond {EXTENT:g}× the "
+                f"viewport: {', '.join(dropped[:5])}{more}", "warning")
+    if vw <= 0 or vh <= 0 or not math.isfinite(vw) or not math.isfinite(vh):
+        raise SaypaintError(f"{path.name} has a zero or unusable size ({vw:g} × {vh:g}: width/height or viewBox)",
+                            "give the <svg> element a viewBox with a positive width and height")
     if cfg.fill == "ignore":
         items = [it for it in items if it[0] != "fill"]
     if not items:
         raise SaypaintError(f"{path.name} has no drawable paths (no visible stroke or fill)",
                             "give an SVG whose paths have a stroke colour and width, or a fill")
-    if vw <= 0 or vh <= 0:
-        raise SaypaintError(f"{path.name} has no usable size (width/height or viewBox)",
-                            "add a viewBox attribute to the <svg> element")
     canvas = make_canvas(cfg, vh / vw)
     usable_w = canvas.width_m * (1 - 2 * cfg.margin)
     usable_h = canvas.height_m - 2 * cfg.margin * canvas.width_m
@@ -170,15 +236,27 @@ def svg_frontend(path: Path, cfg: SvgOptions, ctx: PassContext) -> Job:
         return np.clip(m, [0, 0], [canvas.width_m, canvas.height_m])
 
     strokes, clipped = [], 0
+    visible_y = ((0 - off[1]) / scale, (canvas.height_m - off[1]) / scale)   # user units the canvas shows
+
+    def too_many() -> SaypaintError:
+        return SaypaintError(f"{path.name} would become more than {cfg.max_strokes} strokes",
+                             "simplify the drawing, widen --set svg.hatch_width_m, or raise --set svg.max_strokes=N")
+
     for kind, geom, rgb, alpha, width in items:
         if kind == "fill":
             w = cfg.hatch_width_m
             spacing = w * (1 - cfg.hatch_overlap) / scale
-            for y, x0, x1 in hatch_spans(geom, spacing, inset=w / 2 / scale):
+            spans = hatch_spans(geom, spacing, inset=w / 2 / scale, clip_y=visible_y,
+                                limit=cfg.max_strokes - len(strokes))
+            if spans is None:
+                raise too_many()
+            for y, x0, x1 in spans:
                 pts = to_m(np.array([[x0, y], [x1, y]]))
                 strokes.append(Stroke(points=pts, widths=np.full(2, w), color=rgb, kind="polyline", opacity=alpha))
             continue
         w = max(width * scale, cfg.min_width_m)
+        if len(strokes) + len(geom) > cfg.max_strokes:
+            raise too_many()
         for chain in geom:
             raw = chain * scale + off
             clipped += int(np.any((raw < 0) | (raw > [canvas.width_m, canvas.height_m])))

@@ -1,15 +1,17 @@
-"""``sim`` back end: replay the timed trajectory on a simulated canvas with a spray deposition model.
+"""``sim`` back end: replay the timed trajectory on a simulated canvas with the spray model.
 
-Deposition. Every control sample while paint flows, the cap lays Q·dt of paint over its spot: the
-spot's diameter at standoff d is w = 2·d·tan(θ/2) (the cap of the job's motion model), its profile the
-renderer's ``spray`` cross-section (σ = w/4, cut off at 0.75·w), normalised so the volume is
-conserved. So where the nozzle slows — corners, dots, starts and stops — more paint lands.
-Opacity accumulates physically: a film of thickness h hides the layer below by 1 − exp(−k·h),
-with k set so the target film hides ``hiding`` of it (stroke opacity scales that). Each stroke's
-paint is laid "over" what is there, in painting order.
-Outputs: the painting (PNG), the film thickness map (PNG, white = none, black ≥ 4× the target),
-a time-lapse (GIF), the painting's MSE against the target, and the painting and time-lapse frames
-as job-file channels (``/sim/painting``, ``/sim/timelapse``, on the robot's clock).
+It reads only what the robot does: the trajectory (nozzle position, standoff, valve, loaded can),
+the job's motion model (the cap's cone and flow, the paint's hiding) and the cans' colours — no
+stroke opacity and no fitted colour. Deposition (``compiler.render.spray``): while paint flows the
+cap lays Q·dt over its spot, of diameter w = 2·d·tan(θ/2) at standoff d, spread along the nozzle's
+motion in that control period (sub-steps of at most σ/2, so a fast sweep paints a line, not a row
+of dots); volume is conserved, so where the nozzle slows more paint lands. Each stroke's film hides
+what is below by 1 − exp(−k·h), laid "over" it in painting order; films add up where strokes
+overlap. Outputs: the painting (PNG), the film thickness map (PNG, white = none, black ≥ 4× the
+target), a time-lapse (GIF), the painting's MSE against the target, the film figures (mean, 95th
+percentile and largest where painted; the area where one pass alone lays more than the motion
+model's ``max_film_m``), and the painting and time-lapse frames as job-file channels
+(``/sim/painting``, ``/sim/timelapse``, on the robot's clock).
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import numpy as np
 from PIL import Image
 
 from saypaint import foxglove
+from saypaint.compiler.render import spray
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 from saypaint.mcapio import CANVAS_FRAME, Topic
@@ -27,27 +30,20 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 from saypaint.pictures import gif_bytes, png_bytes
 
-SPRAY_CUT = math.exp(-4.5)
+SUBSTEP_SIGMAS = 0.5
+"""Longest step between deposits, in units of the spot's σ."""
 
 
 @dataclass(frozen=True)
 class SimConfig:
     scale: float = option(1.0, "simulated raster size as a multiple of the canvas raster")
-    hiding: float = option(0.95, "fraction of the layer below that the target film hides")
     frames: int = option(40, "time-lapse frames")
     frame_ms: int = option(100, "time-lapse frame duration (ms)")
 
     def __post_init__(self):
         check_range("scale", self.scale, 0.1, 8)
-        check_range("hiding", self.hiding, 0.01, 0.9999)
         check_range("frames", self.frames, 1, 1000)
         check_range("frame_ms", self.frame_ms, 10, 10000)
-
-
-def _spot(dx: np.ndarray, dy: np.ndarray, w: np.ndarray) -> np.ndarray:
-    sigma = w / 4
-    g = np.exp(-0.5 * (dx * dx + dy * dy) / (sigma * sigma))
-    return np.maximum(0.0, (g - SPRAY_CUT) / (1 - SPRAY_CUT))
 
 
 @dataclass
@@ -57,55 +53,73 @@ class SimResult:
     frames: list[np.ndarray]
     frame_times: list[float]
     mse: float | None
+    single_pass_max_m: float
+    """The thickest film one pass laid anywhere."""
+    over_limit_px: int
+    """Pixels where one pass alone laid more than the motion model's max_film_m."""
+
+
+def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, tan_half: float, flow_m3_s: float):
+    """(x, y, spot width, volume) of every deposit of one run of spraying samples: each sample's
+    Q·dt spread evenly along its move to the next sample (held at the sample when the next one
+    sprays no more), in sub-steps of at most SUBSTEP_SIGMAS·σ."""
+    dt = np.diff(t, append=t[-1])
+    nxt = np.minimum(np.arange(len(t)) + 1, len(t) - 1)
+    moving = spray_on[nxt] & (nxt != np.arange(len(t)))
+    a, b = position, np.where(moving[:, None], position[nxt], position)
+    width = 2 * np.minimum(a[:, 2], b[:, 2]) * tan_half
+    step = np.linalg.norm(b[:, :2] - a[:, :2], axis=1)
+    n = np.maximum(1, np.ceil(step / (SUBSTEP_SIGMAS * spray.sigma(np.maximum(width, 1e-9)))).astype(np.int64))
+    owner = np.repeat(np.arange(len(t)), n)
+    frac = (np.arange(len(owner)) - np.repeat(np.cumsum(n) - n, n) + 0.5) / n[owner]
+    p = a[owner] + frac[:, None] * (b[owner] - a[owner])
+    return p[:, 0], p[:, 1], 2 * p[:, 2] * tan_half, flow_m3_s * dt[owner] / n[owner]
 
 
 def simulate(job: Job, cfg: SimConfig) -> SimResult:
-    traj, canvas = job.trajectory, job.canvas
-    cap = job.motion
+    traj, canvas, motion = job.trajectory, job.canvas, job.motion
+    if job.palette is None:
+        raise SaypaintError("the sim paints with the job's cans, and this job has none", "run 'palette' first")
     h = max(1, round(canvas.raster_height * cfg.scale))
     w = max(1, round(canvas.raster_width * cfg.scale))
     ppm = w / canvas.width_m
-    pixel_area = (1 / ppm) ** 2
-    k_hide = -math.log(1 - cfg.hiding) / cap.film_m
+    k_hide = spray.hiding_k(motion.film_m, motion.hiding)
     img = np.empty((h, w, 3))
     img[:] = canvas.background
     film = np.zeros((h, w))
-    dt = np.diff(traj.t, append=traj.t[-1])
-    colors = job.palette.rgb_array() if job.palette is not None else None
+    colors = job.palette.rgb_array()
     spraying = np.flatnonzero(traj.spray)
     runs = np.split(spraying, np.flatnonzero(np.diff(spraying) != 1) + 1) if len(spraying) else []
     frame_times = list(np.linspace(traj.t[0], traj.t[-1], cfg.frames + 1)[1:])
     frames, f = [], 0
+    thickest, over = 0.0, np.zeros((h, w), dtype=bool)
     for run in runs:
         while f < len(frame_times) and frame_times[f] < traj.t[run[0]]:
             frames.append(img.copy())
             f += 1
-        stroke_id = int(traj.stroke[run[0]])
-        stroke = job.strokes[stroke_id] if stroke_id >= 0 else None
-        if colors is not None and traj.paint[run[0]] >= 0:
-            color = colors[traj.paint[run[0]]]
-        else:
-            color = np.array(stroke.color if stroke is not None else (0.0, 0.0, 0.0))
-        opacity = stroke.opacity if stroke is not None else 1.0
-        px = traj.position[run, 0] * ppm
-        py = (canvas.height_m - traj.position[run, 1]) * ppm
-        spot_w = 2 * traj.position[run, 2] * cap.tan_half * ppm
-        reach = 0.75 * spot_w.max() + 1
+        can = int(traj.paint[run[0]])
+        if not 0 <= can < len(colors):
+            continue                        # verify reports spraying with no can loaded
+        ext = np.r_[run, min(run[-1] + 1, len(traj.t) - 1)]
+        x, y, spot_w, vol = deposits(traj.t[ext], traj.position[ext], traj.spray[ext], motion.tan_half,
+                                     motion.flow_m3_s)
+        px, py, spot_px = x * ppm, (canvas.height_m - y) * ppm, spot_w * ppm
+        reach = 0.75 * spot_px.max() + 1
         x0, x1 = max(0, int(px.min() - reach)), min(w, int(math.ceil(px.max() + reach)) + 1)
         y0, y1 = max(0, int(py.min() - reach)), min(h, int(math.ceil(py.max() + reach)) + 1)
         if x0 >= x1 or y0 >= y1:
             continue
-        gy, gx = np.mgrid[y0:y1, x0:x1] + 0.5
+        gy, gx = (np.mgrid[y0:y1, x0:x1] + 0.5) / ppm          # pixel centres, metres from the top left
         layer = np.zeros((y1 - y0, x1 - x0))
-        for chunk in np.array_split(np.arange(len(run)), max(1, len(run) // 64)):
-            prof = _spot(gx[None] - px[chunk, None, None], gy[None] - py[chunk, None, None], spot_w[chunk, None, None])
-            # Volume conservation: each sample's Q·dt spread over its spot's (continuous) area.
-            norm = np.pi * (spot_w[chunk] / 4) ** 2 * 2 * (1 - SPRAY_CUT * (1 + 4.5)) / (1 - SPRAY_CUT)
-            vol = cap.flow_m3_s * dt[run[chunk]]
-            layer += np.tensordot(vol / (norm * pixel_area), prof, axes=1)
-        alpha = opacity * (1 - np.exp(-k_hide * layer))
+        for chunk in np.array_split(np.arange(len(px)), max(1, len(px) // 64)):
+            dens = spray.spot_density(gx[None] - x[chunk, None, None],
+                                      gy[None] - (canvas.height_m - y[chunk, None, None]), spot_w[chunk, None, None])
+            layer += np.tensordot(vol[chunk], dens, axes=1)
+        thickest = max(thickest, float(layer.max()))
+        over[y0:y1, x0:x1] |= layer > motion.max_film_m * (1 + 1e-9)
+        alpha = -np.expm1(-k_hide * layer)
         region = img[y0:y1, x0:x1]
-        img[y0:y1, x0:x1] = region * (1 - alpha[..., None]) + color * alpha[..., None]
+        img[y0:y1, x0:x1] = region * (1 - alpha[..., None]) + colors[can] * alpha[..., None]
         film[y0:y1, x0:x1] += layer
     while f < len(frame_times):
         frames.append(img.copy())
@@ -114,7 +128,19 @@ def simulate(job: Job, cfg: SimConfig) -> SimResult:
     if job.target is not None:
         tgt = np.asarray(Image.fromarray(job.target).resize((w, h), Image.Resampling.LANCZOS), dtype=np.float64) / 255
         mse = float(np.mean((img - tgt) ** 2))
-    return SimResult(img, film, frames, frame_times, mse)
+    return SimResult(img, film, frames, frame_times, mse, thickest, int(over.sum()))
+
+
+PAINTED_M = 0.5e-6
+"""Film below this (m) counts as unpainted in the figures: the spot's faint fringe."""
+
+
+def film_figures(film: np.ndarray) -> tuple[float, float, float]:
+    """(mean, 95th percentile, largest) film where painted (m)."""
+    painted = film[film > PAINTED_M]
+    if painted.size == 0:
+        return 0.0, 0.0, 0.0
+    return float(painted.mean()), float(np.percentile(painted, 95)), float(painted.max())
 
 
 def film_image(film: np.ndarray, target_m: float) -> np.ndarray:
@@ -140,10 +166,11 @@ def sim_backend(job: Job, cfg: SimConfig, ctx: PassContext):
         raise SaypaintError("the job's trajectory is empty", "re-run the time pass")
     res = simulate(job, cfg)
     cap = job.motion
-    painted = res.film > 0
-    mean_film = float(res.film[painted].mean()) if painted.any() else 0.0
-    msg = (f"simulated {job.trajectory.duration_s:.1f} s of painting; mean film where painted "
-           f"{mean_film * 1e6:.1f} µm (target {cap.film_m * 1e6:.0f} µm), thickest {res.film.max() * 1e6:.1f} µm")
+    mean, p95, most = film_figures(res.film)
+    msg = (f"simulated {job.trajectory.duration_s:.1f} s of painting; film where painted: mean {mean * 1e6:.1f} µm, "
+           f"95th percentile {p95 * 1e6:.1f} µm, thickest {most * 1e6:.1f} µm; one pass at most "
+           f"{res.single_pass_max_m * 1e6:.1f} µm (limit {cap.max_film_m * 1e6:.0f} µm, exceeded on "
+           f"{res.over_limit_px} px)")
     if res.mse is not None:
         msg += f"; MSE against the target {res.mse:.5f}"
     ctx.log(msg)

@@ -59,11 +59,11 @@ STEPS: dict[str, StepEntry] = {
         summary="Prompt → target raster: the folder's picture CLIP ranks best for the prompt."),
     "draw": StepEntry(
         "pass", f"{_C}.clip.draw:draw_pass", f"{_C}.clip.config:DrawConfig",
-        requires=("prompt",), provides=("strokes",),
+        requires=("prompt", "motion"), provides=("strokes",),
         summary="Prompt → strokes: maximise CLIP similarity of augmented renders to the prompt (CLIPDraw)."),
     "vectorize": StepEntry(
         "pass", f"{_C}.fit.vectorize:vectorize", f"{_C}.fit.config:VectorizeConfig",
-        requires=("target",), provides=("strokes",),
+        requires=("target", "motion"), provides=("strokes",),
         summary="Target raster → strokes: Bézier strokes fitted through the renderer, or the report's Gaussian "
                 "regions."),
     "palette": StepEntry(

@@ -256,8 +256,9 @@ class Motion:
     weighs travel by, ``time`` flies, and ``sim`` and ``verify`` check against.
 
     The cap sprays a cone of full angle ``spray_angle_rad`` at a volume flow ``flow_m3_s``; at
-    standoff d it paints a spot of diameter w = 2·d·tan(θ/2). Sweeping at speed v lays Q/(v·w) of
-    paint per unit area, so the target wet film ``film_m`` sets the paint speed Q/(h·w).
+    standoff d it paints a spot of diameter w = 2·d·tan(θ/2). The paint hides ``hiding`` of the
+    layer below under a film of ``film_m``; no pass may lay more than ``max_film_m``. How a pass's
+    speed sets its film, and its film its opacity, is ``saypaint.compiler.render.spray``.
     """
 
     spray_angle_rad: float
@@ -273,6 +274,10 @@ class Motion:
     """Lift above the higher of two standoffs while travelling between strokes."""
     can_change_s: float
     """Time to swap the spray can, at rest at the safe standoff."""
+    hiding: float = 0.95
+    """The paint: the fraction of the layer below that a film of ``film_m`` hides."""
+    max_film_m: float = 75e-6
+    """The thickest wet film one pass may lay before the paint sags and runs."""
 
     def __post_init__(self):
         for name in ("spray_angle_rad", "min_standoff_m", "max_standoff_m", "flow_m3_s", "film_m"):
@@ -283,6 +288,11 @@ class Motion:
             raise _invalid("motion.max_standoff_m", "must exceed min_standoff_m")
         object.__setattr__(self, "max_velocity", _triple("motion.max_velocity", self.max_velocity))
         object.__setattr__(self, "max_acceleration", _triple("motion.max_acceleration", self.max_acceleration))
+        h = float(self.hiding)
+        if not 0 < h < 1:
+            raise _invalid("motion.hiding", f"must be in (0, 1), got {self.hiding!r}")
+        object.__setattr__(self, "hiding", h)
+        object.__setattr__(self, "max_film_m", _positive("motion.max_film_m", self.max_film_m))
         for name in ("retract_m", "can_change_s"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0:
@@ -297,9 +307,6 @@ class Motion:
         """The standoff (m) at which the cone paints ``width`` (m)."""
         return np.asarray(width) / (2 * self.tan_half)
 
-    def paint_speed(self, width):
-        """The speed (m/s) that lays the target film over a band of ``width`` (m): Q / (h·w)."""
-        return self.flow_m3_s / (self.film_m * np.asarray(width))
 
 
 @dataclass(frozen=True)

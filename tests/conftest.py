@@ -56,6 +56,13 @@ def default_motion():
     return MotionConfig().motion()
 
 
+def fast_motion():
+    """A fatter cap (0.57 mL/s): opaque strokes flown about as fast as the scenarios of the timing
+    tests were drawn for (a 50 mm stroke at 0.25 m/s, a 20 mm one at the axes' 0.6 m/s)."""
+    from saypaint.compiler.time.motion import MotionConfig
+    return MotionConfig(flow_ml_s=0.57).motion()
+
+
 def random_job(seed: int = 0, n: int = 5):
     """A job with awkward floats in every kind of field, for round-trip tests."""
     from saypaint.ir import Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke, Trajectory
@@ -84,7 +91,7 @@ THREE_CANS = Palette(paints=(Paint("red", (0.9, 0.1, 0.1)), Paint("blue", (0.1, 
 
 
 def random_painted_job(seed: int, n: int, kinds=("bezier",)) -> Job:
-    """Short random strokes in three cans on a 1 m canvas, with the default motion model."""
+    """Short random strokes in three cans on a 1 m canvas, flown with ``fast_motion``."""
     rng = np.random.default_rng(seed)
     strokes = []
     for i in range(n):
@@ -96,4 +103,4 @@ def random_painted_job(seed: int, n: int, kinds=("bezier",)) -> Job:
         strokes.append(Stroke(points=pts, widths=np.full(k, rng.uniform(0.01, 0.04)), kind=kind,
                               color=THREE_CANS.paints[paint].rgb, paint=paint))
     return Job(canvas=Canvas(width_m=1, height_m=1, raster_width=96, raster_height=96), strokes=tuple(strokes),
-               palette=THREE_CANS, motion=default_motion())
+               palette=THREE_CANS, motion=fast_motion())

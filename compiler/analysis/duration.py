@@ -39,6 +39,7 @@ from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
 from saypaint.compiler.order.batches import fewest_batches_exact
 from saypaint.compiler.order.metrics import sequence_ends, stroke_paints
+from saypaint.compiler.render import spray
 from saypaint.compiler.time.axis_times import axis_gap_time
 from saypaint.compiler.time.nozzle_paths import Dwell
 from saypaint.compiler.time.trajectory import pieces_of, stroke_cans
@@ -287,12 +288,14 @@ def plain_bound_s(job: Job, changes: int) -> float:
         d = np.diff(pts, axis=0)
         seg = np.linalg.norm(d, axis=1)
         if not np.any(seg > 1e-9):
-            total += motion.film_m * np.pi * (float(np.max(s.widths)) / 2) ** 2 / motion.flow_m3_s
+            w = float(np.max(s.widths))
+            total += spray.dwell_s(motion.flow_m3_s, float(spray.stroke_film(motion, s.opacity, w)), w)
             continue
         w = np.interp(np.linspace(0, 1, len(pts)), np.linspace(0, 1, len(s.widths)), s.widths)
         with np.errstate(divide="ignore", invalid="ignore"):
             axis_speed = np.min(np.where(np.abs(d) > 0, vmax[:2] / np.abs(d / seg[:, None]), np.inf), axis=1)
-        v = np.minimum(motion.paint_speed((w[1:] + w[:-1]) / 2), axis_speed)
+        v = np.minimum(spray.paint_speed(motion, s.opacity, (w[1:] + w[:-1]) / 2, spray.tightest_radius(s)),
+                       axis_speed)
         total += float(np.sum(seg[seg > 0] / v[seg > 0]))
     start, end = sequence_ends(job.strokes, job.plan.order, job.plan.reverse)
     gap = np.abs(start[1:] - end[:-1])

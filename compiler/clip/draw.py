@@ -31,6 +31,8 @@ from saypaint.compiler.fit.raster import (
     project,
     render_params,
 )
+from saypaint.compiler.fit.vectorize import paintable_widths
+from saypaint.compiler.render import spray
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 from saypaint.palettes import load_palette
@@ -181,11 +183,13 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
     job = job.replace(canvas=canvas)
     h, w = canvas.raster_height, canvas.raster_width
     ppm = canvas.pixels_per_m
+    min_width_m, max_width_m = paintable_widths(job, cfg.min_width_m, cfg.max_width_m, ctx)
     settings = FitSettings(iterations=cfg.iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
-                           lr_colors=cfg.lr_colors, min_width_px=cfg.min_width_m * ppm,
-                           max_width_px=cfg.max_width_m * ppm, learn_opacity=False, profile=cfg.profile,
+                           lr_colors=cfg.lr_colors, min_width_px=min_width_m * ppm,
+                           max_width_px=max_width_m * ppm, learn_opacity=False, profile=cfg.profile,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
-                           tau_start=1.0, tau_end=0.02)
+                           tau_start=1.0, tau_end=0.02,
+                           opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=device)
     augment = Augment(clip.image_size, cfg.augmentations)
     gen = torch.Generator().manual_seed(ctx.step_seed("init"))

@@ -25,6 +25,8 @@ import torch
 import torch.nn.functional as F
 
 from saypaint.compiler.fit.params import StrokeParams
+from saypaint.compiler.render import spray
+from saypaint.compiler.render.spray import FitBounds
 from saypaint.compiler.render.strokes import render
 
 RenderFn = Callable[..., torch.Tensor]
@@ -52,6 +54,10 @@ class FitSettings:
     lr_opacity: float | None = None
     """None: lr_colors with free colours, 0.5 with tied colours (opacity is then the only continuous
     colour freedom left: it layers cans into in-between tones)."""
+    opacity_bounds: FitBounds | None = None
+    """The spray model's bounds on each stroke's opacity given its width and curvature
+    (``spray.fit_bounds``): only what the robot can lay, between its fastest pass and the thickest
+    film allowed."""
 
 
 _SOBEL = torch.tensor([[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]]) / 8.0
@@ -86,7 +92,13 @@ def project(params: StrokeParams, s: FitSettings, height: int, width: int) -> No
     params.widths.clamp_(s.min_width_px, s.max_width_px)
     if params.colors.is_leaf:
         params.colors.clamp_(0, 1)
-    params.opacity.clamp_(s.min_opacity, 1)
+    if s.opacity_bounds is None:
+        params.opacity.clamp_(s.min_opacity, 1)
+        return
+    narrowest = params.widths if params.widths.dim() == 1 else params.widths.min(dim=1).values
+    radius = spray.bezier_radius(params.points, params.n_segments, xp=torch)
+    lo, hi = spray.opacity_bounds_torch(narrowest, radius, s.opacity_bounds)
+    params.opacity.copy_(torch.minimum(torch.maximum(params.opacity, lo), hi))
 
 
 def make_optimizer(params: StrokeParams, s: FitSettings, logits: torch.Tensor | None = None) -> torch.optim.Adam:

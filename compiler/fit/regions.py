@@ -22,6 +22,7 @@ from saypaint.compiler.fit.gaussian import (
     segment,
 )
 from saypaint.compiler.palette.colours import assign, delta_e, lab
+from saypaint.compiler.render import spray
 from saypaint.ir import Canvas, Palette, Stroke
 
 BACKGROUND_TOLERANCE = 0.02  # max |Δ| per sRGB channel for a region to count as the canvas colour
@@ -57,10 +58,19 @@ def painted_diameter(sigma: np.ndarray, fit_width: int) -> np.ndarray:
     return 2 * sigma * np.sqrt(2 * np.log(np.maximum(amp / np.log(3.0), 1.0 + 1e-9)))
 
 
+HALF_BAND = 0.584
+"""The share of a region trajectory's painted diameter that its stroke's half-hiding band spans:
+the soft fringe of the spray covers the rest."""
+
+
 def gaussian_strokes(result: GaussianResult, canvas: Canvas, fit_w: int, fit_h: int,
-                     skip_background: bool, palette: Palette | None = None) -> tuple[Stroke, ...]:
+                     skip_background: bool, palette: Palette | None = None,
+                     opacity: float = 0.95) -> tuple[Stroke, ...]:
     """One polyline stroke per region; with a palette, each region takes its nearest can (ΔE2000) —
-    the fit's geometry depends on the region masks only, so this is the constrained result."""
+    the fit's geometry depends on the region masks only, so this is the constrained result. Each
+    stroke is sprayed at ``opacity`` (the film that hides that much), as wide as makes its
+    half-hiding band HALF_BAND of the Gaussians' painted diameter."""
+    width_scale = HALF_BAND * 2.0 / max(spray.half_alpha_offset(opacity), 1e-3)   # 2·x½·σ = 2·x½·w/4
     means = result.means.double().cpu().numpy()
     sigma = result.sigma.double().cpu().numpy()
     valid = result.valid.cpu().numpy()
@@ -79,6 +89,7 @@ def gaussian_strokes(result: GaussianResult, canvas: Canvas, fit_w: int, fit_h: 
         xy = np.column_stack([means[k, :n, 0] * sx, canvas.height_m - means[k, :n, 1] * sy])
         xy = np.clip(xy, [0, 0], [canvas.width_m, canvas.height_m])
         color = tuple(colors[k]) if paint is None else tuple(cans[paint[k]])
-        strokes.append(Stroke(points=xy, widths=painted_diameter(sigma[k, :n], fit_w) * sx, color=color,
-                              kind="polyline", paint=None if paint is None else int(paint[k])))
+        strokes.append(Stroke(points=xy, widths=painted_diameter(sigma[k, :n], fit_w) * sx * width_scale,
+                              color=color, kind="polyline", opacity=opacity,
+                              paint=None if paint is None else int(paint[k])))
     return tuple(strokes)

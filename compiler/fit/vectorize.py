@@ -18,11 +18,30 @@ from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
 from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
 from saypaint.compiler.fit.regions import fit_gaussian_regions, gaussian_strokes
 from saypaint.compiler.render import diffvg as diffvg_adapter
+from saypaint.compiler.render import spray
 from saypaint.compiler.render.strokes import render
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job, Palette
 from saypaint.palettes import load_palette
 from saypaint.passes import PassContext
+
+
+def paintable_widths(job: Job, min_width_m: float, max_width_m: float, ctx: PassContext) -> tuple[float, float]:
+    """The width range a fit may use: the option's, narrowed to what the job's cap can paint (the
+    standoff range, and the film limit at the axes' speed), said in the log where it narrows."""
+    motion = job.motion
+    lo = max(min_width_m, 2 * motion.min_standoff_m * motion.tan_half, spray.narrowest_width(motion))
+    hi = min(max_width_m, 2 * motion.max_standoff_m * motion.tan_half)
+    if lo > hi:
+        raise SaypaintError(f"the cap cannot paint any width in {min_width_m * 1000:.1f}–{max_width_m * 1000:.1f} mm "
+                            f"(it paints {lo * 1000:.1f}–{hi * 1000:.1f} mm within the film limit)",
+                            "widen the width range, or choose a cap with less flow (--set motion.flow_ml_s)")
+    if lo > min_width_m * (1 + 1e-9):
+        ctx.log(f"this cap paints strokes no narrower than {lo * 1000:.1f} mm within the "
+                f"{motion.max_film_m * 1e6:.0f} µm film limit at the axes' speed: the fit's narrowest is "
+                f"{lo * 1000:.1f} mm, not {min_width_m * 1000:.1f} mm (finer lines need a cap with less flow)",
+                "warning")
+    return lo, hi
 
 
 def target_tensor(job: Job, device: str) -> torch.Tensor:
@@ -69,7 +88,7 @@ def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     result = fit_gaussian_regions(image, gaussian_settings(cfg), canvas.background, ctx.device,
                                   progress=lambda it: ctx.progress(it, total=cfg.iterations or 80, desc="gaussian"))
     palette = fit_palette(cfg)
-    strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background, palette)
+    strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background, palette, job.motion.hiding)
     skipped = " (regions of the canvas colour left unpainted)" if cfg.skip_background else ""
     ctx.log(f"{result.regions.colors.shape[0]} SLIC regions, {int(result.valid.sum())} Gaussians: masked MSE "
             f"{result.mse:.5f}; {len(strokes)} strokes{skipped}")
@@ -92,11 +111,13 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     ppm = canvas.pixels_per_m
     iterations = 150 if cfg.iterations is None else cfg.iterations
     palette = fit_palette(cfg)
+    min_width_m, max_width_m = paintable_widths(job, cfg.min_width_m, cfg.max_width_m, ctx)
     settings = FitSettings(iterations=iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
-                           lr_colors=cfg.lr_colors, min_width_px=cfg.min_width_m * ppm,
-                           max_width_px=cfg.max_width_m * ppm, learn_opacity=cfg.learn_opacity,
+                           lr_colors=cfg.lr_colors, min_width_px=min_width_m * ppm,
+                           max_width_px=max_width_m * ppm, learn_opacity=cfg.learn_opacity,
                            profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
-                           palette=None if palette is None else tuple(map(tuple, palette.rgb_array())))
+                           palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
+                           opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
     gen = torch.Generator().manual_seed(ctx.step_seed())
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     params = initial_strokes(cfg, target, background, width_px, gen)

@@ -64,6 +64,8 @@ class OrderConfig:
     overlap_tolerance: float = option(0.5 / 255, "strokes of different paint stay ordered where the product of "
                                       "their alphas exceeds this at a pixel, fainter overlaps where they add up: no "
                                       "order allowed changes a pixel channel by more (0: any shared pixel)")
+    max_strokes: int = option(10_000, "most strokes ordered; a larger job is refused at once rather than searched "
+                              "for minutes")
 
     def __post_init__(self):
         check_range("travel_speed", self.travel_speed, 0, None, lo_open=True)
@@ -74,6 +76,7 @@ class OrderConfig:
         check_range("max_run", self.max_run, 1, 16)
         check_range("sweeps", self.sweeps, 0, 1000)
         check_range("overlap_tolerance", self.overlap_tolerance, 0, 1)
+        check_range("max_strokes", self.max_strokes, 1, 10_000_000)
         if self.profile not in ("spray", "brush"):
             raise SaypaintError(f"option 'profile' is {self.profile!r}", "use spray or brush")
 
@@ -417,6 +420,9 @@ def respects(order: np.ndarray, prec: Precedence) -> bool:
 
 def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     """Painting order and directions minimising travel and can changes, keeping the picture identical."""
+    if len(job.strokes) > cfg.max_strokes:
+        raise SaypaintError(f"the job has {len(job.strokes)} strokes, more than the {cfg.max_strokes} 'order' takes",
+                            "fit fewer strokes, or raise the limit with --set order.max_strokes=N")
     full = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
     prec = full.reduced()
     costs = Costs(job, cfg)

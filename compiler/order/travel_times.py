@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from saypaint.compiler.render import spray
 from saypaint.compiler.time.axis_times import axis_gap_time
 from saypaint.ir import Motion
 
@@ -47,11 +48,12 @@ def end_states(strokes, model: Motion) -> EndStates:
     pos, vel = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
     standoff, z_rate = np.zeros((n, 2)), np.zeros((n, 2))
     for i, s in enumerate(strokes):
+        radius = spray.tightest_radius(s)
         for end, (pts, w) in enumerate(((s.points, s.widths), (s.points[::-1], s.widths[::-1]))):
             tangent, slope = _end_direction(pts, w, model)
             if end == 1:                       # traced backwards from the last point: flip to painting direction
                 tangent, slope = -tangent, -slope
-            caps = [float(model.paint_speed(w[0]))]
+            caps = [float(spray.paint_speed(model, s.opacity, w[0], radius))]
             caps += [vmax[k] / abs(tangent[k]) for k in range(2) if abs(tangent[k]) > 1e-12]
             if abs(slope) > 1e-12:
                 caps.append(vmax[2] / abs(slope))

@@ -15,21 +15,22 @@ Cross-section profiles (d = distance from the centreline, w = the stroke's width
 
 * ``brush``: hard edge with a one-pixel box-filter anti-alias, coverage = clamp(w/2 − d + ½, 0, 1),
   the same footprint diffvg draws for a stroked path.
-* ``spray``: the deposit of a spray cone swept along the path, a Gaussian across the stroke with
-  σ = w/4 (so w is the 1/e² diameter, where deposit is 13.5 % of the centre's), cut off smoothly at
-  d = 3σ = 0.75·w: coverage = max(0, (exp(−d²/2σ²) − e^−4.5) / (1 − e^−4.5)).
+* ``spray``: the film a spray cone lays as it sweeps along the path (``spray``): the cap's deposit,
+  a Gaussian spot of σ = w/4 cut off at 3σ, integrated along the pass, ĝ(d) relative to the
+  centre's; the stroke hides by that film, alpha = 1 − (1 − opacity)^ĝ(d), so its opacity is the
+  peak alpha its film (its speed) gives.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from saypaint.compiler.render import spray
+
 PROFILES = ("brush", "spray")
-_SPRAY_CUT = math.exp(-4.5)
 _ALPHA_MAX = 1.0 - 1e-6  # keeps log(1 - alpha) finite where a stroke is fully opaque
 
 
@@ -47,10 +48,16 @@ def coverage(profile: str, dist: torch.Tensor, width: torch.Tensor) -> torch.Ten
     if profile == "brush":
         return (width * 0.5 - dist + 0.5).clamp(0.0, 1.0)
     if profile == "spray":
-        sigma = width * 0.25
-        g = torch.exp(-0.5 * (dist / sigma) ** 2)
-        return ((g - _SPRAY_CUT) / (1.0 - _SPRAY_CUT)).clamp(min=0.0)
+        return spray.cross_section_torch(dist, width)
     raise ValueError(f"unknown profile {profile!r}; choose one of {PROFILES}")
+
+
+def stroke_alpha(profile: str, opacity: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
+    """A stroke's alpha where its coverage is ``cov``: ``brush`` scales the opacity; ``spray`` hides
+    by the film the pass lays there, 1 − (1 − opacity)^ĝ, opacity being its peak alpha (``spray``)."""
+    if profile == "spray":
+        return -torch.expm1(cov * torch.log1p(-opacity.clamp(max=_ALPHA_MAX)))
+    return opacity * cov
 
 
 _BASIS: dict = {}
@@ -217,7 +224,7 @@ def alpha_rows(points, widths, opacity, n_segments, height: int, width: int, pro
         row_cov = row_max
     # Pixels past the image's right or bottom edge (partial tiles) take no paint.
     inside = (px < width) & (py < height)
-    alpha = opacity[row_stroke][:, None] * row_cov * inside
+    alpha = stroke_alpha(profile, opacity[row_stroke][:, None], row_cov) * inside
     return AlphaRows(row_tile, row_stroke, alpha, ntx, nty)
 
 

@@ -1,6 +1,7 @@
 """``motion`` pass: the robot's motion model becomes part of the job.
 
-The cap (cone angle, flow, the film it should lay), the standoff range, the axis bounds, the lift
+The cap (cone angle, flow), the paint (the film that hides, the thickest film a pass may lay),
+the standoff range, the axis bounds, the lift
 between strokes and the can-change time are what ``order`` weighs travel by, what ``time`` flies,
 and what ``sim`` and ``verify`` check against. Setting them once, as a facet of the job, keeps
 those steps on one model; the options here are in the units spray-paint users quote, the job
@@ -22,8 +23,12 @@ class MotionConfig:
     spray_angle_deg: float = option(30.0, "full angle θ of the cap's spray cone (degrees)")
     min_standoff_m: float = option(0.01, "closest the nozzle may paint from the canvas (m)")
     max_standoff_m: float = option(0.30, "farthest the nozzle may paint from the canvas (m)")
-    flow_ml_s: float = option(0.5, "paint flow of the cap Q (mL/s)")
-    film_um: float = option(40.0, "target wet film thickness h (µm); sets the paint speed Q/(h·w)")
+    flow_ml_s: float = option(0.2, "paint flow of the cap Q (mL/s); 0.2 is a skinny cap, which lays the thin "
+                              "films fine strokes need at the axes' speed")
+    film_um: float = option(40.0, "wet film (µm) that hides `hiding` of the layer below")
+    hiding: float = option(0.95, "fraction of the layer below that a film of film_um hides (the paint's opacity)")
+    max_film_um: float = option(75.0, "thickest wet film one pass may lay (µm): spray enamels sag and run above "
+                                "about 3 mils wet a coat")
     max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
     max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
     retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
@@ -36,6 +41,8 @@ class MotionConfig:
             raise SaypaintError("max_standoff_m must exceed min_standoff_m", "set min_standoff_m < max_standoff_m")
         check_range("flow_ml_s", self.flow_ml_s, 0, None, lo_open=True)
         check_range("film_um", self.film_um, 0, None, lo_open=True)
+        check_range("hiding", self.hiding, 0.01, 0.9999)
+        check_range("max_film_um", self.max_film_um, 0, None, lo_open=True)
         for name in ("max_velocity", "max_acceleration"):
             if any(v <= 0 for v in getattr(self, name)):
                 raise SaypaintError(f"option '{name}' needs three positive values", f"use --set {name}=1,1,0.5")
@@ -48,7 +55,7 @@ class MotionConfig:
                       max_standoff_m=self.max_standoff_m, flow_m3_s=self.flow_ml_s * 1e-6,
                       film_m=self.film_um * 1e-6, max_velocity=self.max_velocity,
                       max_acceleration=self.max_acceleration, retract_m=self.retract_m,
-                      can_change_s=self.can_change_s)
+                      can_change_s=self.can_change_s, hiding=self.hiding, max_film_m=self.max_film_um * 1e-6)
 
 
 def motion_pass(job: Job, cfg: MotionConfig, ctx: PassContext) -> Job:

@@ -67,13 +67,12 @@ def corner_splits(way: np.ndarray) -> list[int]:
     return [int(i) + 1 for i in np.flatnonzero(cos < math.cos(math.radians(CORNER_DEG)))]
 
 
-def stroke_pieces(index: int, points: np.ndarray, widths: np.ndarray, standoff, paint_speed, film_m: float,
-                  flow_m3_s: float, grid_m: float) -> list:
-    """A stroke (centreline points and widths in painting direction) as a dwell (a dot: long
-    enough to lay the film over its spot) or as pieces cut at its cusps."""
+def stroke_pieces(index: int, points: np.ndarray, widths: np.ndarray, standoff, paint_speed, dwell_s,
+                  grid_m: float) -> list:
+    """A stroke (centreline points and widths in painting direction) as a dwell (a dot: standing
+    ``dwell_s(width)`` seconds, long enough to lay its film) or as pieces cut at its cusps."""
     way = stroke_waypoints(points, widths, standoff, paint_speed, grid_m)
     if is_dot(way):
-        w = float(np.max(widths))
-        return [Dwell(way[0, :3].copy(), film_m * math.pi * (w / 2) ** 2 / flow_m3_s, index)]
+        return [Dwell(way[0, :3].copy(), float(dwell_s(float(np.max(widths)))), index)]
     cuts = [0] + corner_splits(way) + [len(way) - 1]
     return [Piece(way[a:b + 1], k == 0, k == len(cuts) - 2) for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]))]

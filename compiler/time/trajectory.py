@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from saypaint.compiler.order.metrics import stroke_paints
+from saypaint.compiler.render import spray
 from saypaint.compiler.time.axis_moves import Move, plan_moves, stopping_point
 from saypaint.compiler.time.nozzle_paths import Dwell, stroke_pieces
 from saypaint.compiler.time.path_timing import TimedPiece, prepare, timed_piece
@@ -126,8 +127,15 @@ def stroke_points(stroke, reverse: bool, grid_m: float) -> tuple[np.ndarray, np.
 def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float) -> list:
     """What the nozzle does over one stroke in painting direction: a dwell (a dot) or the pieces
     between its cusps (``time.nozzle_paths``). The duration's lower bound (``analysis``) uses the same."""
-    return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, motion.paint_speed,
-                         motion.film_m, motion.flow_m3_s, grid_m)
+    radius = spray.tightest_radius(stroke)
+
+    def speed(width):
+        return spray.paint_speed(motion, stroke.opacity, width, radius)
+
+    def dwell(width: float) -> float:
+        return spray.dwell_s(motion.flow_m3_s, float(spray.stroke_film(motion, stroke.opacity, width)), width)
+
+    return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, speed, dwell, grid_m)
 
 
 PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)
@@ -240,9 +248,50 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     segments.append(move_segment(moves[-1][0], strokes[-1][0]))
     traj = sample_segments(segments, cfg)
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
+    share = speed_fidelity(job.strokes, motion, traj)
     ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {len(runs) - 1} can changes) at "
-            f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples")
+            f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples; {share * 100:.1f} % of the painted length within "
+            f"±{SPEED_TOLERANCE * 100:.0f} % of its commanded speed")
+    thick = [i for i, s in enumerate(job.strokes)
+             if spray.film_of_alpha(min(s.opacity, 1 - 1e-12), spray.hiding_k(motion.film_m, motion.hiding))
+             < spray.film_range(motion, float(s.widths.min()), spray.tightest_radius(s))[0] * (1 - 1e-9)]
+    if thick:
+        ctx.log(f"{len(thick)} stroke(s) ask for a thinner film than the cap lays at their fastest (first: "
+                f"{thick[:5]}): they get the thinnest it can, and so more paint than the fit wanted", "warning")
     return job.replace(trajectory=traj, joint_trajectory=None)
+
+
+SPEED_TOLERANCE = 0.10
+"""A painted stretch keeps its film when it moves within this fraction of its commanded speed."""
+
+
+def commanded_speeds(strokes, motion: Motion, traj: Trajectory) -> np.ndarray:
+    """The paint speed each spraying sample's stroke commands at that sample's spot width (the
+    standoff sets the width), NaN elsewhere."""
+    out = np.full(len(traj.t), np.nan)
+    on = np.flatnonzero(traj.spray & (traj.stroke >= 0))
+    width = 2 * traj.position[on, 2] * motion.tan_half
+    opacity = np.array([s.opacity for s in strokes])[traj.stroke[on]]
+    radius = np.array([spray.tightest_radius(s) for s in strokes])[traj.stroke[on]]
+    k = spray.hiding_k(motion.film_m, motion.hiding)
+    thin, thick = spray.film_range(motion, width, radius)
+    film = np.clip(spray.film_of_alpha(np.minimum(opacity, 1 - 1e-12), k), thin, thick)
+    out[on] = spray.speed_for_film(motion.flow_m3_s, film, width)
+    return out
+
+
+def speed_fidelity(strokes, motion: Motion, traj: Trajectory) -> float:
+    """The share of the painted length flown within ±SPEED_TOLERANCE of its commanded speed
+    (between consecutive samples of one stroke; dots, which stand still by design, left out)."""
+    want = commanded_speeds(strokes, motion, traj)
+    step = np.linalg.norm(np.diff(traj.position[:, :2], axis=0), axis=1)
+    speed = step / np.diff(traj.t)
+    same = traj.spray[:-1] & traj.spray[1:] & (traj.stroke[:-1] == traj.stroke[1:]) & (traj.stroke[:-1] >= 0)
+    if not same.any() or step[same].sum() == 0:
+        return 1.0
+    cmd = want[:-1][same]
+    ok = np.abs(speed[same] - cmd) <= SPEED_TOLERANCE * cmd
+    return float(step[same][ok].sum() / step[same].sum())
 
 
 def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:

@@ -3,23 +3,24 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import default_motion
+from conftest import fast_motion
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from saypaint.compiler.analysis.path_speed import piece_steps, pieces_time_bounds
+from saypaint.compiler.render import spray
 from saypaint.compiler.time import path_timing as toppra_timing
 from saypaint.compiler.time.nozzle_paths import Piece, stroke_waypoints
 from saypaint.compiler.time.trajectory import TimeConfig, pieces_of
 from saypaint.ir import Stroke
 
-CFG = default_motion()
+CFG = fast_motion()
 GRID_M = TimeConfig().grid_m
 
 
 def straight(length: float, width: float) -> np.ndarray:
     pts = np.array([[0.1, 0.3], [0.1 + length, 0.3]])
-    return stroke_waypoints(pts, np.full(2, width), CFG.standoff, CFG.paint_speed, GRID_M)
+    return stroke_waypoints(pts, np.full(2, width), CFG.standoff, lambda w: spray.paint_speed(CFG, 1.0, w), GRID_M)
 
 
 def bounds(ways, start, end) -> np.ndarray:
@@ -30,7 +31,7 @@ def bounds(ways, start, end) -> np.ndarray:
 def test_a_straight_piece_takes_exactly_its_trapezoid():
     """Straight along x from rest to rest: accelerate at a_x to min(v_paint, v_x), cruise, brake."""
     for length, width in ((0.2, 0.02), (0.2, 0.05), (0.01, 0.05)):
-        v = min(float(CFG.paint_speed(width)), CFG.max_velocity[0])
+        v = min(float(spray.paint_speed(CFG, 1.0, width)), CFG.max_velocity[0])
         a = CFG.max_acceleration[0]
         exact = length / v + v / a if length >= v * v / a else 2 * np.sqrt(length / a)
         got = bounds([straight(length, width)], [0.0], [0.0])
@@ -157,7 +158,7 @@ def test_slower_ends_take_longer():
     caps = np.array([np.inf, 0.2, 0.1, 0.0])      # the paint speed is 0.25 m/s
     got = bounds([way] * 4, caps, caps)
     assert np.all(np.diff(got) > 0)
-    v, a = float(CFG.paint_speed(0.05)), CFG.max_acceleration[0]
+    v, a = float(spray.paint_speed(CFG, 1.0, 0.05)), CFG.max_acceleration[0]
     assert got[-1] - got[0] == pytest.approx(v / a, rel=5e-3)
 
 

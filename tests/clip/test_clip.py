@@ -146,7 +146,7 @@ def test_retrieve_ranks_a_duplicate_first_caches_and_writes_a_sheet(tiny, pictur
 
 def test_draw_raises_the_similarity_it_optimises(tiny, tmp_path, examples):
     cfg, pt, _, _ = tiny
-    job = saypaint.load_input(examples / "prompt.txt", raster=64)
+    job = saypaint.run_pass("motion", saypaint.load_input(examples / "prompt.txt", raster=64))
     clip = load_clip(str(cfg), checkpoint=str(pt))
     text = clip.encode_texts([job.prompt])[0]
 

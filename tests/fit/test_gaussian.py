@@ -40,7 +40,7 @@ def _painted(job, tol=0.25):
 def test_binary_heart_is_painted_where_the_heart_is(tmp_path):
     mask = heart_mask()
     img = np.where(mask[..., None], 0, 255).astype(np.uint8).repeat(3, axis=2)
-    job = saypaint.load_input(_save(tmp_path, img, "heart.png"), raster=128)
+    job = saypaint.run_pass("motion", saypaint.load_input(_save(tmp_path, img, "heart.png"), raster=128))
     out = saypaint.run_pass("vectorize", job, method="gaussian")
     painted, _ = _painted(out)
     iou = (painted & mask).sum() / (painted | mask).sum()
@@ -60,7 +60,7 @@ def test_coloured_letters_are_each_painted_in_their_colour(tmp_path):
     g_mask = np.all(arr == g_col, axis=-1)
     t_mask = np.all(arr == t_col, axis=-1)
     assert g_mask.sum() > 500 and t_mask.sum() > 500
-    job = saypaint.load_input(_save(tmp_path, arr, "gt.png"), raster=128)
+    job = saypaint.run_pass("motion", saypaint.load_input(_save(tmp_path, arr, "gt.png"), raster=128))
     out = saypaint.run_pass("vectorize", job, method="gaussian", regions=60)
     painted, render = _painted(out)
     for mask, colour, other in ((g_mask, g_col, t_col), (t_mask, t_col, g_col)):
@@ -114,7 +114,7 @@ def test_adaptive_points_give_large_ragged_regions_more():
 def test_output_strokes_follow_the_width_rule(tmp_path):
     mask = heart_mask(64)
     img = np.where(mask[..., None], 0, 255).astype(np.uint8).repeat(3, axis=2)
-    job = saypaint.load_input(_save(tmp_path, img, "h.png"), raster=64, width_m=0.5)
+    job = saypaint.run_pass("motion", saypaint.load_input(_save(tmp_path, img, "h.png"), raster=64, width_m=0.5))
     out = saypaint.run_pass("vectorize", job, method="gaussian", regions=20, iterations=5, fit_resolution=64)
     for s in out.strokes:
         assert s.kind == "polyline" and len(s.points) == 8

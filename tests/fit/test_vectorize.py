@@ -27,7 +27,7 @@ def _mse(job):
 
 
 def test_vectorize_fits_the_target(blobs):
-    job = saypaint.load_input(blobs, raster=64)
+    job = saypaint.run_pass("motion", saypaint.load_input(blobs, raster=64))
     white = float(np.mean((1.0 - job.target / 255.0) ** 2))
     out = saypaint.run_pass("vectorize", job, strokes=48, iterations=60, seed=1)
     assert len(out.strokes) == 48
@@ -46,7 +46,7 @@ def test_vectorize_fits_the_target(blobs):
 
 
 def test_random_init_and_brush_profile_also_fit(blobs):
-    job = saypaint.load_input(blobs, raster=64)
+    job = saypaint.run_pass("motion", saypaint.load_input(blobs, raster=64))
     white = float(np.mean((1.0 - job.target / 255.0) ** 2))
     out = saypaint.run_pass("vectorize", job, strokes=64, iterations=80, init="random", profile="brush",
                             width_per_point=True, edge_weight=0.5)
@@ -75,13 +75,13 @@ def test_structure_direction_follows_edges():
 
 
 def test_vectorize_needs_a_target(simple_svg):
-    job = saypaint.load_input(simple_svg)
+    job = saypaint.run_pass("motion", saypaint.load_input(simple_svg))
     with pytest.raises(SaypaintError, match="needs target.*'image'"):
         saypaint.run_pass("vectorize", job)
 
 
 def test_bad_options(blobs):
-    job = saypaint.load_input(blobs, raster=32)
+    job = saypaint.run_pass("motion", saypaint.load_input(blobs, raster=32))
     with pytest.raises(SaypaintError, match="max_width_m"):
         saypaint.run_pass("vectorize", job, min_width_m=0.1, max_width_m=0.05)
     with pytest.raises(SaypaintError, match="strokes"):
@@ -90,7 +90,7 @@ def test_bad_options(blobs):
 
 @pytest.mark.skipif(diffvg_adapter.available(), reason="pydiffvg is installed")
 def test_diffvg_renderer_without_pydiffvg_is_a_clear_error(blobs):
-    job = saypaint.load_input(blobs, raster=32)
+    job = saypaint.run_pass("motion", saypaint.load_input(blobs, raster=32))
     with pytest.raises(SaypaintError, match="pydiffvg"):
         saypaint.run_pass("vectorize", job, renderer="diffvg", profile="brush")
 

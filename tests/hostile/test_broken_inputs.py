@@ -229,3 +229,12 @@ def test_every_decoded_mode_is_8_bit_rgb():
         img.save(buf, format="TIFF")
         out = decode_image(buf.getvalue(), "x.tif", (1.0, 1.0, 1.0))
         assert out.mode == "RGB" and out.size == (8, 8)
+
+
+def test_a_job_too_large_to_order_is_refused_at_once():
+    from conftest import random_painted_job
+    job = random_painted_job(0, 40)
+    start = time.perf_counter()
+    with pytest.raises(saypaint.SaypaintError, match="more than the 30 'order' takes.*order.max_strokes"):
+        saypaint.run_pass("order", job, max_strokes=30)
+    assert time.perf_counter() - start < 1

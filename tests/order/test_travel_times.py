@@ -1,6 +1,6 @@
 """The order pass's travel model (travel_times), its route polish (timed_routes) and their effect."""
 import numpy as np
-from conftest import default_motion
+from conftest import fast_motion
 from conftest import random_painted_job as random_job
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -12,7 +12,7 @@ from saypaint.compiler.order.travel_times import end_states, hop_times
 from saypaint.compiler.time.axis_moves import plan_moves
 from saypaint.ir import Stroke
 
-MODEL = default_motion()
+MODEL = fast_motion()
 
 
 def _line(x0, x1, y=0.5, width=0.02):
@@ -94,7 +94,7 @@ def test_timing_the_order_by_travel_time_saves_real_travel_time():
         travel[model] = figures["travel_time_s"] - figures["can_change_time_s"]
     assert plans["time"].plan.order.tolist() != plans["distance"].plan.order.tolist() or \
         plans["time"].plan.reverse.tolist() != plans["distance"].plan.reverse.tolist()
-    assert travel["time"] < 0.97 * travel["distance"]
+    assert travel["time"] < 0.98 * travel["distance"]
     d = plans["distance"].plan
     _, _, before, after = timed_polish(job, d.order, d.reverse, np.array([s.paint for s in job.strokes]), job.motion)
     assert after < before

@@ -171,7 +171,7 @@ def test_vectorize_is_palette_constrained_by_default(tmp_path):
     img[:, :16] = [200, 40, 40]
     img[:, 16:] = [40, 90, 200]
     Image.fromarray(img).save(tmp_path / "two.png")
-    job = saypaint.load_input(tmp_path / "two.png", raster=32)
+    job = saypaint.run_pass("motion", saypaint.load_input(tmp_path / "two.png", raster=32))
     out = saypaint.run_pass("vectorize", job, strokes=12, iterations=10)
     assert out.palette == load_palette("default-24") and "paints" in out.facets()
     rgb = out.palette.rgb_array()

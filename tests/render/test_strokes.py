@@ -1,4 +1,3 @@
-import math
 
 import pytest
 import torch
@@ -26,15 +25,19 @@ def test_straight_stroke_cross_section_matches_the_profile(profile):
     img = _one(pts, w, profile=profile)
     column = img[:, 16, 0]  # far from the ends, so only the perpendicular distance matters
     d = torch.abs(torch.arange(32, dtype=torch.float64) + 0.5 - 16.0)
-    expected = 1.0 - coverage(profile, d, torch.full_like(d, 6.0))
-    assert torch.allclose(column, expected, atol=1e-5)
+    cov = coverage(profile, d, torch.full_like(d, 6.0))
     if profile == "brush":
+        assert torch.allclose(column, 1.0 - cov, atol=1e-5)
         assert column[13:19].max() < 1e-5 and column[:12].min() == 1.0  # 6 px solid, then background
     else:
-        sigma = 1.5
-        assert column[16] == pytest.approx(1 - (math.exp(-0.5 * (0.5 / sigma) ** 2) - math.exp(-4.5))
-                                           / (1 - math.exp(-4.5)), abs=1e-6)
+        # The swept spot's film, hiding by 1 − exp(−k·h): at opacity → 1 the centre is covered, and
+        # at 0.5 px from the centre (σ = 1.5 px) the film is the closed form's ĝ(1/3).
+        from saypaint.compiler.render import spray
+        assert cov[16].item() == pytest.approx(float(spray.cross_section(0.5 / 1.5)), abs=1e-5)
         assert column[16 + 5].item() == 1.0  # beyond 0.75·w no paint at all
+        half = _one(pts, w, profile=profile, opacity=0.5)[:, 16, 0]
+        want = (1 - 0.5) ** cov                                   # transmittance (1 − a)^ĝ on white
+        assert torch.allclose(half, want, atol=1e-5)
 
 
 def test_untouched_pixels_equal_the_background_exactly():

@@ -2,13 +2,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import THREE_CANS, default_motion
+from conftest import THREE_CANS, fast_motion
 from conftest import random_painted_job as random_job
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import saypaint
 from saypaint.compiler.order.plan import precedence, respects
+from saypaint.compiler.render import spray
 from saypaint.compiler.time.axis_moves import feasible, plan_moves, sync_time
 from saypaint.compiler.time.trajectory import TimeConfig
 from saypaint.errors import SaypaintError
@@ -16,7 +17,7 @@ from saypaint.invariants import check_invariants
 from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
 
 PALETTE = THREE_CANS
-MOTION = default_motion()
+MOTION = fast_motion()
 
 
 @settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
@@ -145,7 +146,7 @@ def test_paint_speed_follows_the_flux_model():
     out = _timed(job)
     t = out.trajectory
     v = np.linalg.norm(np.diff(t.position[:, :2], axis=0), axis=1) * t.rate_hz
-    v_paint = 0.5e-6 / (40e-6 * 0.05)  # Q / (h·w) = 0.25 m/s
+    v_paint = float(spray.paint_speed(MOTION, 1.0, 0.05))  # Q·g(0)/h: opaque, 50 mm, the thickest film
     assert v[t.spray[:-1]].max() == pytest.approx(v_paint, rel=0.03)
     assert t.valve_on_lead_s == 0.04 and t.valve_off_lead_s == 0.02
 
@@ -160,7 +161,11 @@ def test_dots_duplicates_and_sharp_corners():
     out = _timed(Job(canvas=c, strokes=(dot, dup, corner)))
     t = out.trajectory
     dwell = np.count_nonzero(t.stroke == 0) / t.rate_hz
-    assert dwell == pytest.approx(40e-6 * np.pi * 0.015 ** 2 / 0.5e-6, abs=2 / t.rate_hz)
+    # Standing still lays Q·t·p(0) at the spot's centre, p(0) = (1 − e^−4.5)/(2πσ²(1 − 5.5·e^−4.5)):
+    # an opaque dot stands until that is the thickest film allowed.
+    sigma, cut = 0.03 / 4, np.exp(-4.5)
+    p0 = (1 - cut) / (2 * np.pi * sigma ** 2 * (1 - 5.5 * cut))
+    assert dwell == pytest.approx(MOTION.max_film_m / (MOTION.flow_m3_s * p0), abs=2 / t.rate_hz)
     at_corner = np.flatnonzero(t.stroke == 2)
     p = t.position[at_corner, :2]
     near = np.linalg.norm(p - [0.9, 0.2], axis=1) < 0.004
@@ -253,7 +258,7 @@ def test_strokes_of_one_can_are_flown_through_at_paint_speed():
                                       for p in rows))
     timed = _timed(job)
     t = timed.trajectory
-    v, v_paint = _speeds(t), 0.5e-6 / (40e-6 * 0.05)
+    v, v_paint = _speeds(t), float(spray.paint_speed(MOTION, 1.0, 0.05))
     for i in timed.plan.order:                         # strokes entered from travel or the run-up
         on = np.flatnonzero(t.stroke == i)
         assert v[on[0]] == pytest.approx(v_paint, rel=0.05)
@@ -331,7 +336,7 @@ def test_a_u_turn_between_strokes_still_enters_at_paint_speed():
     rows = [np.array([[0.2, 0.5], [0.8, 0.5]]), np.array([[0.8, 0.515], [0.2, 0.515]])]
     job = Job(canvas=c, strokes=tuple(Stroke(points=p, widths=np.full(2, 0.05), kind="polyline", color=(0, 0, 0))
                                       for p in rows))
-    v_paint = 0.5e-6 / (40e-6 * 0.05)
+    v_paint = float(spray.paint_speed(MOTION, 1.0, 0.05))
     out = _timed(job)
     t = out.trajectory
     first, second = (np.flatnonzero(t.stroke == i) for i in out.plan.order)
@@ -356,7 +361,7 @@ def test_a_can_change_waits_where_the_two_moves_are_quickest():
     still = np.flatnonzero((t.paint == out.strokes[out.plan.order[1]].paint) & (t.stroke < 0))
     wait = t.position[still[0], 0]                    # where the new can is loaded (standing still)
     start = job.strokes[out.plan.order[1]].points[-1 if out.plan.reverse[1] else 0, 0]
-    v_paint = 0.5e-6 / (40e-6 * 0.05)
+    v_paint = float(spray.paint_speed(MOTION, 1.0, 0.05))
     assert abs(wait - start) == pytest.approx(v_paint ** 2 / (2 * 3.0), abs=1e-3)   # the run-up's start
 
 

@@ -1,0 +1,233 @@
+"""The one spray model: the cap's deposit, the film a pass lays, and how much a film hides.
+
+Everything that depends on how paint lands reads it from here — the renderer's ``spray``
+cross-section, the fit's bounds on a stroke's opacity, the ``time`` pass's paint speed and the
+simulated canvas — so the fit sees what the robot paints. The equations are in ``docs/spray.md``.
+
+* The cap sprays a cone; at standoff d its spot has diameter w = 2·d·tan(θ/2). Per unit of
+  sprayed volume the spot's deposit is a radial Gaussian of σ = w/4 cut off smoothly at 3σ:
+  p(r) = (exp(−r²/2σ²) − e^−4.5)₊ / N, N = 2πσ²·(1 − 5.5·e^−4.5), so ∫p = 1.
+* A straight pass at speed v with flow Q lays the film h(u) = Q·g(u)/v at distance u from its
+  centreline, g the marginal of p across the pass (∫g = 1): volume is conserved.
+* A film h hides the layer below by α = 1 − exp(−k·h); the paint's k is such that the target
+  film hides ``hiding`` of it.
+* So a pass's cross-section is α(u) = 1 − (1 − a)^ĝ(u), with a = 1 − exp(−k·h₀) its peak alpha,
+  h₀ = Q·g(0)/v its peak film and ĝ = g/g(0): one number per stroke — its opacity — is its film,
+  and its film is its speed.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+CUT_SIGMAS = 3.0
+"""The deposit ends where r = 3σ = 0.75·w."""
+_CUT = math.exp(-CUT_SIGMAS ** 2 / 2)
+_NORM = 2 * math.pi * (1 - _CUT * (1 + CUT_SIGMAS ** 2 / 2))    # ∫ of the cut Gaussian, per σ²
+
+
+def sigma(width):
+    """The deposit's σ for a spot of diameter ``width``."""
+    return np.asarray(width) / 4.0
+
+
+def spot_density(dx, dy, width):
+    """p at offset (dx, dy) from the spot's centre, per unit volume (1/m²); ∫∫p = 1."""
+    s = sigma(width)
+    g = np.exp(-0.5 * (np.asarray(dx) ** 2 + np.asarray(dy) ** 2) / (s * s))
+    return np.maximum(g - _CUT, 0.0) / (_NORM * s * s)
+
+
+def _marginal_sigma_units(x):
+    """g(u)·σ with x = u/σ: the cut Gaussian integrated along the pass, in closed form."""
+    from scipy.special import erf
+    x = np.abs(np.asarray(x, dtype=np.float64))
+    half = np.sqrt(np.maximum(CUT_SIGMAS ** 2 - x * x, 0.0))       # half the chord through the spot
+    along = math.sqrt(2 * math.pi) * np.exp(-0.5 * x * x) * erf(half / math.sqrt(2)) - 2 * half * _CUT
+    return np.where(x < CUT_SIGMAS, np.maximum(along, 0.0), 0.0) / _NORM
+
+
+PEAK = float(_marginal_sigma_units(0.0))
+"""g(0)·σ: the marginal's peak in units of 1/σ."""
+
+_TABLE_X = np.linspace(0.0, CUT_SIGMAS, 3073)
+_TABLE = _marginal_sigma_units(_TABLE_X) / PEAK
+
+
+def half_alpha_offset(opacity: float) -> float:
+    """Where (in σ) a pass of peak alpha ``opacity`` hides half the layer below: ĝ(x) = ln ½ / ln(1 − a)."""
+    level = math.log(0.5) / math.log(1.0 - opacity)
+    if level >= 1.0:
+        return 0.0
+    return float(np.interp(-level, -_TABLE, _TABLE_X))
+
+
+def marginal(u, width):
+    """g(u): the film a pass of unit flow per unit speed lays at distance u from its centreline (1/m)."""
+    s = sigma(width)
+    return _marginal_sigma_units(np.asarray(u) / s) / s
+
+
+def cross_section(x):
+    """ĝ(x) = g/g(0) at x = u/σ, numpy (the table the renderer interpolates)."""
+    return np.interp(np.abs(x), _TABLE_X, _TABLE, right=0.0)
+
+
+def cross_section_torch(dist, width):
+    """ĝ at distance ``dist`` from a centreline of ``width`` (any unit, the same for both), torch,
+    differentiable in both: linear interpolation of the closed form tabulated at 1024 points per σ."""
+    import torch
+    table = torch.as_tensor(_TABLE, dtype=dist.dtype, device=dist.device)
+    x = (dist / (width * 0.25)).abs().clamp(max=CUT_SIGMAS) * ((len(_TABLE) - 1) / CUT_SIGMAS)
+    i = x.detach().floor().clamp(max=len(_TABLE) - 2).long()
+    frac = x - i.to(x.dtype)
+    return table[i] * (1 - frac) + table[i + 1] * frac
+
+
+def peak_film(flow_m3_s: float, speed, width):
+    """h₀ = Q·g(0)/v: the centreline film of a straight pass (m)."""
+    return flow_m3_s * PEAK / (sigma(width) * np.asarray(speed))
+
+
+def speed_for_film(flow_m3_s: float, film, width):
+    """v = Q·g(0)/h₀: the speed that lays peak film ``film`` with a spot of ``width`` (m/s)."""
+    return flow_m3_s * PEAK / (sigma(width) * np.asarray(film))
+
+
+def hiding_k(film_m: float, hiding: float) -> float:
+    """k (1/m) such that a film of ``film_m`` hides ``hiding`` of the layer below."""
+    return -math.log(1.0 - hiding) / film_m
+
+
+def alpha_of_film(film, k: float):
+    return -np.expm1(-k * np.asarray(film))
+
+
+def film_of_alpha(alpha, k: float):
+    return -np.log1p(-np.asarray(alpha)) / k
+
+
+def dwell_s(flow_m3_s: float, film: float, width: float) -> float:
+    """Seconds standing still that lay peak film ``film`` at the centre of a dot: Q·t·p(0) = h₀."""
+    p0 = float(spot_density(0.0, 0.0, width))
+    return film / (flow_m3_s * p0)
+
+
+CURVE_SHARE = 0.9
+"""Of the axes' acceleration, the share that holding a stroke's speed round its tightest curve may
+take (v²/R); the rest is the timing's margin."""
+
+
+def axis_speed(motion) -> float:
+    """The fastest the nozzle may travel in any direction on the canvas: the slower of x and y."""
+    return float(min(motion.max_velocity[0], motion.max_velocity[1]))
+
+
+def fastest_speed(motion, radius_m=math.inf):
+    """The fastest a stroke whose tightest radius of curvature is ``radius_m`` can be painted at
+    one speed: the axes' speed, or less where the curve's v²/R would exceed their acceleration."""
+    a = CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
+    return np.minimum(axis_speed(motion), np.sqrt(a * np.asarray(radius_m, dtype=float)))
+
+
+def film_range(motion, width, radius_m=math.inf):
+    """(thinnest, thickest) peak film a pass of ``width`` can lay: its fastest speed (the axes',
+    and the curve's), and the sag limit per pass — or, where even the fastest pass lays more than
+    that limit, that film for both: the robot cannot go faster."""
+    thinnest = peak_film(motion.flow_m3_s, fastest_speed(motion, radius_m), width)
+    return thinnest, np.maximum(thinnest, motion.max_film_m)
+
+
+def opacity_range(motion, width, radius_m=math.inf):
+    """(least, most) opacity — peak alpha — a pass of ``width`` can have: ``film_range`` hidden."""
+    k = hiding_k(motion.film_m, motion.hiding)
+    thin, thick = film_range(motion, width, radius_m)
+    return alpha_of_film(thin, k), alpha_of_film(thick, k)
+
+
+def stroke_film(motion, opacity: float, width, radius_m=math.inf):
+    """The peak film a stroke of ``opacity`` is painted with, within what the robot can lay."""
+    k = hiding_k(motion.film_m, motion.hiding)
+    thin, thick = film_range(motion, width, radius_m)
+    wanted = film_of_alpha(min(float(opacity), 1.0 - 1e-12), k)
+    return np.clip(wanted, thin, thick)
+
+
+def paint_speed(motion, opacity: float, width, radius_m=math.inf):
+    """The commanded paint speed along a stroke of ``opacity`` at each of its ``width`` values."""
+    return speed_for_film(motion.flow_m3_s, stroke_film(motion, opacity, width, radius_m), width)
+
+
+def tightest_radius(stroke) -> float:
+    """The stroke's smallest radius of curvature (m); polylines' straight pieces have none (their
+    corners are the time pass's cusps)."""
+    if stroke.kind != "bezier":
+        return math.inf
+    return float(bezier_radius(np.asarray(stroke.points)[None], np.array([(len(stroke.points) - 1) // 3]))[0])
+
+
+_T = np.linspace(0.0, 1.0, 9)
+_D1 = np.stack([-3 * (1 - _T) ** 2, 3 * (1 - _T) ** 2 - 6 * _T * (1 - _T), 6 * _T * (1 - _T) - 3 * _T ** 2,
+                3 * _T ** 2], axis=1)
+_D2 = np.stack([6 * (1 - _T), -12 + 18 * _T, 6 - 18 * _T, 6 * _T], axis=1)
+
+
+def bezier_radius(points, n_segments, xp=np):
+    """Per stroke, the smallest radius of curvature of its Bézier chain (the points' unit), from 9
+    parameters a segment; ``points`` (N, 3K+1, 2) padded past each stroke's ``n_segments``;
+    ``xp``: numpy, or torch for tensors (on their device)."""
+    k = (points.shape[1] - 1) // 3
+    idx = np.arange(k)[:, None] * 3 + np.arange(4)[None]                          # (K, 4) control indices
+    if xp is np:
+        ctrl, d1, d2, seg = points[:, idx], _D1, _D2, np.arange(k)
+    else:
+        dev = points.device
+        ctrl = points[:, xp.as_tensor(idx, device=dev)]
+        d1, d2 = (xp.as_tensor(m, dtype=points.dtype, device=dev) for m in (_D1, _D2))
+        seg = xp.arange(k, device=dev)
+    v = xp.einsum("tj,nkjd->nktd", d1, ctrl)
+    a = xp.einsum("tj,nkjd->nktd", d2, ctrl)
+    cross = abs(v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0])
+    speed = ((v ** 2).sum(-1)) ** 0.5
+    curvature = cross / xp.maximum(speed, speed * 0 + 1e-9) ** 3
+    moving = speed > 1e-6 * (1 + speed.max())
+    used = seg[None, :, None] < n_segments[:, None, None]
+    most = (curvature * (moving & used)).reshape(curvature.shape[0], -1).max(-1)
+    most = most if xp is np else most.values
+    return 1.0 / xp.maximum(most, most * 0 + 1e-12)
+
+
+def narrowest_width(motion) -> float:
+    """The narrowest stroke (m) the cap can paint within the film limit at the axes' speed."""
+    return float(4 * motion.flow_m3_s * PEAK / (axis_speed(motion) * motion.max_film_m))
+
+
+@dataclass(frozen=True)
+class FitBounds:
+    """The spray model's bounds on a fitted stroke's opacity, in raster pixels."""
+
+    hide_flow_px: float
+    """k·Q·g(0)·σ·4·ppm: the hiding of a pass w_px pixels wide at speed v is this / (w_px·v)."""
+    thickest_hide: float
+    """k·max_film: the hiding of the thickest film allowed."""
+    axis_speed: float
+    curve_accel_px: float
+    """CURVE_SHARE of the axes' acceleration over the pixels per metre: √(this·R_px) is v²/R's speed (m/s)."""
+
+
+def fit_bounds(motion, pixels_per_m: float) -> FitBounds:
+    k = hiding_k(motion.film_m, motion.hiding)
+    a = CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
+    return FitBounds(k * 4 * motion.flow_m3_s * PEAK * pixels_per_m, k * motion.max_film_m, axis_speed(motion),
+                     a / pixels_per_m)
+
+
+def opacity_bounds_torch(widths_px, radius_px, b: FitBounds):
+    """(least, most) opacity per stroke for the fit: the thinnest film its fastest pass lays (the
+    axes' speed, or the curve's), and the thickest allowed."""
+    import torch
+    fastest = torch.clamp((b.curve_accel_px * radius_px).sqrt(), max=b.axis_speed)
+    thinnest = b.hide_flow_px / (widths_px * fastest)
+    return -torch.expm1(-thinnest), -torch.expm1(-torch.clamp(thinnest, min=b.thickest_hide))

@@ -96,7 +96,7 @@ def project(params: StrokeParams, s: FitSettings, height: int, width: int) -> No
         params.opacity.clamp_(s.min_opacity, 1)
         return
     narrowest = params.widths if params.widths.dim() == 1 else params.widths.min(dim=1).values
-    radius = spray.bezier_radius(params.points, params.n_segments, xp=torch)
+    radius = torch.maximum(spray.bezier_radius(params.points, params.n_segments, xp=torch), 0.5 * narrowest)
     lo, hi = spray.opacity_bounds_torch(narrowest, radius, s.opacity_bounds)
     params.opacity.copy_(torch.minimum(torch.maximum(params.opacity, lo), hi))
 

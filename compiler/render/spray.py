@@ -161,11 +161,13 @@ def paint_speed(motion, opacity: float, width, radius_m=math.inf):
 
 
 def tightest_radius(stroke) -> float:
-    """The stroke's smallest radius of curvature (m); polylines' straight pieces have none (their
-    corners are the time pass's cusps)."""
+    """The stroke's smallest radius of curvature (m), no smaller than half its narrowest width (the
+    spot blurs tighter curls); polylines' straight pieces have none (their corners are the time
+    pass's cusps)."""
     if stroke.kind != "bezier":
         return math.inf
-    return float(bezier_radius(np.asarray(stroke.points)[None], np.array([(len(stroke.points) - 1) // 3]))[0])
+    radius = float(bezier_radius(np.asarray(stroke.points)[None], np.array([(len(stroke.points) - 1) // 3]))[0])
+    return max(radius, 0.5 * float(np.min(stroke.widths)))
 
 
 _T = np.linspace(0.0, 1.0, 9)
@@ -192,7 +194,10 @@ def bezier_radius(points, n_segments, xp=np):
     cross = abs(v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0])
     speed = ((v ** 2).sum(-1)) ** 0.5
     curvature = cross / xp.maximum(speed, speed * 0 + 1e-9) ** 3
-    moving = speed > 1e-6 * (1 + speed.max())
+    # Where the curve's own parameter speed nearly stops (a cusp: the nozzle stops at such a corner
+    # anyway) the curvature is no speed limit; elsewhere it is, and the spot blurs curls far
+    # smaller than itself, which the time pass does not follow either.
+    moving = speed > 0.1 * speed.mean(-1, keepdims=True) if xp is np else speed > 0.1 * speed.mean(-1, keepdim=True)
     used = seg[None, :, None] < n_segments[:, None, None]
     most = (curvature * (moving & used)).reshape(curvature.shape[0], -1).max(-1)
     most = most if xp is np else most.values

@@ -137,20 +137,21 @@ def test_render_at_a_scale_that_would_not_fit_in_memory_is_refused(cli, tmp_path
     assert not (tmp_path / "big.png").exists()
 
 
-def test_a_job_nested_too_deeply_is_one_line(cli, tmp_path):
-    from saypaint import jobjson
-    from saypaint.mcapio import JOB_TOPIC
+def test_a_job_nested_too_deeply_is_one_line(cli, tmp_path, monkeypatch):
+    """A job file whose job document nests 100 000 deep (CRCs intact): inspect says so in one line."""
+    from saypaint import jobjson, mcapio
     src = tmp_path / "in.svg"
     src.write_text(SVG.format(LINE))
     job_path = tmp_path / "job.mcap"
     assert cli("compile", src, "-o", job_path, "--stop-after", "svg").exit_code == 0
-    doc = jobjson.job_to_dict(saypaint.read_job(job_path))
-    deep = "[" * 100_000 + "]" * 100_000
-    text = json.dumps(doc, separators=(",", ":")).replace('"prompt":null', '"prompt":' + deep)
-    assert deep in text
-    with pytest.raises(saypaint.SaypaintError, match="nested too deeply"):
-        jobjson.loads(text.encode())
-    assert JOB_TOPIC == "/saypaint/job"
+    job = saypaint.read_job(job_path)
+    doc = json.dumps(jobjson.job_to_dict(job), separators=(",", ":"))
+    deep = doc.replace('"prompt":null', '"prompt":' + "[" * 100_000 + "]" * 100_000).encode()
+    assert len(deep) > 200_000
+    monkeypatch.setattr(mcapio.jobjson, "dumps", lambda job, timings=True: deep)
+    mcapio.write_job(job, tmp_path / "deep.mcap")
+    monkeypatch.undo()
+    one_line_error(cli("inspect", tmp_path / "deep.mcap"), "nested too deeply")
 
 
 @pytest.mark.parametrize("doc, words", [

@@ -108,4 +108,7 @@ def test_order_and_time_fly_the_jobs_motion_model():
     slow_t, fast_t = (saypaint.run_pass("time", saypaint.run_pass("order", j)).trajectory for j in (job, fast))
     speed = lambda tr: np.abs(np.diff(tr.position[:, :2], axis=0) / np.diff(tr.t)[:, None]).max()  # noqa: E731
     assert speed(slow_t) <= 0.6 * 1.001 < speed(fast_t) <= 1.2 * 1.001
-    assert fast_t.duration_s < slow_t.duration_s
+    def moving_off_s(tr):                                    # travelling between strokes, not standing still
+        step = np.linalg.norm(np.diff(tr.position, axis=0), axis=1)
+        return float(np.diff(tr.t)[~tr.spray[:-1] & (step > 1e-9)].sum())
+    assert moving_off_s(fast_t) < 0.9 * moving_off_s(slow_t)

@@ -249,7 +249,8 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
         out.append(f"{name}: servoj t={periods[k]} at pose {k}, where the control period is {dt:.6f} s")
     # Between two poses the program waits what the job stands still, except where a can is loaded
     # in between: there the popup waits for the operator.
-    loads = [t for t, _ in paint_loads(traj)]
+    load_plan, valve_plan = paint_loads(traj), valve_commands(traj)
+    loads = [t for t, _ in load_plan]
     expected = np.r_[0.0, np.diff(pose_t) - dt]
     load_t = np.array(loads)
     for i in range(1, len(expected)):
@@ -265,9 +266,8 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
                    f"{_first(dev > MATCH_RAD, pose_t)}")
     out += check_joints(limits, np.array(times), prog.q, list(jt.joint_names), name)
     # The valve and the cans where the spray plan puts them, and the valve shut at the end.
-    valve = [(i, "valve", on) for i, (_, on) in zip(_event_poses([t for t, _ in valve_commands(traj)], pose_t),
-                                                    valve_commands(traj))]
-    cans = [(i, "can", p) for i, (_, p) in zip(_event_poses(loads, pose_t), paint_loads(traj))]
+    valve = [(i, "valve", on) for i, (_, on) in zip(_event_poses([t for t, _ in valve_plan], pose_t), valve_plan)]
+    cans = [(i, "can", p) for i, (_, p) in zip(_event_poses(loads, pose_t), load_plan)]
     want = valve
     got = [e for e in events if e[1] == "valve"]
     if got != want:

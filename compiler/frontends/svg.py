@@ -161,10 +161,10 @@ def check_size(data: bytes, name: str, cfg: SvgOptions) -> None:
                             "simplify the drawing, or raise the limit with --set svg.max_segments=N")
 
 
-def _label(e) -> str:
+def _label(e, index: int) -> str:
     ident = e.values.get("id") if hasattr(e, "values") else None
     tag = e.values.get("tag", type(e).__name__.lower()) if hasattr(e, "values") else type(e).__name__.lower()
-    return f"<{tag} id=\"{ident}\">" if ident else f"<{tag}> #{getattr(e, '_index', '?')}"
+    return f"<{tag} id=\"{ident}\">" if ident else f"<{tag}> #{index}"
 
 
 def parse_svg(data: bytes, name: str) -> tuple[float, float, list[tuple], list[str]]:
@@ -185,7 +185,6 @@ def parse_svg(data: bytes, name: str) -> tuple[float, float, list[tuple], list[s
     items, dropped = [], []
     shapes = [e for e in elements if isinstance(e, se.Shape)]
     for index, e in enumerate(shapes):
-        e._index = index
         raw = " ".join(str(e.values.get(a, "")) for a in _GEOMETRY) if hasattr(e, "values") else ""
         try:
             chains = [] if _NOT_FINITE.search(raw) else _subpaths(e)
@@ -193,7 +192,7 @@ def parse_svg(data: bytes, name: str) -> tuple[float, float, list[tuple], list[s
             chains = None
         if chains is None or _NOT_FINITE.search(raw) or any(
                 not np.all(np.isfinite(c)) or np.abs(c).max() > reach for c in chains):
-            dropped.append(_label(e))
+            dropped.append(_label(e, index))
             continue
         if not chains:
             continue

@@ -147,15 +147,19 @@ def opacity_range(motion, width, radius_m=math.inf):
     return alpha_of_film(thin, k), alpha_of_film(thick, k)
 
 
-def stroke_film(motion, opacity: float, width, radius_m=math.inf):
+def wanted_film(motion, opacity):
+    """The peak film a stroke of ``opacity`` asks for (its opacity is that film's alpha)."""
+    alpha = np.minimum(np.asarray(opacity, dtype=float), 1.0 - 1e-12)
+    return film_of_alpha(alpha, hiding_k(motion.film_m, motion.hiding))
+
+
+def stroke_film(motion, opacity, width, radius_m=math.inf):
     """The peak film a stroke of ``opacity`` is painted with, within what the robot can lay."""
-    k = hiding_k(motion.film_m, motion.hiding)
     thin, thick = film_range(motion, width, radius_m)
-    wanted = film_of_alpha(min(float(opacity), 1.0 - 1e-12), k)
-    return np.clip(wanted, thin, thick)
+    return np.clip(wanted_film(motion, opacity), thin, thick)
 
 
-def paint_speed(motion, opacity: float, width, radius_m=math.inf):
+def paint_speed(motion, opacity, width, radius_m=math.inf):
     """The commanded paint speed along a stroke of ``opacity`` at each of its ``width`` values."""
     return speed_for_film(motion.flow_m3_s, stroke_film(motion, opacity, width, radius_m), width)
 

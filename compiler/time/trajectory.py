@@ -253,7 +253,7 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples; {share * 100:.1f} % of the painted length within "
             f"±{SPEED_TOLERANCE * 100:.0f} % of its commanded speed")
     thick = [i for i, s in enumerate(job.strokes)
-             if spray.film_of_alpha(min(s.opacity, 1 - 1e-12), spray.hiding_k(motion.film_m, motion.hiding))
+             if spray.wanted_film(motion, s.opacity)
              < spray.film_range(motion, float(s.widths.min()), spray.tightest_radius(s))[0] * (1 - 1e-9)]
     if thick:
         ctx.log(f"{len(thick)} stroke(s) ask for a thinner film than the cap lays at their fastest (first: "
@@ -273,10 +273,7 @@ def commanded_speeds(strokes, motion: Motion, traj: Trajectory) -> np.ndarray:
     width = 2 * traj.position[on, 2] * motion.tan_half
     opacity = np.array([s.opacity for s in strokes])[traj.stroke[on]]
     radius = np.array([spray.tightest_radius(s) for s in strokes])[traj.stroke[on]]
-    k = spray.hiding_k(motion.film_m, motion.hiding)
-    thin, thick = spray.film_range(motion, width, radius)
-    film = np.clip(spray.film_of_alpha(np.minimum(opacity, 1 - 1e-12), k), thin, thick)
-    out[on] = spray.speed_for_film(motion.flow_m3_s, film, width)
+    out[on] = spray.paint_speed(motion, opacity, width, radius)
     return out
 
 

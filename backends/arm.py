@@ -124,7 +124,8 @@ def derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return qd, qdd
 
 
-WARP_RAMP_S = 0.25   # a local slowdown starts this long before the fast spot and ends this long after
+WARP_RAMP_S = 0.05   # a local slowdown starts this long before the fast spot and ends this long after:
+#                      short, so slowing a travel move spills little into the strokes beside it
 
 
 def slowdown_needed(t: np.ndarray, q: np.ndarray, vlim: np.ndarray, alim: float, rate_hz: float) -> np.ndarray:

@@ -4,8 +4,9 @@ It reads only what the robot does: the trajectory (nozzle position, standoff, va
 the job's motion model (the cap's cone and flow, the paint's hiding) and the cans' colours — no
 stroke opacity and no fitted colour. Deposition (``compiler.render.spray``): while paint flows the
 cap lays Q·dt over its spot, of diameter w = 2·d·tan(θ/2) at standoff d, spread along the nozzle's
-motion in that control period (sub-steps of at most σ/2, so a fast sweep paints a line, not a row
-of dots); volume is conserved, so where the nozzle slows more paint lands. Each stroke's film hides
+motion in that control period (sub-steps of at most σ/4, so a fast sweep paints a line, not a row
+of dots; the valve opening and shutting, on average, halfway through the period after a change);
+volume is conserved, so where the nozzle slows more paint lands. Each stroke's film hides
 what is below by 1 − exp(−k·h), laid "over" it in painting order; films add up where strokes
 overlap. Outputs: the painting (PNG), the film thickness map (PNG, white = none, black ≥ 4× the
 target), a time-lapse (GIF), the painting's MSE against the target, the film figures (mean, 95th
@@ -30,7 +31,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 from saypaint.pictures import gif_bytes, png_bytes
 
-SUBSTEP_SIGMAS = 0.5
+SUBSTEP_SIGMAS = 0.25
 """Longest step between deposits, in units of the spot's σ."""
 
 
@@ -59,21 +60,45 @@ class SimResult:
     """Pixels where one pass alone laid more than the motion model's max_film_m."""
 
 
-def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, tan_half: float, flow_m3_s: float):
-    """(x, y, spot width, volume) of every deposit of one run of spraying samples: each sample's
-    Q·dt spread evenly along its move to the next sample (held at the sample when the next one
-    sprays no more), in sub-steps of at most SUBSTEP_SIGMAS·σ."""
-    dt = np.diff(t, append=t[-1])
-    nxt = np.minimum(np.arange(len(t)) + 1, len(t) - 1)
-    moving = spray_on[nxt] & (nxt != np.arange(len(t)))
-    a, b = position, np.where(moving[:, None], position[nxt], position)
+def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, tan_half: float, flow_m3_s: float,
+             period: float):
+    """(x, y, spot width, volume) of every deposit of one run of spraying samples, given with the
+    samples just before and after it (not spraying) where there are such: the flow Q·dt of each
+    control period between two spraying samples spread evenly along the move between them, in
+    sub-steps of at most SUBSTEP_SIGMAS·σ. The valve switches at an unknown moment of the period
+    between a spraying sample and a silent one (the control ``period``), on average halfway: that
+    lays half a period's flow along the first (or last) half-period of the pass, extrapolated at
+    the pass's speed."""
+    n = len(t)
+    legs = []                                   # (start, end, volume) of each sprayed stretch
+    for k in range(n - 1):
+        dt = t[k + 1] - t[k]
+        if spray_on[k] and spray_on[k + 1]:
+            legs.append((position[k], position[k + 1], flow_m3_s * dt))
+            continue
+        dt = min(dt, period)
+        if spray_on[k] and k > 0 and spray_on[k - 1]:        # the valve shuts after sample k
+            rate = (position[k] - position[k - 1]) / max(t[k] - t[k - 1], 1e-12)
+            legs.append((position[k], position[k] + rate * dt / 2, flow_m3_s * dt / 2))
+        elif spray_on[k]:                                    # a single spraying sample: a dot
+            legs.append((position[k], position[k], flow_m3_s * dt / 2))
+        elif spray_on[k + 1] and k + 2 < n and spray_on[k + 2]:  # the valve opens before sample k+1
+            rate = (position[k + 2] - position[k + 1]) / max(t[k + 2] - t[k + 1], 1e-12)
+            legs.append((position[k + 1] - rate * dt / 2, position[k + 1], flow_m3_s * dt / 2))
+        elif spray_on[k + 1]:
+            legs.append((position[k + 1], position[k + 1], flow_m3_s * dt / 2))
+    if not legs:
+        return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)
+    a = np.array([leg[0] for leg in legs])
+    b = np.array([leg[1] for leg in legs])
+    volume = np.array([leg[2] for leg in legs])
     width = 2 * np.minimum(a[:, 2], b[:, 2]) * tan_half
     step = np.linalg.norm(b[:, :2] - a[:, :2], axis=1)
-    n = np.maximum(1, np.ceil(step / (SUBSTEP_SIGMAS * spray.sigma(np.maximum(width, 1e-9)))).astype(np.int64))
-    owner = np.repeat(np.arange(len(t)), n)
-    frac = (np.arange(len(owner)) - np.repeat(np.cumsum(n) - n, n) + 0.5) / n[owner]
+    count = np.maximum(1, np.ceil(step / (SUBSTEP_SIGMAS * spray.sigma(np.maximum(width, 1e-9)))).astype(np.int64))
+    owner = np.repeat(np.arange(len(legs)), count)
+    frac = (np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count) + 0.5) / count[owner]
     p = a[owner] + frac[:, None] * (b[owner] - a[owner])
-    return p[:, 0], p[:, 1], 2 * p[:, 2] * tan_half, flow_m3_s * dt[owner] / n[owner]
+    return p[:, 0], p[:, 1], 2 * p[:, 2] * tan_half, volume[owner] / count[owner]
 
 
 def simulate(job: Job, cfg: SimConfig) -> SimResult:
@@ -100,9 +125,12 @@ def simulate(job: Job, cfg: SimConfig) -> SimResult:
         can = int(traj.paint[run[0]])
         if not 0 <= can < len(colors):
             continue                        # verify reports spraying with no can loaded
-        ext = np.r_[run, min(run[-1] + 1, len(traj.t) - 1)]
+        ext = np.r_[run[0] - 1, run, run[-1] + 1]
+        ext = ext[(ext >= 0) & (ext < len(traj.t))]
         x, y, spot_w, vol = deposits(traj.t[ext], traj.position[ext], traj.spray[ext], motion.tan_half,
-                                     motion.flow_m3_s)
+                                     motion.flow_m3_s, 1.0 / traj.rate_hz)
+        if len(x) == 0:
+            continue
         px, py, spot_px = x * ppm, (canvas.height_m - y) * ppm, spot_w * ppm
         reach = 0.75 * spot_px.max() + 1
         x0, x1 = max(0, int(px.min() - reach)), min(w, int(math.ceil(px.max() + reach)) + 1)

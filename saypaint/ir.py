@@ -318,7 +318,8 @@ class Trajectory:
     ``valve_on_lead_s`` earlier and ``valve_off_lead_s`` earlier to get it); ``paint`` is the loaded
     can's palette index (-1 before the first can); ``stroke`` the stroke being painted (-1 in travel);
     ``path_grid_m`` the spacing of the centreline points the strokes were timed on (the duration's
-    lower bound cuts them the same way).
+    lower bound cuts them the same way); ``cusp_turns`` whether the nozzle turned at strokes' cusps
+    with the valve shut (else it stopped there, spraying).
     """
 
     t: np.ndarray
@@ -330,6 +331,7 @@ class Trajectory:
     valve_on_lead_s: float = 0.0
     valve_off_lead_s: float = 0.0
     path_grid_m: float = 0.004
+    cusp_turns: bool = False
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -349,6 +351,9 @@ class Trajectory:
                 raise _invalid(f"trajectory.{name}", f"must be a non-negative number of seconds, got {v!r}")
             object.__setattr__(self, name, v)
         object.__setattr__(self, "path_grid_m", _positive("trajectory.path_grid_m", self.path_grid_m))
+        if not isinstance(self.cusp_turns, (bool, np.bool_)):
+            raise _invalid("trajectory.cusp_turns", f"must be true or false, got {self.cusp_turns!r}")
+        object.__setattr__(self, "cusp_turns", bool(self.cusp_turns))
 
     @property
     def duration_s(self) -> float:

@@ -4,9 +4,11 @@ The bound holds for any motion that obeys the time pass's model (the same centre
 into the same pieces at cusps where the nozzle stops, the same standoffs and bounds, at full rather
 than margined velocity and acceleration), so duration / bound says how much the timing and the can
 changes leave on the table. Its terms:
-* paint: each stroke's pieces (cut at its cusps, where the time pass stops) as fast as the paint
-  speed Q / (h·w), the axis velocity bounds and the acceleration box allow — the box shared between
-  speeding up along the path and bending round it (``analysis.path_speed``); a dot is its dwell;
+* paint: each stroke's pieces (cut at its cusps, where the time pass stops, or turns with the
+  valve shut) as fast as the paint speed Q / (h·w), the axis velocity bounds and the acceleration
+  box allow — the box shared between speeding up along the path and bending round it
+  (``analysis.path_speed``) — and each turn as fast as x and y can swap one piece's exit velocity
+  for the next one's entry velocity and come back to the cusp; a dot is its dwell;
 * travel: between consecutive strokes the slowest axis — x and y a double integrator between the
   velocities the strokes are left and entered with, no faster than their ends allow
   (``time.axis_times.axis_gap_time``), at a can change also coming to rest on the way
@@ -111,15 +113,16 @@ ENDS_CHUNKS = 8         # strokes are bounded in this many interleaved chunks: a
 ENDS_PARALLEL_MIN = 64  # fewer strokes are bounded in this process (starting workers costs more)
 
 
-def stroke_ends(job: Job, grid_m: float) -> StrokeEnds:
-    """The strokes as the time pass flies them on a path grid of ``grid_m``: pieces cut at cusps (at
-    rest there; bounded by ``analysis.path_speed``), a dot a dwell on its spot. Strokes are bounded
-    in interleaved chunks, side by side in worker processes."""
+def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False) -> StrokeEnds:
+    """The strokes as the time pass flies them on a path grid of ``grid_m``: pieces cut at cusps
+    (bounded by ``analysis.path_speed``: at rest there, or with ``cusp_turns`` free there, the turn
+    in the air between them counted as no time), a dot a dwell on its spot. Strokes are bounded in
+    interleaved chunks, side by side in worker processes."""
     n, cells = len(job.strokes), SPEED_CELLS
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
     chunks = [np.arange(k, n, ENDS_CHUNKS) for k in range(min(ENDS_CHUNKS, n))]
-    tasks = [([(int(i), job.strokes[i]) for i in idx], job.motion, grid_m) for idx in chunks]
+    tasks = [([(int(i), job.strokes[i]) for i in idx], job.motion, grid_m, cusp_turns) for idx in chunks]
     workers = 0 if n >= ENDS_PARALLEL_MIN else 1
     for idx, part in zip(chunks, ordered_map(_chunk_ends, tasks, workers)):
         for name in ("speed", "tangent", "standoff", "slope", "table"):
@@ -129,14 +132,14 @@ def stroke_ends(job: Job, grid_m: float) -> StrokeEnds:
 
 def _chunk_ends(task: tuple) -> StrokeEnds:
     """``stroke_ends`` of a chunk of (index, stroke) pairs. Pure, for a worker process."""
-    strokes, motion, grid_m = task
+    strokes, motion, grid_m, cusp_turns = task
     n, cells = len(strokes), SPEED_CELLS
     vmax, amax = np.array(motion.max_velocity), np.array(motion.max_acceleration)
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
-    pieces, owner = [], []
+    pieces, owner, chains = [], [], {}
     for i, (index, s) in enumerate(strokes):
-        items = pieces_of(index, s, False, motion, grid_m)
+        items = pieces_of(index, s, False, motion, grid_m, cusp_turns)
         if isinstance(items[0], Dwell):
             out.table[i] += items[0].duration
             out.standoff[i] = items[0].position[2]
@@ -147,6 +150,9 @@ def _chunk_ends(task: tuple) -> StrokeEnds:
         out.tangent[i] = first.end_tangents[0], last.end_tangents[1]
         out.slope[i] = first.end_rise[0], last.end_rise[1]
         out.standoff[i] = items[0].way[0, 2], items[-1].way[-1, 2]
+        if cusp_turns and len(items) > 1:
+            chains[i] = steps
+            continue
         pieces += list(zip(items, steps))
         owner += [i] * len(items)
     tops = speed_levels()[1:]
@@ -160,7 +166,41 @@ def _chunk_ends(task: tuple) -> StrokeEnds:
             end = tops * out.speed[who, 1:] if free_end else np.zeros((len(group), 1))
             times = pieces_time_bounds([pieces[k][1] for k in group], amax, start, end)
             np.add.at(out.table, who, times)      # (cells or 1) × (cells or 1), broadcast
+    for i, steps in chains.items():
+        out.table[i] = turning_chain(steps, vmax, amax)
     return out
+
+
+def min_plus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(a ⊗ b)[i, j] = min over k of a[i, k] + b[k, j]: two legs in a row, the speed cell between
+    them chosen best."""
+    return (a[:, :, None] + b[None]).min(axis=1)
+
+
+def turning_chain(steps: list, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    """(cells, cells): the fewest seconds a stroke cut at cusps takes when each piece is entered
+    and left at speed and the nozzle turns between them, spray off: each piece's time for the
+    speed cells its ends are in, and each turn's — x and y a double integrator from the velocity
+    one piece is left with to the one the next is entered with, going nowhere in between
+    (``time.axis_times.axis_gap_time`` at distance 0, either way round) — the cells between them
+    chosen best."""
+    tops = speed_levels()[1:]
+    speeds = np.array([st.end_speeds for st in steps])                       # (P, 2)
+    tables = pieces_time_bounds(steps, amax, tops * speeds[:, :1], tops * speeds[:, 1:])
+    total = tables[0]
+    for j in range(len(steps) - 1):
+        v_out, v_in = speeds[j, 1], speeds[j + 1, 0]
+        t_out, t_in = steps[j].end_tangents[1], steps[j + 1].end_tangents[0]
+        turn = np.zeros((SPEED_CELLS, SPEED_CELLS))
+        for ca in range(SPEED_CELLS):
+            for cb in range(SPEED_CELLS):
+                axes = [min(float(axis_gap_time(np.zeros(1), most_in_cell(np.array([t_out[k] * way * v_out]), ca),
+                                                most_in_cell(np.array([t_in[k] * way * v_in]), cb),
+                                                vmax[k], amax[k])[0]) for way in (1.0, -1.0))
+                        for k in range(2)]
+                turn[ca, cb] = max(axes)
+        total = min_plus(min_plus(total, turn), tables[j + 1])
+    return total
 
 
 def most_in_cell(rate, cell: int):
@@ -317,7 +357,7 @@ def time_figures(job: Job) -> dict:
         change_s = job.motion.can_change_s
         # Without a palette the time pass loads one can for everything (time_pass), so no changes.
         fewest, proven = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else (0, True)
-        paint, travel, together = motion_bound(job, stroke_ends(job, t.path_grid_m))
+        paint, travel, together = motion_bound(job, stroke_ends(job, t.path_grid_m, t.cusp_turns))
         bound = together + fewest * change_s
         out["can_change_time_s"] = changes * change_s
         out["fewest_paint_changes"] = fewest

@@ -19,13 +19,17 @@ class VectorizeConfig:
     segments: int = option(2, "cubic segments per stroke (random init: up to this many)")
     init: Literal["image", "random"] = option("image", "image: placed where the error is largest, along "
                                               "image structure; random: diffvg painterly style")
-    lr_points: float = option(1.0, "Adam learning rate for control points (pixels)")
-    lr_widths: float = option(0.1, "Adam learning rate for widths (pixels)")
+    lr_points: float = option(2.0, "Adam learning rate for control points (pixels)")
+    lr_widths: float = option(0.2, "Adam learning rate for widths (pixels)")
     lr_colors: float = option(0.01, "Adam learning rate for colours and opacity")
     min_width_m: float = option(0.008, "narrowest stroke (m)")
     max_width_m: float = option(0.04, "widest stroke (m)")
     width_per_point: bool = option(False, "fit a width at every control point instead of one per stroke")
     learn_opacity: bool = option(True, "fit each stroke's opacity (else opaque)")
+    curl_weight: float = option(0.0, "weight of the penalty on curves tighter than the stroke's paint speed lets "
+                                "the axes follow (radius < v²/a): the nozzle slows there and lays extra paint")
+    smooth_joins: bool = option(False, "keep a stroke's direction continuous where its segments join: the nozzle "
+                                "must stop at a kink, which lays extra paint there")
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")
@@ -55,6 +59,7 @@ class VectorizeConfig:
         check_range("samples", self.samples, 2, 128)
         check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
         check_range("edge_weight", self.edge_weight, 0, None)
+        check_range("curl_weight", self.curl_weight, 0, None)
         check_range("regions", self.regions, 1, 10_000)
         check_range("points", self.points, 2, 1024)
         check_range("fit_resolution", self.fit_resolution, 8, 4096)

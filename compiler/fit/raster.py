@@ -58,6 +58,11 @@ class FitSettings:
     """The spray model's bounds on each stroke's opacity given its width and curvature
     (``spray.fit_bounds``): only what the robot can lay, between its fastest pass and the thickest
     film allowed."""
+    curl_weight: float = 0.0
+    """Weight of the penalty on curves tighter than a stroke's paint speed can follow
+    (``spray.curl_excess_torch``; needs ``opacity_bounds``)."""
+    smooth_joins: bool = False
+    """Project each join of a stroke's segments to G1 (its two handles collinear through it)."""
 
 
 _SOBEL = torch.tensor([[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]]) / 8.0
@@ -87,6 +92,8 @@ def image_loss(img: torch.Tensor, target: torch.Tensor, edge_weight: float = 0.0
 @torch.no_grad()
 def project(params: StrokeParams, s: FitSettings, height: int, width: int) -> None:
     """Keep parameters physical after a step: on the canvas, widths and colours in range."""
+    if s.smooth_joins:
+        smooth_joins_(params.points, params.n_segments)
     params.points[..., 0].clamp_(0, width)
     params.points[..., 1].clamp_(0, height)
     params.widths.clamp_(s.min_width_px, s.max_width_px)
@@ -99,6 +106,26 @@ def project(params: StrokeParams, s: FitSettings, height: int, width: int) -> No
     radius = torch.maximum(spray.bezier_radius(params.points, params.n_segments, xp=torch), 0.5 * narrowest)
     lo, hi = spray.opacity_bounds_torch(narrowest, radius, s.opacity_bounds)
     params.opacity.copy_(torch.minimum(torch.maximum(params.opacity, lo), hi))
+
+
+def smooth_joins_(points: torch.Tensor, n_segments: torch.Tensor) -> None:
+    """Turn each used join of a Bézier chain (N, 3K+1, 2) into a smooth one, in place: both handles
+    take the mean of their two directions, keeping their lengths, so the tangent is continuous
+    and the nozzle need not stop there. Handles that reverse exactly keep the outgoing direction."""
+    k = (points.shape[1] - 1) // 3
+    if k < 2:
+        return
+    j = torch.arange(1, k, device=points.device)
+    anchor, before, after = points[:, 3 * j], points[:, 3 * j - 1], points[:, 3 * j + 1]
+    a, b = anchor - before, after - anchor
+    la, lb = a.norm(dim=-1, keepdim=True), b.norm(dim=-1, keepdim=True)
+    ua, ub = a / la.clamp(min=1e-9), b / lb.clamp(min=1e-9)
+    d = ua + ub
+    dn = d.norm(dim=-1, keepdim=True)
+    d = torch.where(dn > 1e-6, d / dn.clamp(min=1e-9), ub)
+    used = (j[None, :] < n_segments[:, None])[..., None]
+    points[:, 3 * j - 1] = torch.where(used, anchor - la * d, before)
+    points[:, 3 * j + 1] = torch.where(used, anchor + lb * d, after)
 
 
 def make_optimizer(params: StrokeParams, s: FitSettings, logits: torch.Tensor | None = None) -> torch.optim.Adam:
@@ -157,12 +184,17 @@ def fit_strokes(params: StrokeParams, target: torch.Tensor, background: torch.Te
         else:
             img = render_params(params, height, width, background, s, renderer)
         loss = image_loss(img, target, s.edge_weight, target_edges)
+        value = float(loss.detach())
+        if s.curl_weight > 0 and s.opacity_bounds is not None:
+            narrowest = params.widths if params.widths.dim() == 1 else params.widths.min(dim=1).values
+            curl = spray.curl_excess_torch(params.points, params.n_segments, params.opacity.detach(),
+                                           narrowest.detach(), s.opacity_bounds)
+            loss = loss + s.curl_weight * curl.mean()
         loss.backward()
         if reassign:
             choice = best_cans(params.colors.detach(), params.colors.grad, curvature / img.numel(), cans, choice)
         opt.step()
         project(params, s, height, width)
-        value = float(loss.detach())
         losses.append(value)
         if on_step:
             on_step(it, value)

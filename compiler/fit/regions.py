@@ -4,10 +4,13 @@ Stroke rule: region k's trajectory becomes a polyline through its Gaussians' mea
 nozzle path, open like eq. 9's trajectory), coloured with the region's mean colour. Its width at
 point i is the diameter of the disc that Gaussian alone paints to I_out ≥ ½ in eq. 6:
 w_i = 2σ_i·sqrt(2·ln(W² / (2π σ_i² ln 3))) (fit pixels, W the fit width), ≈ 7σ at the report's
-σ ≈ 2–3 px on 128 px — the footprint the fit optimised, not the much narrower σ itself.
+σ ≈ 2–3 px on 128 px — the footprint the fit optimised, not the much narrower σ itself. A spray
+pass fades at its ends, so the polyline carries on past its first and last means until the pass
+half-hides as far beyond them as across it.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +39,24 @@ class GaussianResult:
     valid: torch.Tensor
     composite: torch.Tensor
     mse: float
+
+
+def past_the_ends(xy: np.ndarray, widths: np.ndarray, opacity: float) -> np.ndarray:
+    """The trajectory carried on along its end tangents, so that a pass along it hides half the
+    layer below as far past its first and last Gaussians as across it (x½·σ): a pass fades at its
+    ends (``docs/spray.md``), half-hiding only z·σ inside its end, F(z) = ln ½ / ln(1 − opacity)."""
+    if len(xy) < 2:
+        return xy
+    from scipy.special import ndtri
+    level = math.log(0.5) / math.log(1.0 - opacity)
+    reach = spray.half_alpha_offset(opacity) + float(ndtri(min(level, 1 - 1e-9)))
+    out = xy.copy()
+    for end, inner, w in ((0, 1, widths[0]), (-1, -2, widths[-1])):
+        d = xy[end] - xy[inner]
+        norm = float(np.hypot(*d))
+        if norm > 1e-9 and reach > 0:
+            out[end] = xy[end] + d / norm * reach * w / 4
+    return out
 
 
 def fit_gaussian_regions(image: np.ndarray, s: GaussianSettings, background, device: str = "cpu",
@@ -89,7 +110,9 @@ def gaussian_strokes(result: GaussianResult, canvas: Canvas, fit_w: int, fit_h: 
         xy = np.column_stack([means[k, :n, 0] * sx, canvas.height_m - means[k, :n, 1] * sy])
         xy = np.clip(xy, [0, 0], [canvas.width_m, canvas.height_m])
         color = tuple(colors[k]) if paint is None else tuple(cans[paint[k]])
-        strokes.append(Stroke(points=xy, widths=painted_diameter(sigma[k, :n], fit_w) * sx * width_scale,
+        widths = painted_diameter(sigma[k, :n], fit_w) * sx * width_scale
+        xy = np.clip(past_the_ends(xy, widths, opacity), [0, 0], [canvas.width_m, canvas.height_m])
+        strokes.append(Stroke(points=xy, widths=widths,
                               color=color, kind="polyline", opacity=opacity,
                               paint=None if paint is None else int(paint[k])))
     return tuple(strokes)

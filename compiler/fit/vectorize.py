@@ -7,6 +7,8 @@ Method ``gaussian`` (report Stage II-A): SLIC regions, each painted by a traject
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 from PIL import Image
@@ -117,7 +119,8 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                            max_width_px=max_width_m * ppm, learn_opacity=cfg.learn_opacity,
                            profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
-                           opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
+                           opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
+                           smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight)
     gen = torch.Generator().manual_seed(ctx.step_seed())
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     params = initial_strokes(cfg, target, background, width_px, gen)
@@ -131,5 +134,7 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     mse = final_mse(params, target, background, settings, renderer)
     tied = f", colours tied to the {len(palette.paints)} cans of '{palette.name}'" if palette else ""
     ctx.log(f"fitted {params.count} strokes in {iterations} iterations{tied}: MSE {start_mse:.5f} → {mse:.5f}")
-    return job.replace(strokes=to_ir_strokes(params, canvas, palette), palette=palette, plan=None, trajectory=None,
-                       joint_trajectory=None)
+    # The fit works in single precision: a width at its bound may come out a few nm past it.
+    strokes = tuple(dataclasses.replace(st, widths=np.clip(st.widths, min_width_m, max_width_m))
+                    for st in to_ir_strokes(params, canvas, palette))
+    return job.replace(strokes=strokes, palette=palette, plan=None, trajectory=None, joint_trajectory=None)

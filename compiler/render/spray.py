@@ -86,6 +86,21 @@ def cross_section_torch(dist, width):
     return table[i] * (1 - frac) + table[i + 1] * frac
 
 
+def along_share_torch(u_sigmas, z_sigmas):
+    """Of the film a pass lays at distance u from its centreline, the share deposited by the spot
+    while its centre was before arc z (both in σ), torch: the cut Gaussian's along-pass CDF,
+    ∫_{−c}^{z} (e^{−(u²+s²)/2} − e^{−4.5}) ds over its whole chord (c = √(9 − u²)), in closed form."""
+    import torch
+    u2 = (u_sigmas * u_sigmas).clamp(max=CUT_SIGMAS ** 2)
+    half = (CUT_SIGMAS ** 2 - u2).clamp(min=0.0).sqrt()
+    z = torch.minimum(torch.maximum(z_sigmas, -half), half)
+    lead = math.sqrt(2 * math.pi) * torch.exp(-0.5 * u2)
+    low = torch.special.ndtr(-half)
+    num = lead * (torch.special.ndtr(z) - low) - _CUT * (z + half)
+    den = lead * (torch.special.ndtr(half) - low) - _CUT * 2 * half
+    return torch.where(den > 1e-9, num / den.clamp(min=1e-9), torch.full_like(num, 0.5)).clamp(0.0, 1.0)
+
+
 def peak_film(flow_m3_s: float, speed, width):
     """h₀ = Q·g(0)/v: the centreline film of a straight pass (m)."""
     return flow_m3_s * PEAK / (sigma(width) * np.asarray(speed))
@@ -206,6 +221,32 @@ def bezier_radius(points, n_segments, xp=np):
     most = (curvature * (moving & used)).reshape(curvature.shape[0], -1).max(-1)
     most = most if xp is np else most.values
     return 1.0 / xp.maximum(most, most * 0 + 1e-12)
+
+
+def curl_excess_torch(points, n_segments, opacity, widths_px, b: FitBounds):
+    """How far each stroke's curves are tighter than its paint speed can hold, for the fit's
+    penalty: the mean over its Bézier samples of (κ·R_min − 1)₊, with R_min = v²/a the tightest
+    radius the axes follow at the stroke's commanded speed v (from its opacity and width). A cusp,
+    where the parameter speed nearly stops, counts at its clamped (large) curvature: the nozzle
+    would stop there, spraying."""
+    import torch
+    k = (points.shape[1] - 1) // 3
+    idx = torch.as_tensor(np.arange(k)[:, None] * 3 + np.arange(4)[None], device=points.device)
+    ctrl = points[:, idx]
+    d1, d2 = (torch.as_tensor(m, dtype=points.dtype, device=points.device) for m in (_D1, _D2))
+    v = torch.einsum("tj,nkjd->nktd", d1, ctrl)
+    a = torch.einsum("tj,nkjd->nktd", d2, ctrl)
+    cross = (v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]).abs()
+    speed = v.pow(2).sum(-1).clamp(min=1e-12).sqrt()
+    floor = 0.1 * speed.mean(dim=(1, 2), keepdim=True).detach() + 1e-6
+    curvature = cross / torch.maximum(speed, floor) ** 3
+    with torch.no_grad():
+        hide = (-torch.log1p(-opacity.clamp(max=1 - 1e-6))).clamp(max=b.thickest_hide, min=1e-9)
+        paint = (b.hide_flow_px / (widths_px * hide)).clamp(max=b.axis_speed)
+        r_min = paint ** 2 / b.curve_accel_px
+    used = (torch.arange(k, device=points.device)[None, :] < n_segments[:, None])[..., None].to(points.dtype)
+    excess = torch.relu(curvature * r_min[:, None, None] - 1.0) * used
+    return excess.sum(dim=(1, 2)) / (used.sum(dim=(1, 2)) * len(_T)).clamp(min=1)
 
 
 def narrowest_width(motion) -> float:

@@ -83,6 +83,22 @@ class Pieces:
     wb: torch.Tensor
     stroke: torch.Tensor
 
+    def arc(self, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per piece: its length, the arc length where it starts and its stroke's whole length
+        (differentiable), and whether it is its stroke's first or last piece (pieces are stroke-major)."""
+        length = (self.b - self.a).pow(2).sum(-1).clamp(min=1e-12).sqrt()
+        before = torch.cumsum(length, 0) - length
+        index = torch.arange(len(length), device=length.device)
+        first_index = torch.full((n,), len(length), dtype=torch.long, device=length.device).scatter_reduce(
+            0, self.stroke, index, reduce="amin")
+        last_index = torch.full((n,), -1, dtype=torch.long, device=length.device).scatter_reduce(
+            0, self.stroke, index, reduce="amax")
+        total = torch.zeros(n, dtype=length.dtype, device=length.device).index_add(0, self.stroke, length)
+        start = before - before[first_index.clamp(max=len(length) - 1)][self.stroke]
+        first, last = index == first_index[self.stroke], index == last_index[self.stroke]
+        ends = first.to(torch.int8) + 2 * last.to(torch.int8)
+        return length, start, total[self.stroke], ends
+
 
 def sample_pieces(points: torch.Tensor, widths: torch.Tensor, n_segments: torch.Tensor,
                   samples: int) -> Pieces:
@@ -103,6 +119,32 @@ def sample_pieces(points: torch.Tensor, widths: torch.Tensor, n_segments: torch.
     wa = w[:, :, :-1].reshape(-1)[sel]
     wb = w[:, :, 1:].reshape(-1)[sel]
     return Pieces(a, b, wa, wb, stroke)
+
+
+def _spray_coverage(pieces: Pieces, arc, best, px, py) -> torch.Tensor:
+    """ĝ across the pass times the share of the spot that passed within it: a pass from arc 0 to L
+    lays, at arc s and distance u, the film Q·g(u)/v·[F_u(s) − F_u(s − L)], F_u the spot's CDF
+    along the pass (``spray.along_share_torch``), so a stroke fades over about a spot's radius at
+    its ends, where the valve opens and shuts at speed. Past an end, u is the distance from the
+    end's tangent line."""
+    length, start, total, ends = (x[best] for x in arc)
+    a, b = pieces.a[best], pieces.b[best]
+    abx, aby = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    apx, apy = px - a[..., 0], py - a[..., 1]
+    raw = (apx * abx + apy * aby) / (abx * abx + aby * aby + 1e-12)
+    t = raw.clamp(0.0, 1.0)
+    dx, dy = apx - t * abx, apy - t * aby
+    dist2 = dx * dx + dy * dy
+    before = torch.where((ends & 1) > 0, (-raw).clamp(min=0.0), torch.zeros_like(raw)) * length
+    after = torch.where((ends & 2) > 0, (raw - 1.0).clamp(min=0.0), torch.zeros_like(raw)) * length
+    past = before + after
+    u = (dist2 - past * past).clamp(min=1e-12).sqrt()
+    w = pieces.wa[best] + t * (pieces.wb[best] - pieces.wa[best])
+    s = start + t * length - before + after
+    sig = w * 0.25
+    window = spray.along_share_torch(u / sig, s / sig) - spray.along_share_torch(u / sig, (s - total) / sig)
+    window = torch.where(total > 1e-3, window, torch.ones_like(window))      # a dot: a dwell on its spot
+    return spray.cross_section_torch(u, w) * window
 
 
 def _distance_xy(px, py, ax, ay, bx, by):
@@ -210,10 +252,14 @@ def alpha_rows(points, widths, opacity, n_segments, height: int, width: int, pro
     local_x = lx.reshape(-1).to(dtype) + 0.5
     local_y = ly.reshape(-1).to(dtype) + 0.5
     grad = torch.is_grad_enabled()
-    row_max, best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile, grad)
+    along = profile == "spray"
+    row_max, best = _best_pieces(pieces, piece, tx, ty, inverse, len(rows), local_x, local_y, tile, profile,
+                                 grad or along)
     px = (row_tile % ntx).to(dtype)[:, None] * tile + local_x[None, :]
     py = (row_tile // ntx).to(dtype)[:, None] * tile + local_y[None, :]
-    if grad:
+    if along:
+        row_cov = _spray_coverage(pieces, pieces.arc(n), best.clamp(min=0), px, py) * (best >= 0)
+    elif grad:
         # Differentiable coverage, evaluated once per (stroke, tile pixel) with the piece that covers
         # that pixel most: the union of a stroke's pieces is their max, whose gradient is the winner's.
         a, b = pieces.a[best], pieces.b[best]

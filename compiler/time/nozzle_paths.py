@@ -2,9 +2,11 @@
 
 A stroke is sprayed along its centreline at the standoff its width needs; between strokes the
 nozzle travels spray off (``time.axis_moves``), so a stroke's path holds only paint. It is cut into
-pieces only where the nozzle must stop: at a turn sharper than CORNER_DEG (spraying on through the
-stop); the stroke's first piece may start and its last may end at speed (the travel before and
-after it brings and takes that speed). A dot is a dwell on its spot.
+pieces only where the nozzle cannot follow it at speed: at a turn sharper than CORNER_DEG. There it
+either stops, spraying on through the stop (which lays extra paint round the cusp), or turns with
+the valve shut: each piece is then painted like a stroke of its own, entered and left at speed.
+The stroke's first piece may start and its last may end at speed (the travel before and after it
+brings and takes that speed). A dot is a dwell on its spot.
 
 Waypoints are (x, y, z = standoff, τ = paint time along the canvas, ∫ ds / v_paint), spaced about
 one TOPPRA grid step apart.
@@ -68,11 +70,15 @@ def corner_splits(way: np.ndarray) -> list[int]:
 
 
 def stroke_pieces(index: int, points: np.ndarray, widths: np.ndarray, standoff, paint_speed, dwell_s,
-                  grid_m: float) -> list:
+                  grid_m: float, turn_at_cusps: bool = False) -> list:
     """A stroke (centreline points and widths in painting direction) as a dwell (a dot: standing
-    ``dwell_s(width)`` seconds, long enough to lay its film) or as pieces cut at its cusps."""
+    ``dwell_s(width)`` seconds, long enough to lay its film) or as pieces cut at its cusps: each
+    stopping there, spraying, or (``turn_at_cusps``) each entered and left at speed, the valve
+    shut while the nozzle turns between them."""
     way = stroke_waypoints(points, widths, standoff, paint_speed, grid_m)
     if is_dot(way):
         return [Dwell(way[0, :3].copy(), float(dwell_s(float(np.max(widths)))), index)]
     cuts = [0] + corner_splits(way) + [len(way) - 1]
-    return [Piece(way[a:b + 1], k == 0, k == len(cuts) - 2) for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]))]
+    last = len(cuts) - 2
+    return [Piece(way[a:b + 1], turn_at_cusps or k == 0, turn_at_cusps or k == last)
+            for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]))]

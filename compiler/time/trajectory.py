@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -46,6 +47,10 @@ class TimeConfig:
     valve_off_lead_s: float = option(0.02, "valve closing latency: programs command it this much earlier (s)")
     rate_hz: float = option(125.0, "control rate the trajectory is sampled at (Hz)")
     grid_m: float = option(0.004, "TOPPRA grid spacing on gentle curves (m); finer where the path bends")
+    cusps: Literal["stop", "turn"] = option("stop", "at a stroke's cusp: stop: stop there, spraying (extra paint "
+                                            "round the cusp); turn: shut the valve and turn at the standoff, "
+                                            "each side painted at speed (slower: the turn overshoots and comes "
+                                            "back)")
     workers: int = option(0, "processes solving TOPPRA pieces in parallel (0: one per CPU core); "
                           "the trajectory does not depend on it")
 
@@ -124,7 +129,7 @@ def stroke_points(stroke, reverse: bool, grid_m: float) -> tuple[np.ndarray, np.
     return (pts[::-1], widths[::-1]) if reverse else (pts, widths)
 
 
-def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float) -> list:
+def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float, turn_at_cusps: bool = False) -> list:
     """What the nozzle does over one stroke in painting direction: a dwell (a dot) or the pieces
     between its cusps (``time.nozzle_paths``). The duration's lower bound (``analysis``) uses the same."""
     radius = spray.tightest_radius(stroke)
@@ -135,7 +140,8 @@ def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float) 
     def dwell(width: float) -> float:
         return spray.dwell_s(motion.flow_m3_s, float(spray.stroke_film(motion, stroke.opacity, width)), width)
 
-    return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, speed, dwell, grid_m)
+    return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, speed, dwell, grid_m,
+                         turn_at_cusps)
 
 
 PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)
@@ -147,7 +153,7 @@ def time_run(args) -> list[list]:
     strokes, motion, cfg = args
     out = []
     for i, s, rev in strokes:
-        items = pieces_of(i, s, rev, motion, cfg.grid_m)
+        items = pieces_of(i, s, rev, motion, cfg.grid_m, cfg.cusps == "turn")
         out.append([p if isinstance(p, Dwell) else timed_piece(p, i, motion.max_velocity, motion.max_acceleration,
                                                                cfg.grid_m, cfg.rate_hz) for p in items])
     return out
@@ -204,7 +210,8 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion) -> list[list[Mo
                 legs += [(p0, v0, rest, np.zeros(3), safe, k, choice), (rest, np.zeros(3), p1, v1, safe, k, choice)]
         else:
             p0, v0 = exit_state(strokes[k - 1][1])
-            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + motion.retract_m, k, 0))
+            turn = items[0].stroke == strokes[k - 1][1][-1].stroke     # a cusp's turn: no need to lift
+            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + (0.0 if turn else motion.retract_m), k, 0))
     p0, v0 = exit_state(strokes[-1][1])
     safe = p0[2] + motion.retract_m
     legs.append((p0, v0, np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe], np.zeros(3), safe,
@@ -228,6 +235,8 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     work = [([(i, job.strokes[i], rev) for i, rev in run], motion, cfg) for run in runs]
     solved = ctx.progress(ordered_map(time_run, work, cfg.workers, PARALLEL_MIN_RUNS), total=len(runs), desc="time")
     strokes = [(int(paints[run[0][0]]), items) for run, timed in zip(runs, solved) for items in timed]
+    if cfg.cusps == "turn":                       # each piece between cusps is painted like a stroke
+        strokes = [(paint, [item]) for paint, items in strokes for item in items]
     moves = travel_plan(strokes, motion)
     segments: list[Segment] = []
     for k, (paint, items) in enumerate(strokes):
@@ -254,12 +263,16 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             f"±{SPEED_TOLERANCE * 100:.0f} % of its commanded speed")
     thick = [i for i, s in enumerate(job.strokes)
              if spray.wanted_film(motion, s.opacity)
-             < spray.film_range(motion, float(s.widths.min()), spray.tightest_radius(s))[0] * (1 - 1e-9)]
+             < spray.film_range(motion, float(s.widths.min()), spray.tightest_radius(s))[0] * (1 - FIT_PRECISION)]
     if thick:
         ctx.log(f"{len(thick)} stroke(s) ask for a thinner film than the cap lays at their fastest (first: "
                 f"{thick[:5]}): they get the thinnest it can, and so more paint than the fit wanted", "warning")
     return job.replace(trajectory=traj, joint_trajectory=None)
 
+
+FIT_PRECISION = 1e-4
+"""Relative slack for a fitted stroke's film against the cap's range: the fit keeps opacities in
+single precision, so one at a bound may miss it by a few parts in a million."""
 
 SPEED_TOLERANCE = 0.10
 """A painted stretch keeps its film when it moves within this fraction of its commanded speed."""
@@ -318,4 +331,4 @@ def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:
     return Trajectory(t=np.concatenate(ts), position=np.concatenate(pos), spray=np.concatenate(spray),
                       paint=np.concatenate(paint), rate_hz=cfg.rate_hz, stroke=np.concatenate(stroke),
                       valve_on_lead_s=cfg.valve_on_lead_s, valve_off_lead_s=cfg.valve_off_lead_s,
-                      path_grid_m=cfg.grid_m)
+                      path_grid_m=cfg.grid_m, cusp_turns=cfg.cusps == "turn")

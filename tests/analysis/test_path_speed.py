@@ -256,6 +256,11 @@ def test_small_jobs_come_close_to_their_bound():
         s = saypaint.job_summary(saypaint.run_pass("time", saypaint.run_pass("order", job)))
         assert s["fewest_paint_changes"] == 0
         assert 1.0 <= s["duration_over_bound"] <= 1.05
+    # Turning at the corner with the valve shut: still never below the bound, which counts the turn.
+    job = Job(canvas=canvas, strokes=(corner,), motion=CFG)
+    turned = saypaint.run_pass("time", saypaint.run_pass("order", job), cusps="turn")
+    s = saypaint.job_summary(turned)
+    assert turned.trajectory.cusp_turns and 1.0 <= s["duration_over_bound"] <= 1.5
 
 
 def test_axes_that_stand_still_together_never_beat_the_common_rest_bound():

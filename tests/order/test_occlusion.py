@@ -45,13 +45,14 @@ def _topological(n: int, edges: np.ndarray, priority: np.ndarray) -> np.ndarray:
 def test_faint_overlaps_that_add_up_at_a_pixel_stay_ordered():
     # Twenty-four faint strokes on one spot, black and white in turn: any two swap by 0.4 of a
     # level (α² = 0.0016), yet painted black first they lighten the spot by 16 levels. A pairwise
-    # test lets every pair swap; the per-pixel budget orders enough of them.
+    # test lets every pair swap; the per-pixel budget orders enough of them (here, on so dense a
+    # stack, nearly every black-white pair).
     colours = [(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)]
     job = _job(_faint_stack(colours), colours)
     black_first = np.r_[np.arange(0, 24, 2), np.arange(1, 24, 2)]
     assert _change(job, black_first) > 4 / 255
     prec = precedence(job, overlap_tolerance=TOLERANCE)
-    assert 0 < len(prec.edges) < 12 * 12          # some pairs may swap, not all
+    assert 12 * 12 // 2 < len(prec.edges) <= 12 * 12
     assert not respects(black_first, prec)
     for seed in range(4):                         # the orders that sort by colour as far as the edges allow
         paint_first = _topological(24, prec.edges, np.arange(24) % 2 * 100 + np.random.default_rng(seed).random(24))

@@ -32,15 +32,21 @@ def test_the_deposit_conserves_volume_and_its_marginal_is_the_closed_form():
 
 
 def _pass_job(speed: float, width: float, scale_px: int = 400) -> Job:
-    """One straight pass along y = 0.05 m at a constant ``speed``, its standoff painting ``width``."""
+    """One straight pass along y = 0.05 m at a constant ``speed``, its standoff painting ``width``,
+    with the valve shut one control period before and after: on average it opens and shuts
+    halfway through those periods, so the stroke reaches half a period's travel past the first
+    and last spraying samples."""
     d = width / (2 * MOTION.tan_half)
-    t = np.arange(0, 0.16 / speed, 1 / 125)
+    dt = 1 / 125
+    t = np.arange(-1, int(0.16 / speed / dt) + 2) * dt
     x = 0.02 + speed * t
     pos = np.column_stack([x, np.full_like(x, 0.05), np.full_like(x, d)])
-    traj = Trajectory(t=t, position=pos, spray=np.ones(len(t), bool), paint=np.zeros(len(t), int), rate_hz=125.0,
-                      stroke=np.zeros(len(t), int))
-    stroke = Stroke(points=np.array([[0.02, 0.05], [x[-1], 0.05]]), widths=np.full(2, width), kind="polyline",
-                    color=(0.0, 0.0, 0.0), paint=0,
+    spraying = np.ones(len(t), bool)
+    spraying[[0, -1]] = False
+    traj = Trajectory(t=t - t[0], position=pos, spray=spraying, paint=np.zeros(len(t), int), rate_hz=125.0,
+                      stroke=np.where(spraying, 0, -1))
+    ends = np.array([[x[1] - speed * dt / 2, 0.05], [x[-2] + speed * dt / 2, 0.05]])
+    stroke = Stroke(points=ends, widths=np.full(2, width), kind="polyline", color=(0.0, 0.0, 0.0), paint=0,
                     opacity=float(spray.alpha_of_film(spray.peak_film(MOTION.flow_m3_s, speed, width), K)))
     canvas = Canvas(width_m=0.2, height_m=0.1, raster_width=scale_px, raster_height=scale_px // 2)
     return Job(canvas=canvas, strokes=(stroke,), palette=Palette(paints=(Paint("black", (0.0, 0.0, 0.0)),)),
@@ -60,18 +66,20 @@ def test_a_straight_pass_lays_the_closed_form_film_in_the_sim_and_the_renderer_d
     alpha = 1 - np.exp(-K * film)
     assert np.allclose(1 - res.painting[:, col, 0], alpha, atol=1 / 255)
     drawn = render_strokes(job.strokes, job.canvas, profile="spray")
-    assert np.allclose(drawn[:, col, 0], res.painting[:, col, 0], atol=1 / 255)
+    assert np.abs(drawn - res.painting).max() <= 1 / 255          # ends included: both fade the same way
+    row = int((job.canvas.height_m - 0.05) * ppm)
+    start = int(job.strokes[0].points[0, 0] * ppm)                 # the valve opens at speed: half the film there
+    assert 1 - res.painting[row, start, 0] == pytest.approx(1 - (1 - alpha.max()) ** 0.5, abs=0.02)
 
 
 def test_two_overlapping_strokes_render_as_the_sim_paints_them():
     first, second = _pass_job(0.25, 0.016), _pass_job(0.4, 0.024)
     shift = np.array([0.0, 0.008, 0.0])
     a, b = first.trajectory, second.trajectory
-    gap = a.t[-1] + 0.5                                   # the valve shut in between: two runs
-    t = np.r_[a.t, a.t[-1] + 0.25, b.t + gap]
-    position = np.r_[a.position, a.position[-1:], b.position + shift]
-    which = np.r_[np.zeros(len(a.t) + 1, int), np.ones(len(b.t), int)]
-    spraying = np.r_[np.ones(len(a.t), bool), False, np.ones(len(b.t), bool)]
+    t = np.r_[a.t, b.t + a.t[-1] + 0.5]                   # the valve shut in between: two runs
+    position = np.r_[a.position, b.position + shift]
+    which = np.r_[np.zeros(len(a.t), int), np.ones(len(b.t), int)]
+    spraying = np.r_[a.spray, b.spray]
     traj = Trajectory(t=t, position=position, spray=spraying, paint=which, rate_hz=125.0,
                       stroke=np.where(spraying, which, -1))
     red = second.strokes[0]
@@ -81,10 +89,8 @@ def test_two_overlapping_strokes_render_as_the_sim_paints_them():
     job = first.replace(strokes=(first.strokes[0], red), palette=palette, trajectory=traj)
     res = simulate(job, SimConfig())
     drawn = render_strokes(job.strokes, job.canvas, profile="spray")
-    ppm = job.canvas.pixels_per_m
-    middle = (slice(None), slice(int(0.06 * ppm), int(0.14 * ppm)))
-    assert np.abs(drawn[middle] - res.painting[middle]).max() <= 1 / 255
-    assert np.abs(drawn[middle] - 1).max() > 0.5                     # both were painted
+    assert np.abs(drawn - res.painting).max() <= 1 / 255              # the ends as well
+    assert np.abs(drawn - 1).max() > 0.5                              # both were painted
 
 
 def test_the_fit_only_makes_strokes_the_robot_can_paint(tmp_path):

@@ -158,7 +158,7 @@ def test_dots_duplicates_and_sharp_corners():
                  color=(0, 0, 0), kind="polyline")
     corner = Stroke(points=np.array([[0.6, 0.2], [0.9, 0.2], [0.9, 0.5]]), widths=np.full(3, 0.02),
                     color=(0, 0, 0), kind="polyline")
-    out = _timed(Job(canvas=c, strokes=(dot, dup, corner)))
+    out = _timed(Job(canvas=c, strokes=(dot, dup, corner)), cusps="turn")
     t = out.trajectory
     dwell = np.count_nonzero(t.stroke == 0) / t.rate_hz
     # Standing still lays Q·t·p(0) at the spot's centre, p(0) = (1 − e^−4.5)/(2πσ²(1 − 5.5·e^−4.5)):
@@ -166,8 +166,24 @@ def test_dots_duplicates_and_sharp_corners():
     sigma, cut = 0.03 / 4, np.exp(-4.5)
     p0 = (1 - cut) / (2 * np.pi * sigma ** 2 * (1 - 5.5 * cut))
     assert dwell == pytest.approx(MOTION.max_film_m / (MOTION.flow_m3_s * p0), abs=2 / t.rate_hz)
-    at_corner = np.flatnonzero(t.stroke == 2)
-    p = t.position[at_corner, :2]
+    # At the corner the valve shuts and the nozzle turns, spray off: both sides are painted at speed.
+    on = np.flatnonzero(t.stroke == 2)
+    assert np.count_nonzero(np.diff(on) > 1) == 1                  # two passes, a turn between them
+    both = np.flatnonzero((t.stroke[:-1] == 2) & (t.stroke[1:] == 2))
+    v = np.linalg.norm(np.diff(t.position[:, :2], axis=0), axis=1) * t.rate_hz
+    v_paint = float(spray.paint_speed(MOTION, 1.0, 0.02))
+    assert v[both].min() == pytest.approx(v_paint, rel=0.02) and v[both].max() == pytest.approx(v_paint, rel=0.02)
+    assert np.linalg.norm(t.position[on[-1], :2] - [0.9, 0.5]) < 0.01
+
+
+def test_by_default_a_stroke_stops_at_its_cusp_spraying():
+    c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
+    corner = Stroke(points=np.array([[0.6, 0.2], [0.9, 0.2], [0.9, 0.5]]), widths=np.full(3, 0.02),
+                    color=(0, 0, 0), kind="polyline")
+    t = _timed(Job(canvas=c, strokes=(corner,))).trajectory                 # the default
+    on = np.flatnonzero(t.stroke == 0)
+    assert np.all(np.diff(on) == 1)                                 # one pass through the stop
+    p = t.position[on, :2]
     near = np.linalg.norm(p - [0.9, 0.2], axis=1) < 0.004
     v = np.linalg.norm(np.diff(p, axis=0), axis=1) * t.rate_hz
     assert v[near[:-1]].min() < 0.3 * v.max()  # slows for the corner
@@ -315,17 +331,25 @@ def test_axis_travel_time_is_the_fastest_trapezoid(d, u0, u1):
     assert got <= best + 1e-9 and got >= 0.995 * best - 1e-9
 
 
-def test_no_stroke_is_sprayed_quicker_than_its_bound():
-    """The time pass sprays every stroke for at least the spraying time the lower bound allows it
-    (whatever its entry and exit speed), to within a sample at either end."""
+@pytest.mark.parametrize("cusps", ["turn", "stop"])
+def test_no_stroke_is_sprayed_quicker_than_its_bound(cusps):
+    """The time pass spends on every stroke, from its first spraying sample to its last (turns at
+    its cusps included), at least the time the lower bound allows it (whatever its entry and exit
+    speed), to within a sample at either end."""
     from saypaint.compiler.analysis.duration import stroke_ends
     job = random_job(11, 10, kinds=("bezier", "polyline"))
-    t = _timed(job).trajectory
-    least = stroke_ends(job, TimeConfig().grid_m).table.min(axis=(1, 2))
+    t = _timed(job, cusps=cusps).trajectory
+    assert t.cusp_turns == (cusps == "turn")
+    least = stroke_ends(job, TimeConfig().grid_m, t.cusp_turns).table.min(axis=(1, 2))
     dt = np.diff(t.t)
     on = t.spray[:-1] & (t.stroke[:-1] >= 0)
     sprayed = np.bincount(t.stroke[:-1][on], weights=dt[on], minlength=len(job.strokes))
-    assert np.all(sprayed >= least - 2 / t.rate_hz)
+    starts = t.spray & (t.stroke >= 0) & ~np.r_[False, t.spray[:-1]]
+    passes = np.bincount(t.stroke[starts], minlength=len(job.strokes))
+    assert (cusps == "turn") == bool(np.any(passes > 1))        # the random polylines have cusps
+    spent = np.array([t.t[np.flatnonzero(t.stroke == i)[[0, -1]]] @ [-1, 1] + 1 / t.rate_hz
+                      for i in range(len(job.strokes))])
+    assert np.all(spent >= least - 2 / t.rate_hz)
     assert sprayed.sum() <= 1.1 * least.sum()
 
 

@@ -91,11 +91,19 @@ STEPS: dict[str, StepEntry] = {
         "backend", f"{_B}.gcode:gcode_backend", f"{_B}.gcode:GcodeConfig",
         requires=("trajectory",),
         summary="XYZ gantry / plotter G-code: G1 moves with feed rates from the timing, spray as M-codes."),
+    "plotter": StepEntry(
+        "backend", f"{_B}.plotter_svg:plotter_backend", f"{_B}.plotter_svg:PlotterConfig",
+        requires=("plan", "palette"),
+        summary="The planned strokes as SVG, one Inkscape layer per can, in painting order (for plotters and "
+                "vpype)."),
     "sim": StepEntry(
         "backend", f"{_B}.sim:sim_backend", f"{_B}.sim:SimConfig",
         requires=("trajectory", "motion"),
         summary="Replay the trajectory with a spray deposition model: painting, film map, time-lapse, MSE."),
 }
+
+BACKEND_ALIASES: dict[str, str] = {"svg": "plotter"}
+"""Back-end names that mean another back end (``--backend svg``: the SVG front end has the name)."""
 
 TOPICS: dict[str, str] = {
     "log": "saypaint.channels:log_topics",

@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .catalog import STEPS, StepEntry, load
+from .catalog import BACKEND_ALIASES, STEPS, StepEntry, load
 from .errors import SaypaintError
 from .ir import Job, PassRecord
 from .options import build_config, config_to_dict
@@ -97,6 +97,8 @@ def registry() -> dict[str, StepSpec]:
 
 
 def get_step(name: str, kind: str | None = None) -> StepSpec:
+    if kind == "backend":
+        name = BACKEND_ALIASES.get(name, name)
     steps = registry()
     spec = steps.get(name)
     if spec is None or (kind is not None and spec.kind != kind):

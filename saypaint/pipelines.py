@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .catalog import BACKEND_ALIASES
 from .errors import SaypaintError
 from .options import build_config
 from .passes import StepResult, StepSpec, frontend_for, registry, run_step
@@ -38,7 +39,8 @@ def pipeline_for(path: Path, stop_after: str | None = None, backends: str | None
             raise SaypaintError("--images only applies to a .txt prompt", "leave it out for pictures and SVGs")
         names = [x for n in names for x in (("retrieve", "vectorize") if n == "draw" else (n,))]
     chosen = DEFAULT_BACKENDS if backends is None else \
-        tuple(b.strip() for b in backends.split(",") if b.strip() and b.strip() != "none")
+        tuple(BACKEND_ALIASES.get(b.strip(), b.strip()) for b in backends.split(",")
+              if b.strip() and b.strip() != "none")
     for b in chosen:
         if b not in steps or steps[b].kind != "backend":
             known = sorted(n for n, s in steps.items() if s.kind == "backend")

@@ -56,8 +56,9 @@ def test_programs_match_the_golden_files(kind, update_golden):
     files.update(arm_files)
     files.update(_run_backend("gcode", job)[1])
     files.update(_run_backend("cable", job)[1])
+    files.update(_run_backend("plotter", job, travel=True)[1])
     assert set(files) == {"joint_trajectory.json", "joint_trajectory.csv", "program.script", "program.gcode",
-                          "cables.csv", "cables.json"}
+                          "cables.csv", "cables.json", "strokes.svg"}
     folder = GOLDEN / kind
     if update_golden:
         folder.mkdir(parents=True, exist_ok=True)

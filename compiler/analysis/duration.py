@@ -191,14 +191,12 @@ def turning_chain(steps: list, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray
     for j in range(len(steps) - 1):
         v_out, v_in = speeds[j, 1], speeds[j + 1, 0]
         t_out, t_in = steps[j].end_tangents[1], steps[j + 1].end_tangents[0]
-        turn = np.zeros((SPEED_CELLS, SPEED_CELLS))
-        for ca in range(SPEED_CELLS):
-            for cb in range(SPEED_CELLS):
-                axes = [min(float(axis_gap_time(np.zeros(1), most_in_cell(np.array([t_out[k] * way * v_out]), ca),
-                                                most_in_cell(np.array([t_in[k] * way * v_in]), cb),
-                                                vmax[k], amax[k])[0]) for way in (1.0, -1.0))
-                        for k in range(2)]
-                turn[ca, cb] = max(axes)
+        cells = np.arange(SPEED_CELLS)
+        axes = [np.minimum(*(axis_gap_time(np.zeros((1, 1)), most_in_cell(t_out[k] * way * v_out, cells)[:, None],
+                                           most_in_cell(t_in[k] * way * v_in, cells)[None, :], vmax[k], amax[k])
+                             for way in (1.0, -1.0)))
+                for k in range(2)]
+        turn = np.maximum(*axes)
         total = min_plus(min_plus(total, turn), tables[j + 1])
     return total
 

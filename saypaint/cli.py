@@ -297,7 +297,8 @@ def render_cmd(job_path, output, scale, profile, device):
 
 @main.command("export")
 @click.argument("job_path", metavar="JOB")
-@click.option("--backend", "backend", required=True, metavar="NAME", help="Back end whose programs to write.")
+@click.option("--backend", "backend", required=True, metavar="NAME",
+              help="Back end whose programs to write (see 'saypaint passes'; svg: the plotter SVG).")
 @click.option("-o", "--output", "output", required=True, type=click.Path(), help="Folder to write the files into.")
 @set_option
 @device_option

@@ -195,10 +195,9 @@ _D1 = np.stack([-3 * (1 - _T) ** 2, 3 * (1 - _T) ** 2 - 6 * _T * (1 - _T), 6 * _
 _D2 = np.stack([6 * (1 - _T), -12 + 18 * _T, 6 - 18 * _T, 6 * _T], axis=1)
 
 
-def bezier_radius(points, n_segments, xp=np):
-    """Per stroke, the smallest radius of curvature of its Bézier chain (the points' unit), from 9
-    parameters a segment; ``points`` (N, 3K+1, 2) padded past each stroke's ``n_segments``;
-    ``xp``: numpy, or torch for tensors (on their device)."""
+def chain_derivatives(points, xp=np):
+    """First and second derivatives (N, K, 9, 2) of a padded Bézier chain (N, 3K+1, 2) at 9
+    parameters a segment, and the segment index (K,); ``xp``: numpy, or torch (on the points' device)."""
     k = (points.shape[1] - 1) // 3
     idx = np.arange(k)[:, None] * 3 + np.arange(4)[None]                          # (K, 4) control indices
     if xp is np:
@@ -208,8 +207,14 @@ def bezier_radius(points, n_segments, xp=np):
         ctrl = points[:, xp.as_tensor(idx, device=dev)]
         d1, d2 = (xp.as_tensor(m, dtype=points.dtype, device=dev) for m in (_D1, _D2))
         seg = xp.arange(k, device=dev)
-    v = xp.einsum("tj,nkjd->nktd", d1, ctrl)
-    a = xp.einsum("tj,nkjd->nktd", d2, ctrl)
+    return xp.einsum("tj,nkjd->nktd", d1, ctrl), xp.einsum("tj,nkjd->nktd", d2, ctrl), seg
+
+
+def bezier_radius(points, n_segments, xp=np):
+    """Per stroke, the smallest radius of curvature of its Bézier chain (the points' unit), from 9
+    parameters a segment; ``points`` (N, 3K+1, 2) padded past each stroke's ``n_segments``;
+    ``xp``: numpy, or torch for tensors (on their device)."""
+    v, a, seg = chain_derivatives(points, xp)
     cross = abs(v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0])
     speed = ((v ** 2).sum(-1)) ** 0.5
     curvature = cross / xp.maximum(speed, speed * 0 + 1e-9) ** 3
@@ -230,12 +235,7 @@ def curl_excess_torch(points, n_segments, opacity, widths_px, b: FitBounds):
     where the parameter speed nearly stops, counts at its clamped (large) curvature: the nozzle
     would stop there, spraying."""
     import torch
-    k = (points.shape[1] - 1) // 3
-    idx = torch.as_tensor(np.arange(k)[:, None] * 3 + np.arange(4)[None], device=points.device)
-    ctrl = points[:, idx]
-    d1, d2 = (torch.as_tensor(m, dtype=points.dtype, device=points.device) for m in (_D1, _D2))
-    v = torch.einsum("tj,nkjd->nktd", d1, ctrl)
-    a = torch.einsum("tj,nkjd->nktd", d2, ctrl)
+    v, a, seg = chain_derivatives(points, torch)
     cross = (v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]).abs()
     speed = v.pow(2).sum(-1).clamp(min=1e-12).sqrt()
     floor = 0.1 * speed.mean(dim=(1, 2), keepdim=True).detach() + 1e-6
@@ -244,7 +244,7 @@ def curl_excess_torch(points, n_segments, opacity, widths_px, b: FitBounds):
         hide = (-torch.log1p(-opacity.clamp(max=1 - 1e-6))).clamp(max=b.thickest_hide, min=1e-9)
         paint = (b.hide_flow_px / (widths_px * hide)).clamp(max=b.axis_speed)
         r_min = paint ** 2 / b.curve_accel_px
-    used = (torch.arange(k, device=points.device)[None, :] < n_segments[:, None])[..., None].to(points.dtype)
+    used = (seg[None, :] < n_segments[:, None])[..., None].to(points.dtype)
     excess = torch.relu(curvature * r_min[:, None, None] - 1.0) * used
     return excess.sum(dim=(1, 2)) / (used.sum(dim=(1, 2)) * len(_T)).clamp(min=1)
 

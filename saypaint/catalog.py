@@ -96,6 +96,11 @@ STEPS: dict[str, StepEntry] = {
         requires=("plan", "palette"),
         summary="The planned strokes as SVG, one Inkscape layer per can, in painting order (for plotters and "
                 "vpype)."),
+    "ros2": StepEntry(
+        "backend", f"{_B}.ros2_bag:ros2_backend", f"{_B}.ros2_bag:Ros2Config",
+        requires=("trajectory", "joint_trajectory"),
+        summary="ROS 2 bag (MCAP, CDR): joint trajectories for ros2_control, joint states, spray and can events, "
+                "TF, URDF."),
     "sim": StepEntry(
         "backend", f"{_B}.sim:sim_backend", f"{_B}.sim:SimConfig",
         requires=("trajectory", "motion"),

@@ -317,8 +317,21 @@ def export_cmd(job_path, backend, output, assignments, device):
     files = run_step(spec, job, parse_assignments(assignments), device=device).files
     folder.mkdir(parents=True, exist_ok=True)
     for name, data in sorted(files.items()):
-        atomic_write(folder / name, data)
-    click.echo(f"wrote {', '.join(sorted(files))} to {folder}", err=True)
+        path = inside(folder, name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, data)
+    tops = sorted({name.split("/")[0] + ("/" if "/" in name else "") for name in files})
+    click.echo(f"wrote {', '.join(tops)} to {folder}", err=True)
+
+
+def inside(folder: Path, name: str) -> Path:
+    """``folder / name`` for a back end's file name, which may hold sub-folders ("ros2_bag/…") but
+    never leads outside the folder."""
+    parts = name.split("/")
+    if not name or name.startswith("/") or any(p in ("", ".", "..") or "\\" in p for p in parts):
+        raise SaypaintError(f"a back end named its file {name[:80]!r}, which is not a plain relative path",
+                            "report this: back-end file names must stay inside the output folder")
+    return folder.joinpath(*parts)
 
 
 @main.command("retrieve")

@@ -1,15 +1,21 @@
 """``gcode`` back end: the nozzle trajectory for an XYZ gantry or plotter carrying the spray can.
 
-Millimetres and mm/min at this edge (G21, G90): every control sample becomes a G1 move whose feed
-rate reproduces the timed speed (the first move of a run and dwells use G4 pauses instead of a
-zero feed); X, Y are canvas coordinates, Z the standoff. Spray on/off are M-codes (default M3/M5),
-commanded at the sample the valve latency asks for; a can change is M0 (pause for the operator)
-with the can's name in a comment.
+Millimetres and mm/min at this edge (G21, G90). The path is cut into as few G1 moves as keep
+within ``tolerance_mm`` of the trajectory (gcode_paths.py), each at the feed that takes the time
+the trajectory takes, so the controller's planner gets few enough lines a second (``planner_lines_s``)
+at the job's speeds; standing still is a G4 dwell in the unit the dialect reads. X, Y are canvas
+coordinates, Z the standoff. The valve switches at the sample nearest its command time (the
+valve's latency already applied): M-code lines, or on GRBL the S word of the moves themselves.
+A can change is M0 (pause for the operator) with the can's name in a comment. The dialects and
+their machine profiles are in gcode_dialects.py; compiling with this back end times the job to
+the profile (``pipelines.apply_machine_profile``), and a job timed faster than the profile allows
+is refused.
 """
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -18,70 +24,180 @@ from saypaint.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
+from .gcode_dialects import DIALECTS, Dialect
+from .gcode_paths import deviation, peak_line_rate, simplify, still_steps
 from .program_text import gcode_comment
 from .programs import can_label, fmt, moving_samples, paint_loads, valve_commands
 
 # One line of G-code words (a letter and a number each), such as "M3 S1000" or "M106 P1 S255".
 _GCODE_LINE = re.compile(r"[A-Za-z][+-]?[0-9]*\.?[0-9]*( +[A-Za-z][+-]?[0-9]*\.?[0-9]*)*")
+_S_WORD = re.compile(r"S[0-9]+(\.[0-9]+)?")
 
 
 @dataclass(frozen=True)
 class GcodeConfig:
-    spray_on: str = option("M3 S1000", "G-code that opens the spray valve")
-    spray_off: str = option("M5", "G-code that closes it")
-    decimate: int = option(1, "emit every n-th control sample (1: all; standing still is one G4 dwell)")
+    dialect: Literal["generic", "grbl", "marlin"] = option(
+        "generic", "controller family: generic (RS-274, LinuxCNC), grbl (1.1 in laser mode) or marlin")
+    spray_on: str = option("", "G-code that opens the valve (default: the dialect's: M3 S1000; grbl: the S word "
+                               "S1000; marlin: M106 S255)")
+    spray_off: str = option("", "G-code that closes it (default: M5; grbl: S0; marlin: M107)")
+    tolerance_mm: float = option(0.1, "farthest the G-code path may pass from the trajectory (mm): the moves "
+                                      "are as few as keep within it")
+    planner_lines_s: float | None = option(None, "most moves a second the controller's planner keeps up with "
+                                                 "(default: the dialect's: 50 on grbl and marlin, 1000 generic)")
+    max_feed_mm_min: tuple[float, float, float] | None = option(
+        None, "feed limit per axis x,y,z (mm/min; default: the dialect's machine profile)")
+    acceleration_mm_s2: tuple[float, float, float] | None = option(
+        None, "acceleration limit per axis x,y,z (mm/s²; default: the dialect's machine profile)")
 
     def __post_init__(self):
-        check_range("decimate", self.decimate, 1, 1000)
+        check_range("tolerance_mm", self.tolerance_mm, 0, 100, lo_open=True)
+        if self.planner_lines_s is not None:
+            check_range("planner_lines_s", self.planner_lines_s, 0, None, lo_open=True)
+        for name in ("max_feed_mm_min", "acceleration_mm_s2"):
+            for v in getattr(self, name) or ():
+                check_range(name, v, 0, None, lo_open=True)
         for name in ("spray_on", "spray_off"):
             code = getattr(self, name)
-            if len(code) > 40 or not _GCODE_LINE.fullmatch(code):
+            if code and (len(code) > 40 or not _GCODE_LINE.fullmatch(code)):
                 raise SaypaintError(f"option '{name}' is {code[:40]!r}, not one line of G-code words",
                                     f"give letters with numbers only, e.g. --set {name}=M3 S1000")
+            if code and self.profile.inline_spray and not _S_WORD.fullmatch(code):
+                raise SaypaintError(f"option '{name}' is {code!r}, but on {self.dialect} the valve is the S word "
+                                    "of the moves", f"give an S word, e.g. --set {name}=S1000")
+
+    @property
+    def profile(self) -> Dialect:
+        return DIALECTS[self.dialect]
+
+    @property
+    def on_code(self) -> str:
+        return self.spray_on or self.profile.spray_on
+
+    @property
+    def off_code(self) -> str:
+        return self.spray_off or self.profile.spray_off
+
+    @property
+    def line_rate_limit(self) -> float:
+        return self.planner_lines_s or self.profile.planner_lines_s
+
+    @property
+    def feed_limit_mm_min(self) -> tuple[float, float, float]:
+        return self.max_feed_mm_min or self.profile.max_feed_mm_min
+
+    @property
+    def acceleration_limit_mm_s2(self) -> tuple[float, float, float]:
+        return self.acceleration_mm_s2 or self.profile.acceleration_mm_s2
+
+    def motion_limits(self) -> dict[str, tuple[float, float, float]]:
+        """The machine profile as the motion pass's limits (m/s, m/s²): what the timing must keep to."""
+        return {"max_velocity": tuple(round(v / 60_000.0, 9) for v in self.feed_limit_mm_min),
+                "max_acceleration": tuple(round(a / 1000.0, 9) for a in self.acceleration_limit_mm_s2)}
+
+
+def check_timing_fits(job: Job, cfg: GcodeConfig) -> None:
+    """Refuse a job timed faster than the machine can move: the controller would run it slower,
+    and every stroke would get more paint than the fit asked for."""
+    if job.motion is None:
+        return
+    limits = cfg.motion_limits()
+    for key, unit in (("max_velocity", "m/s"), ("max_acceleration", "m/s²")):
+        timed = tuple(getattr(job.motion, key))
+        allowed = limits[key]
+        if any(a > b * (1 + 1e-6) for a, b in zip(timed, allowed)):
+            want = ",".join(f"{v:g}" for v in allowed)
+            raise SaypaintError(
+                f"the job was timed for {key.replace('max_', '')} up to {','.join(f'{v:g}' for v in timed)} {unit}, "
+                f"more than the {cfg.dialect} machine profile's {want} {unit}",
+                f"compile with --backend gcode --set gcode.dialect={cfg.dialect} (the timing then follows the "
+                f"profile), or --set motion.{key}={want}")
 
 
 def _mm(v: float) -> str:
     return f"{float(v) * 1000:.3f}"
 
 
-def gcode_moves(t: np.ndarray, pos: np.ndarray) -> list[str]:
-    """One line per step between consecutive samples: G1 at the feed that takes the step's time,
-    or G4 (dwell) where the nozzle does not move."""
-    d = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-    dt = np.diff(t)
-    mm = (pos[1:] * 1000.0).tolist()
+def program_lines(t: np.ndarray, pos: np.ndarray, keep: np.ndarray, dialect: Dialect) -> list[tuple[int, str, bool]]:
+    """(start sample, text, is a move) per line between consecutive kept samples: G1 at the feed
+    that takes the line's time, or a dwell where the nozzle stands still."""
+    a, b = keep[:-1], keep[1:]
+    d = np.linalg.norm(pos[b] - pos[a], axis=1)
+    dt = t[b] - t[a]
     feed = (d / np.maximum(dt, 1e-12) * 60_000.0).tolist()
+    mm = (pos[b] * 1000.0).tolist()
     out = []
-    for still, p, f, w in zip((d < 1e-7).tolist(), mm, feed, dt.tolist()):
-        out.append("G4 P%.4f" % w if still else "G1 X%.3f Y%.3f Z%.3f F%.1f" % (p[0], p[1], p[2], f))
+    for k, still, p, f, w in zip(a.tolist(), (d < 1e-7).tolist(), mm, feed, dt.tolist()):
+        if still:
+            out.append((k, dialect.dwell(w), False))
+        else:
+            out.append((k, "G1 X%.3f Y%.3f Z%.3f F%.1f" % (p[0], p[1], p[2], f), True))
     return out
 
 
-def gcode_program(job: Job, cfg: GcodeConfig) -> bytes:
+def _events(job: Job, cfg: GcodeConfig, t: np.ndarray) -> list[tuple[int, int, str, bool]]:
+    """(sample, order, code, is a valve S word) for each valve command and can load, at the
+    written sample nearest its time."""
     tr = job.trajectory
-    moving = moving_samples(tr.position, tr.spray, tr.paint)
-    idx = np.unique(np.r_[moving[::cfg.decimate], moving[-1]])
-    events = [(t, 0, cfg.spray_on if on else cfg.spray_off) for t, on in valve_commands(tr)]
-    for t, p in paint_loads(tr):
-        events.append((t, -1, f"M0 (load spray can {p}: {gcode_comment(can_label(job.palette, p))})"))
-    events.sort(key=lambda e: (e[0], e[1]))
-    lines = [f"(saypaint: {len(idx)} moves, {fmt(tr.duration_s)} s, canvas {fmt(job.canvas.width_m)} x "
-             f"{fmt(job.canvas.height_m)} m)", "G21", "G90", cfg.spray_off]
-    p0 = tr.position[idx[0]]
-    lines.append(f"G0 X{_mm(p0[0])} Y{_mm(p0[1])} Z{_mm(p0[2])}")
-    moves = gcode_moves(tr.t[idx], tr.position[idx])
+    limit = cfg.profile.max_line_chars - len("M0 (load spray can 99: )")
+    out = []
+
+    def nearest(time: float) -> int:
+        k = int(np.searchsorted(t, time))
+        return k if k == 0 or (k < len(t) and t[k] - time < time - t[k - 1]) else k - 1
+
+    for time, p in paint_loads(tr):
+        out.append((nearest(time), -1, f"M0 (load spray can {p}: {gcode_comment(can_label(job.palette, p), limit)})",
+                    False))
+    for time, on in valve_commands(tr):
+        out.append((nearest(time), 0, cfg.on_code if on else cfg.off_code, cfg.profile.inline_spray))
+    return sorted(out, key=lambda e: (e[0], e[1]))
+
+
+def gcode_program(job: Job, cfg: GcodeConfig) -> tuple[bytes, dict]:
+    """The program and its figures: moves, the peak line rate and the largest path deviation."""
+    tr = job.trajectory
+    dialect = cfg.profile
+    idx = moving_samples(tr.position, tr.spray, tr.paint)
+    t, pos = tr.t[idx], tr.position[idx]
+    events = _events(job, cfg, t)
+    still = still_steps(pos)
+    starts_or_stops = np.flatnonzero(still[1:] != still[:-1]) + 1     # samples where standing still begins or ends
+    breaks = np.r_[[e[0] for e in events], starts_or_stops].astype(np.int64)
+    keep = simplify(pos, breaks, cfg.tolerance_mm * 1e-3)
+    lines = program_lines(t, pos, keep, dialect)
+    moves = [k for k, _, move in lines if move]
+    figures = {"moves": len(moves), "lines_per_s": peak_line_rate(t[moves]) if moves else 0.0,
+               "deviation_mm": deviation(pos, keep) * 1000.0}
+    header = gcode_comment(f"saypaint {cfg.dialect}: {len(lines)} moves, {fmt(tr.duration_s)} s, canvas "
+                           f"{fmt(job.canvas.width_m)} x {fmt(job.canvas.height_m)} m", dialect.max_line_chars - 2)
+    out = [f"({header})", "G21", "G90"]
+    out += ["M3 S0"] if dialect.inline_spray else [cfg.off_code]
+    p0 = pos[0]
+    out.append(f"G0 X{_mm(p0[0])} Y{_mm(p0[1])} Z{_mm(p0[2])}")
     e = 0
-    for k, line in zip(idx[1:], moves):
-        while e < len(events) and events[e][0] <= float(tr.t[k]) + 1e-9:
-            lines.append(events[e][2])
+    for k, text, move in lines:
+        s_word = ""
+        while e < len(events) and events[e][0] <= k:
+            _, _, code, inline = events[e]
+            if inline and move:
+                s_word = code                     # laser mode: the S word rides on the move, no stop
+            else:
+                out.append(code)
             e += 1
-        lines.append(line)
-    lines += [ev[2] for ev in events[e:]] + [cfg.spray_off, "M2"]
-    return ("\n".join(lines) + "\n").encode()
+        out.append(f"{text} {s_word}" if s_word else text)
+    out += [ev[2] for ev in events[e:]]
+    out += [cfg.off_code, *dialect.end]
+    return ("\n".join(out) + "\n").encode(), figures
 
 
 def gcode_backend(job: Job, cfg: GcodeConfig, ctx: PassContext):
-    """XYZ gantry / plotter G-code: G1 moves with feed rates from the timing, spray as M-codes."""
-    data = gcode_program(job, cfg)
-    ctx.log(f"G-code: {len(data.splitlines())} lines")
+    """XYZ gantry / plotter G-code (generic, GRBL, Marlin): G1 moves within a tolerance, feeds from the timing."""
+    check_timing_fits(job, cfg)
+    data, fig = gcode_program(job, cfg)
+    ctx.log(f"G-code ({cfg.dialect}): {len(data.splitlines())} lines, {fig['moves']} moves, at most "
+            f"{fig['lines_per_s']:.0f} moves/s, path within {fig['deviation_mm']:.3f} mm of the trajectory")
+    if fig["lines_per_s"] > cfg.line_rate_limit:
+        ctx.log(f"{fig['lines_per_s']:.0f} moves/s is more than the planner's {cfg.line_rate_limit:g}: raise "
+                "--set gcode.tolerance_mm or slow the job (--set motion.max_velocity=…)", "warning")
     return job, {"program.gcode": data}

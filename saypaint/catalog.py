@@ -90,7 +90,8 @@ STEPS: dict[str, StepEntry] = {
     "gcode": StepEntry(
         "backend", f"{_B}.gcode:gcode_backend", f"{_B}.gcode:GcodeConfig",
         requires=("trajectory",),
-        summary="XYZ gantry / plotter G-code: G1 moves with feed rates from the timing, spray as M-codes."),
+        summary="XYZ gantry / plotter G-code (generic, GRBL, Marlin): G1 moves within a tolerance, feeds from the "
+                "timing."),
     "plotter": StepEntry(
         "backend", f"{_B}.plotter_svg:plotter_backend", f"{_B}.plotter_svg:PlotterConfig",
         requires=("plan", "palette"),

@@ -160,7 +160,14 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
     Runs the default pipeline for the input's kind: every step that exists, in order.
     """
     from .options import parse_assignments
-    from .pipelines import apply_palette_option, apply_shared_option, pipeline_for, run_pipeline, split_options
+    from .pipelines import (
+        apply_machine_profile,
+        apply_palette_option,
+        apply_shared_option,
+        pipeline_for,
+        run_pipeline,
+        split_options,
+    )
 
     path = _input_file(input_path)
     out = Path(output)
@@ -173,6 +180,7 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
                        ("clip_checkpoint", clip_checkpoint)):
         if value is not None:
             apply_shared_option(key, value, steps, options)
+    apply_machine_profile(steps, options)
 
     def report(i, n, spec, wall):
         if quiet:

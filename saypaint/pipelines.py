@@ -89,6 +89,19 @@ def apply_palette_option(spec: str, steps: list[StepSpec], options: dict[str, di
         options[step.name]["palette"] = spec
 
 
+def apply_machine_profile(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
+    """With the ``gcode`` back end in the pipeline, the motion pass takes its velocity and
+    acceleration limits from the machine profile (unless --set chose them), so the job is timed
+    to what the machine can follow."""
+    names = {s.name for s in steps}
+    if not {"gcode", "motion"} <= names:
+        return
+    gcode = next(s for s in steps if s.name == "gcode")
+    cfg = build_config(gcode.config, dict(options.get("gcode", {})), "gcode", set_prefix="gcode.")
+    for key, value in cfg.motion_limits().items():
+        options.setdefault("motion", {}).setdefault(key, value)
+
+
 def check_options(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
     """Build every step's config before the first step runs, so a bad option fails at once and
     not after the steps before it (a fit can take minutes)."""

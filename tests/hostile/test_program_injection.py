@@ -70,8 +70,8 @@ def test_no_can_name_adds_a_statement_to_any_program(solved, a, b, c):
         assert len(popup.args[0]) <= 80 and popup.args[0].startswith("Load spray can ")
     assert hostile["joint_trajectory.json"] == plain["joint_trajectory.json"]
     assert hostile["joint_trajectory.csv"] == plain["joint_trajectory.csv"]
-    g_plain = gcode_program(solved, GcodeConfig())
-    g_hostile = gcode_program(renamed(solved, [a, b, c]), GcodeConfig())
+    g_plain = gcode_program(solved, GcodeConfig())[0]
+    g_hostile = gcode_program(renamed(solved, [a, b, c]), GcodeConfig())[0]
     assert gcode_shape(g_hostile) == gcode_shape(g_plain)
     assert len(g_hostile.splitlines()) == len(g_plain.splitlines())
     for line in g_hostile.decode().splitlines():

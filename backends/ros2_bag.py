@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from saypaint.errors import SaypaintError
-from saypaint.foxglove import nanoseconds, rotations_to_quaternions
+from saypaint.foxglove_messages import nanoseconds, rotations_to_quaternions
 from saypaint.ir import Job
 from saypaint.options import option
 from saypaint.passes import PassContext

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image
 
-from saypaint import foxglove
+from saypaint import foxglove_messages as foxglove
 from saypaint.compiler.render import spray
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job

@@ -10,7 +10,7 @@ in 3-D, the robot animating in Foxglove and the nozzle.
   Pinocchio forward kinematics of the joint trajectory, on the robot's execution clock (at most
   25 Hz, fewer for long jobs), so the URDF (attachment ``robot.urdf`` and ``/robot_description``)
   animates in Foxglove's 3-D panel.
-* ``/robot/joint_states`` — ``sensor_msgs/msg/JointState``, same clock.
+* ``/robot/joint_states`` — ``foxglove.JointStates``, same clock.
 * ``/nozzle/path`` — the whole nozzle path on the canvas (paint colour where spraying, grey travel).
 * ``/nozzle/state`` — a sphere at the nozzle over time, in the loaded paint's colour while spraying.
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import foxglove
+from . import foxglove_messages as foxglove
 from .ir import Job
 from .mcapio import BASE_FRAME, CANVAS_FRAME, Attachment, Topic
 from .pictures import png_bytes
@@ -32,11 +32,9 @@ MAX_ANIMATION_MESSAGES = 20_000
 
 def log_topics(job: Job) -> list[Topic]:
     topic = Topic("/saypaint/log", "foxglove.Log")
-    for rec in job.provenance.passes:
-        for level, text in rec.messages:
-            topic.messages.append((0, foxglove.log(text, level, rec.name, 0)))
+    said = [(rec.name, level, text) for rec in job.provenance.passes for level, text in rec.messages]
     # Distinct, increasing log times keep the messages in pass order.
-    topic.messages = [(i, {**m, "timestamp": foxglove.stamp(i)}) for i, (_, m) in enumerate(topic.messages)]
+    topic.messages = [(i, foxglove.log(text, level, name, i)) for i, (name, level, text) in enumerate(said)]
     return [topic] if topic.messages else []
 
 
@@ -96,7 +94,7 @@ def robot_topics(job: Job):
     index = {n: model.joints[model.getJointId(n)].idx_q for n in jt.joint_names if model.existJointName(n)}
     q_full = pin.neutral(model)
     tf_topic = Topic("/robot/transforms", "foxglove.FrameTransforms")
-    js_topic = Topic("/robot/joint_states", "sensor_msgs/msg/JointState")
+    js_topic = Topic("/robot/joint_states", "foxglove.JointStates")
     frames = animation_indices(jt.t)
     poses = np.empty((len(frames), len(links), 4, 4))
     known = [(j, index[name]) for j, name in enumerate(jt.joint_names) if name in index]
@@ -114,7 +112,7 @@ def robot_topics(job: Job):
         tfs = [foxglove.transform(BASE_FRAME, name, xyz, xyzw, t_ns)
                for name, xyz, xyzw in zip(names, translations[f], rotations[f])]
         tf_topic.messages.append((t_ns, foxglove.frame_transforms(tfs)))
-        js_topic.messages.append((t_ns, foxglove.joint_state(jt.joint_names, jt.q[k], jt.qd[k], t_ns)))
+        js_topic.messages.append((t_ns, foxglove.joint_states(jt.joint_names, jt.q[k], jt.qd[k], t_ns)))
     desc = Topic("/robot_description", "std_msgs/msg/String", [(0, {"data": jt.urdf})])
     return [tf_topic, js_topic, desc, Attachment("robot.urdf", "application/xml", jt.urdf.encode("utf-8"))]
 
@@ -134,8 +132,7 @@ def nozzle_topics(job: Job):
     pts = tr.position[idx]
     colors = [foxglove.color(_paint_rgb(job, int(tr.paint[i]), int(tr.stroke[i])) if tr.spray[i] else (0.6, 0.6, 0.6),
                              1.0 if tr.spray[i] else 0.3) for i in idx]
-    line = foxglove.line_strip(pts, 0.002, (0.5, 0.5, 0.5))
-    line["colors"] = colors
+    line = foxglove.line_strip(pts, 0.002, (0.5, 0.5, 0.5), colors=colors)
     path = Topic("/nozzle/path", "foxglove.SceneUpdate",
                  [(0, foxglove.scene_update([foxglove.entity("nozzle-path", CANVAS_FRAME, lines=[line])]))])
     state = Topic("/nozzle/state", "foxglove.SceneUpdate")

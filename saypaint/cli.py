@@ -391,6 +391,36 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
         click.echo(f"{r.hits} embeddings from the cache, {r.misses} computed", err=True)
 
 
+@main.command("view")
+@click.argument("job_path", metavar="JOB")
+@click.option("--host", default="127.0.0.1", show_default=True, help="Address to serve on (localhost by default).")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="WebSocket port (0: any free one).")
+@click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+              help="Playback speed over the robot's clock (1: real time).")
+@click.option("--once", is_flag=True, help="Play the job once, then stop (default: loop until Ctrl-C).")
+@click.option("--mesh-dir", "mesh_dirs", multiple=True, type=click.Path(file_okay=False, exists=True),
+              metavar="DIR", help="Folder whose sub-folders resolve package:// mesh URIs (repeatable).")
+@friendly
+def view_cmd(job_path, host, port, speed, once, mesh_dirs):
+    """Stream JOB live to Foxglove: strokes, the nozzle and the arm over the robot's clock, the sim's time-lapse.
+
+    Open Foxglove and connect to the WebSocket address printed; the robot's meshes come through
+    the server's asset handler.
+    """
+    from .live_view import serve
+
+    def ready(bound):
+        click.echo(f"serving {Path(job_path).name} on ws://{host}:{bound} (Foxglove: Open connection); "
+                   "Ctrl-C stops", err=True)
+
+    try:
+        serve(_input_file(job_path), host=host, port=port, speed=speed, loop=not once,
+              mesh_dirs=[Path(d) for d in mesh_dirs], on_ready=ready)
+    except KeyboardInterrupt:
+        click.echo("stopped", err=True)
+
+
 @main.command("verify")
 @click.argument("job_path", metavar="JOB")
 @click.argument("programs", nargs=-1, metavar="[PROGRAM]...")

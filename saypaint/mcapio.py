@@ -3,8 +3,9 @@
 Contents: the job itself (lossless JSON) on the channel ``/saypaint/job``, back-end program files
 on ``/saypaint/files`` (both inside zstd-compressed chunks — MCAP attachments are stored
 uncompressed, so only small files such as the URDF are attachments), provenance as metadata, and
-JSON-encoded Foxglove channels built from the job by topic providers (target and preview images,
-strokes in 3-D, pass logs, frames, and whatever back ends add). Channels that are not trajectories
+Foxglove channels built from the job by topic providers (target and preview images, strokes in
+3-D, pass logs, frames, and whatever back ends add) as the Foxglove SDK's protobuf messages. The
+SDK's MCAP writer writes it; the ``mcap`` library reads it. Channels that are not trajectories
 are logged at time 0; trajectory topics use the robot's execution clock. CRCs everywhere.
 Writing goes to a temporary file renamed into place; reading validates every CRC.
 """
@@ -22,13 +23,13 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from mcap.records import Attachment as Attachment_
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 
-from . import foxglove, jobjson
+from . import foxglove_messages, jobjson
 from .catalog import TOPICS, load
 from .errors import SaypaintError
 from .ir import Job
@@ -41,18 +42,19 @@ FILE_SCHEMA = {"title": "saypaint.File", "description": "A program file written 
                               "data": {"type": "string"}, "encoding": {"type": "string", "enum": ["utf-8", "base64"]}},
                "required": ["name", "media_type", "data", "encoding"], "additionalProperties": False}
 PROFILE = "saypaint"
-LIBRARY = "saypaint"
 CANVAS_FRAME = "canvas"
 BASE_FRAME = "base"
 
 
 @dataclass
 class Topic:
-    """Messages for one channel: (log time ns, JSON-ready message) pairs under a Foxglove schema."""
+    """Messages for one channel under a Foxglove schema: (log time ns, message) pairs, each message
+    the SDK's typed message for a ``foxglove.*`` schema (protobuf) or a JSON-ready dict for the
+    others (``foxglove.JSON_SCHEMAS``)."""
 
     name: str
     schema: str
-    messages: list[tuple[int, dict]] = field(default_factory=list)
+    messages: list[tuple[int, Any]] = field(default_factory=list)
 
 
 @dataclass
@@ -101,38 +103,57 @@ def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()
 
 
 def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list) -> bytes:
-    """The whole job file: every channel the providers derive and the back ends computed, the job,
-    its files, metadata."""
-    buf = io.BytesIO()
-    writer = Writer(buf, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
-    writer.start(profile=PROFILE, library=LIBRARY)
-    schema_ids: dict[str, int] = {}
+    """The whole job file, written by the Foxglove SDK's MCAP writer: every channel the providers
+    derive and the back ends computed (the SDK's typed messages as protobuf, the rest as JSON), the
+    job, its files, attachments, metadata. Zstd chunks and CRCs everywhere; single-threaded, so the
+    bytes are the same on every run."""
+    import foxglove
+    from foxglove.mcap import MCAPWriteOptions
+
+    def json_schema(name: str, schema: dict):
+        return foxglove.Schema(name=name, encoding="jsonschema", data=_encode(schema))
+
     items = job_topics(job) + extra
     derived = {a.name: a for a in items if isinstance(a, Attachment)}
-    for topic in sorted((t for t in items if isinstance(t, Topic)), key=lambda t: t.name):
-        if topic.schema not in schema_ids:
-            schema = foxglove.SCHEMAS[topic.schema]
-            schema_ids[topic.schema] = writer.register_schema(topic.schema, "jsonschema", _encode(schema))
-        channel = writer.register_channel(topic.name, "json", schema_ids[topic.schema])
-        for seq, (t_ns, msg) in enumerate(topic.messages):
-            writer.add_message(channel, log_time=t_ns, data=_encode(msg), publish_time=t_ns, sequence=seq)
-    job_schema = writer.register_schema("saypaint.Job", "jsonschema", _encode(JOB_SCHEMA))
-    writer.add_message(writer.register_channel(JOB_TOPIC, "json", job_schema), log_time=0, data=jobjson.dumps(job),
-                       publish_time=0, sequence=0)
-    files = sorted(attachments, key=lambda a: a.name)
-    if files:
-        file_schema = writer.register_schema("saypaint.File", "jsonschema", _encode(FILE_SCHEMA))
-        channel = writer.register_channel(FILES_TOPIC, "json", file_schema)
-        for seq, f in enumerate(files):
-            writer.add_message(channel, log_time=0, data=_encode(file_message(f)), publish_time=0, sequence=seq)
-    for name in sorted(derived):
-        att = derived[name]
-        writer.add_attachment(create_time=0, log_time=0, name=att.name, media_type=att.media_type, data=att.data)
-    prov = jobjson.provenance_dict(job.provenance)
-    writer.add_metadata("saypaint", {"schema_version": str(job.schema_version),
-                                     "provenance": json.dumps(prov, sort_keys=True)})
-    writer.finish()
-    return buf.getvalue()
+    options = MCAPWriteOptions(profile=PROFILE, compression_threads=0, calculate_chunk_crcs=True,
+                               calculate_data_section_crc=True, calculate_summary_section_crc=True,
+                               calculate_attachment_crcs=True)
+    context = foxglove.Context()                 # this file's own channels, never a live server's
+    with tempfile.TemporaryDirectory(prefix="saypaint-job-") as tmp:
+        path = Path(tmp) / "job.mcap"
+        writer = foxglove.open_mcap(path, context=context, writer_options=options)
+        try:
+            for topic in sorted((t for t in items if isinstance(t, Topic)), key=lambda t: t.name):
+                typed = foxglove_messages.message_class(topic.schema)
+                if typed is not None:
+                    channel = foxglove.Channel(topic.name, schema=typed.get_schema(), message_encoding="protobuf",
+                                               context=context)
+                    for t_ns, msg in topic.messages:
+                        channel.log(msg.encode(), log_time=t_ns)
+                else:
+                    channel = foxglove.Channel(topic.name, message_encoding="json", context=context,
+                                               schema=json_schema(topic.schema,
+                                                                  foxglove_messages.JSON_SCHEMAS[topic.schema]))
+                    for t_ns, msg in topic.messages:
+                        channel.log(_encode(msg), log_time=t_ns)
+            channel = foxglove.Channel(JOB_TOPIC, schema=json_schema("saypaint.Job", JOB_SCHEMA),
+                                       message_encoding="json", context=context)
+            channel.log(jobjson.dumps(job), log_time=0)
+            files = sorted(attachments, key=lambda a: a.name)
+            if files:
+                channel = foxglove.Channel(FILES_TOPIC, schema=json_schema("saypaint.File", FILE_SCHEMA),
+                                           message_encoding="json", context=context)
+                for f in files:
+                    channel.log(_encode(file_message(f)), log_time=0)
+            for name in sorted(derived):
+                att = derived[name]
+                writer.attach(log_time=0, create_time=0, name=att.name, media_type=att.media_type, data=att.data)
+            prov = jobjson.provenance_dict(job.provenance)
+            writer.write_metadata("saypaint", {"schema_version": str(job.schema_version),
+                                               "provenance": json.dumps(prov, sort_keys=True)})
+        finally:
+            writer.close()
+        return path.read_bytes()
 
 
 def file_message(f: Attachment) -> dict:
@@ -283,8 +304,9 @@ class JobFile:
     files: dict[str, Attachment]
     attachments: dict[str, bytes]
     topics: dict[str, list[tuple[int, dict]]]
-    schemas: dict[str, tuple[str, dict]]
-    """topic → (schema name, JSON schema)."""
+    """topic → (log time, message as a dict): JSON decoded, protobuf decoded with the file's schema."""
+    schemas: dict[str, tuple[str, str, bytes]]
+    """topic → (schema name, schema encoding, schema data)."""
     metadata: dict[str, dict[str, str]]
 
 
@@ -307,7 +329,7 @@ def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
     attachments: dict[str, bytes] = {}
     metadata: dict[str, dict[str, str]] = {}
     topics: dict[str, list[tuple[int, dict]]] = {}
-    schemas: dict[str, tuple[str, dict]] = {}
+    schemas: dict[str, tuple[str, str, bytes]] = {}
     seen_schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     files: dict[str, Attachment] = {}
@@ -325,7 +347,7 @@ def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
                 channels[record.id] = record
                 schema = seen_schemas.get(record.schema_id)
                 if schema is not None and record.topic not in schemas:
-                    schemas[record.topic] = (schema.name, json.loads(schema.data))
+                    schemas[record.topic] = (schema.name, schema.encoding, bytes(schema.data))
                 topics.setdefault(record.topic, [])
             elif isinstance(record, Message):
                 topic = channels[record.channel_id].topic
@@ -335,7 +357,8 @@ def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
                     f = file_from_message(json.loads(record.data))
                     files[f.name] = f
                 elif messages:
-                    topics[topic].append((record.log_time, json.loads(record.data)))
+                    topics[topic].append((record.log_time, _decoded(channels[record.channel_id],
+                                                                    seen_schemas, record.data)))
             elif isinstance(record, Attachment_):
                 attachments[record.name] = bytes(record.data)
             elif isinstance(record, Metadata):
@@ -353,6 +376,14 @@ def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
         topics.pop(internal, None)
         schemas.pop(internal, None)
     return JobFile(jobjson.loads(job_bytes), files, attachments, topics, schemas, metadata)
+
+
+def _decoded(channel: Channel, schemas: dict[int, Schema], data: bytes) -> dict:
+    if channel.message_encoding == "protobuf":
+        from .protodecode import decode
+        schema = schemas[channel.schema_id]
+        return decode(schema.name, schema.data, data)
+    return json.loads(data)
 
 
 def read_job(path: str | Path) -> Job:

@@ -21,3 +21,5 @@ def test_same_input_and_seed_give_identical_job_content(tmp_path, examples):
     assert {k: v.data for k, v in a.files.items()} == {k: v.data for k, v in b.files.items()}  # programs too
     assert "program.script" in a.files
     assert a.job.provenance.seed == 7
+    # The SDK's protobuf channels keep the file smaller than the hand-written JSON did (2.75 MB).
+    assert (tmp_path / "a.mcap").stat().st_size < 2.75e6

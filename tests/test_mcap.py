@@ -1,3 +1,5 @@
+import json
+
 import jsonschema
 import numpy as np
 import pytest
@@ -6,19 +8,25 @@ from conftest import random_job
 import saypaint
 from saypaint import jobjson
 from saypaint.errors import SaypaintError
-from saypaint.foxglove import SCHEMAS, rotation_to_quaternion, rotations_to_quaternions
+from saypaint.foxglove_messages import JSON_SCHEMAS, message_class, rotation_to_quaternion, rotations_to_quaternions
 from saypaint.mcapio import read_job_file, write_job
 
 
 def _foxglove_messages_match_schemas(jf):
+    """Every channel's schema is Foxglove's published one (the SDK's FileDescriptorSet, or the JSON
+    Schema of a ROS 2 name Foxglove reads) and its messages parse under it: protobuf strictly on
+    reading (each message encodes back to its bytes), JSON against the JSON Schema here."""
     count = 0
     for topic, msgs in jf.topics.items():
-        name, schema = jf.schemas[topic]
-        assert name in SCHEMAS, f"{topic} uses unknown schema {name}"  # foxglove.* or a ROS 2 name Foxglove reads
-        assert schema == SCHEMAS[name]
-        # Every message of small topics; first, middle and last of long animated ones.
-        picks = msgs if len(msgs) <= 50 else [msgs[0], msgs[len(msgs) // 2], msgs[-1]]
-        for _, msg in picks:
+        name, encoding, data = jf.schemas[topic]
+        if encoding == "protobuf":
+            assert message_class(name).get_schema().data == data, f"{topic}: {name} is not the SDK's schema"
+            count += len(msgs)
+            continue
+        assert encoding == "jsonschema" and name in JSON_SCHEMAS, f"{topic} uses unknown schema {name}"
+        schema = json.loads(data)
+        assert schema == JSON_SCHEMAS[name]
+        for _, msg in msgs:
             jsonschema.validate(msg, schema)
             count += 1
     return count

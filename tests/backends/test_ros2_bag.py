@@ -143,3 +143,25 @@ def test_an_unknown_distribution_is_refused_with_the_choices():
     from saypaint.backends.ros2_bag import Ros2Config
     with pytest.raises(SaypaintError, match="humble, jazzy, kilted"):
         Ros2Config(distro="rolling-2099")
+
+
+def test_the_exported_urdf_loads_in_pinocchio_with_every_mesh_resolved(solved, tmp_path):
+    """The URDF a ROS user gets (the bag's /robot_description, the job file's robot.urdf) builds a
+    model with the job's joints and a visual model whose every mesh file exists."""
+    import pinocchio as pin
+
+    from saypaint.backends.robots import robots_dir
+    from saypaint.mcapio import read_job_file
+    job, files = _run_backend("ros2", solved)
+    (_, desc), = _read(_write(files, tmp_path))["/robot_description"]["msgs"]
+    write_job(job, tmp_path / "job.mcap")
+    attached = read_job_file(tmp_path / "job.mcap").attachments["robot.urdf"].decode()
+    assert attached == desc.data
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(desc.data)
+    model = pin.buildModelFromUrdf(str(urdf))
+    assert set(job.joint_trajectory.joint_names) <= {model.names[i] for i in range(model.njoints)}
+    share = robots_dir().parent.parent                      # package://example-robot-data/… resolves here
+    visual = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.VISUAL, package_dirs=[str(share)])
+    assert visual.ngeoms >= 6
+    assert all(Path(g.meshPath).is_file() for g in visual.geometryObjects)

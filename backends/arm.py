@@ -24,6 +24,7 @@ from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
 from .ik import IKSettings, NozzleIK
+from .ik_path import PathIK, PathSolution
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
 from .robots import check_robot_spec, load_robot
 
@@ -71,48 +72,32 @@ def nozzle_targets(traj: Trajectory, pose: np.ndarray) -> tuple[np.ndarray, np.n
     return traj.position @ pose[:3, :3].T + pose[:3, 3], -pose[:3, 2]
 
 
-def first_configuration(ik: NozzleIK, target, axis, robot, tol) -> np.ndarray:
-    """Deterministic multi-start for the first pose, preferring the UR seed."""
-    rng = np.random.default_rng(0)
-    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
-    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
-    seeds = [np.clip(np.array(UR_SEED[:len(lo)] + (0.0,) * max(0, len(lo) - 6)), lo, hi)] if robot.is_ur else []
-    seeds.append(np.where(np.isfinite(ik.mid), ik.mid, 0.0))
-    seeds += [rng.uniform(np.maximum(lo, -math.pi), np.minimum(hi, math.pi)) for _ in range(40)]
-    best, best_err = seeds[0], np.inf
-    for q0 in seeds:
-        q, ep, er, _ = ik.solve(q0, target, axis)
-        if ep + er < best_err:
-            best, best_err = q, ep + er
-        if ep < tol and er < 1e-3:
-            return q
-    return best
+def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float) -> PathSolution:
+    """Every sample solved (ik_path.py), starting from the UR seed on a UR arm."""
+    path = PathIK(ik, robot, tol)
+    seeds = [UR_SEED[:len(robot.lower)]] if robot.is_ur else []
+    q0 = path.first(targets[0], axis, seeds)
+    return path.solve(targets, axis, q0)
 
 
-def solve_all(ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, q0: np.ndarray):
-    """IK for every sample, warm-started; a sample at the same target as the last (a dwell, a can
-    change) keeps its pose."""
-    qs = np.empty((len(targets), len(q0)))
-    err = np.empty(len(targets))
-    q, ep, prev = q0, 0.0, None
-    for k, p in enumerate(targets):
-        if prev is None or not np.array_equal(p, prev):
-            q, ep, _, _ = ik.solve(q, p, axis)
-            prev = p
-        qs[k], err[k] = q, ep
-    return qs, err
-
-
-def unreachable_error(traj: Trajectory, err: np.ndarray, tol: float) -> SaypaintError:
-    bad = err > tol
+def unsolved_error(traj: Trajectory, targets: np.ndarray, sol: PathSolution, path: PathIK) -> SaypaintError:
+    """Name what failed: samples out of reach (with how far), or reachable samples where no pose
+    points the nozzle into the canvas. Reach is never blamed for an IK failure."""
+    bad = np.flatnonzero(sol.failed(path.tol))
+    picks = bad[np.linspace(0, len(bad) - 1, min(len(bad), 12)).astype(int)]
+    gaps = np.array([path.reach_gap(targets[i]) for i in picks])
     strokes = sorted(set(int(s) for s in traj.stroke[bad] if s >= 0))
-    worst = {s: float(err[bad & (traj.stroke == s)].max()) for s in strokes}
-    listed = ", ".join(f"{s} ({worst[s] * 1000:.0f} mm)" for s in strokes[:8])
-    more = f" and {len(strokes) - 8} more" if len(strokes) > 8 else ""
-    travel = " and travel moves" if np.any(bad & (traj.stroke < 0)) else ""
-    what = f"strokes {listed}{more}{travel}" if strokes else "travel moves"
-    return SaypaintError(f"the robot cannot reach {what}: up to {err.max() * 1000:.0f} mm out of reach",
-                         "move the canvas closer (arm.canvas_centre), use a smaller canvas, or another robot")
+    listed = ", ".join(str(s) for s in strokes[:8]) + (f" and {len(strokes) - 8} more" if len(strokes) > 8 else "")
+    travel = " and travel moves" if np.any(traj.stroke[bad] < 0) else ""
+    what = f"strokes {listed}{travel}" if strokes else "travel moves"
+    share = f"{len(bad)} of {len(traj.t)} samples"
+    if np.any(gaps > path.tol):
+        return SaypaintError(f"the robot cannot reach {what} ({share}): the nozzle tip stays up to "
+                             f"{gaps.max() * 1000:.0f} mm out of reach",
+                             "move the canvas closer (arm.canvas_centre), use a smaller canvas, or another robot")
+    return SaypaintError(f"the robot reaches {what} ({share}), but no pose found there points the nozzle "
+                         "into the canvas", "turn or move the canvas (arm.canvas_yaw_deg, arm.canvas_centre), "
+                         "or mount the nozzle differently (arm.tool_frame, arm.nozzle_offset_m)")
 
 
 def derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -195,10 +180,13 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     traj = job.trajectory
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=cfg.nozzle_offset_m))
     targets, axis = nozzle_targets(traj, canvas.pose)
-    q0 = first_configuration(ik, targets[0], axis, robot, cfg.reach_tolerance_m)
-    q, err = solve_all(ik, targets, axis, q0)
-    if err.max() > cfg.reach_tolerance_m:
-        raise unreachable_error(traj, err, cfg.reach_tolerance_m)
+    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m)
+    if sol.failed(cfg.reach_tolerance_m).any():
+        raise unsolved_error(traj, targets, sol, PathIK(ik, robot, cfg.reach_tolerance_m))
+    q, err = sol.q, sol.position_error
+    if sol.recovered:
+        ctx.log(f"IK: the warm start missed {sol.recovered} samples, solved by restarts; {sol.carried_back} "
+                "samples re-solved onto the new posture")
     vlim = robot.velocity_limit * cfg.velocity_scale
     duration = traj.duration_s
     slowest = 1.0

@@ -48,8 +48,9 @@ class NozzleIK:
         axis = m.rotation[:, 2]
         return m.translation + self.s.nozzle_offset_m * axis, axis
 
-    def solve(self, q0, target, axis_target):
-        """Iterate from q0; returns (q, position error m, axis error rad, iterations)."""
+    def solve(self, q0, target, axis_target, orient: bool = True):
+        """Iterate from q0; returns (q, position error m, axis error rad, iterations). With
+        ``orient`` False the axis is left free: how close the tip itself can get (reach)."""
         pin, r, s = self.pin, self.r, self.s
         q = np.array(q0, dtype=float)
         lam2 = s.damping ** 2
@@ -61,16 +62,18 @@ class NozzleIK:
             tip = m.translation + s.nozzle_offset_m * axis
             e_p = target - tip
             e_r = np.cross(axis, axis_target)
-            err_p, err_r = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+            err_p, err_r = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r)) if orient else 0.0
             if (err_p < s.tolerance and err_r < s.tolerance) or it == s.max_iterations:
                 return q, err_p, float(np.arccos(np.clip(axis @ axis_target, -1, 1))), it
             j6 = pin.getFrameJacobian(r.model, r.data, r.tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             jv = j6[:3] - _skew(tip - m.translation) @ j6[3:]
             proj = np.eye(3) - np.outer(axis_target, axis_target)
-            jr = proj @ j6[3:]
-            jac = np.vstack([jv, jr])
-            err = np.concatenate([e_p, e_r])
-            inv = jac.T @ np.linalg.inv(jac @ jac.T + lam2 * np.eye(6))
+            if orient:
+                jac = np.vstack([jv, proj @ j6[3:]])
+                err = np.concatenate([e_p, e_r])
+            else:
+                jac, err = jv, e_p
+            inv = jac.T @ np.linalg.inv(jac @ jac.T + lam2 * np.eye(len(err)))
             dq = inv @ err
             grad = 2 * (q - self.mid) * self.inv_span2
             dq -= s.limit_gain * (grad - inv @ (jac @ grad))

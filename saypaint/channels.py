@@ -2,11 +2,12 @@
 in 3-D, the robot animating in Foxglove and the nozzle.
 
 * ``/saypaint/log`` — ``foxglove.Log``: every pass's messages, in pass order.
-* ``/tf`` — ``foxglove.FrameTransforms``: the canvas frame in the robot's base frame.
+* ``/tf`` — ``foxglove.FrameTransforms``: the canvas frame in the root frame ``world``, where the
+  robot's base stands.
 * ``/saypaint/target``, ``/saypaint/preview`` — ``foxglove.CompressedImage``: the target raster and the
   strokes rendered in painting order.
 * ``/saypaint/strokes`` — ``foxglove.SceneUpdate``: every stroke as a line strip on the canvas plane.
-* ``/robot/transforms`` — ``foxglove.FrameTransforms``: every URDF link's pose from ``base``, from
+* ``/robot/transforms`` — ``foxglove.FrameTransforms``: every URDF link's pose from ``world``, from
   Pinocchio forward kinematics of the joint trajectory, on the robot's execution clock (at most
   25 Hz, fewer for long jobs), so the URDF (attachment ``robot.urdf`` and ``/robot_description``)
   animates in Foxglove's 3-D panel.
@@ -23,7 +24,7 @@ import numpy as np
 
 from . import foxglove_messages as foxglove
 from .ir import Job
-from .mcapio import BASE_FRAME, CANVAS_FRAME, Attachment, Topic
+from .mcapio import CANVAS_FRAME, ROOT_FRAME, Attachment, Topic
 from .pictures import png_bytes
 
 PREVIEW_PROFILE = "spray"
@@ -39,7 +40,7 @@ def log_topics(job: Job) -> list[Topic]:
 
 
 def frame_topics(job: Job) -> list[Topic]:
-    tf = foxglove.frame_transform(BASE_FRAME, CANVAS_FRAME, job.canvas.pose)
+    tf = foxglove.frame_transform(ROOT_FRAME, CANVAS_FRAME, job.canvas.pose)
     return [Topic("/tf", "foxglove.FrameTransforms", [(0, foxglove.frame_transforms([tf]))])]
 
 
@@ -107,10 +108,16 @@ def robot_topics(job: Job):
     rotations = foxglove.rotations_to_quaternions(poses[:, :, :3, :3]).tolist()
     translations = poses[:, :, :3, 3].tolist()
     names = [model.frames[i].name for i in links]
+    # A link named like the root frame and at its origin (a URDF's own "world" link) is the root
+    # itself: a transform to it would make the frame its own parent.
+    at_root = [n == ROOT_FRAME and np.allclose(poses[:, j], np.eye(4), atol=1e-12) for j, n in enumerate(names)]
+    if any(n == ROOT_FRAME for n, same in zip(names, at_root) if not same):
+        names = [f"robot_{n}" if n == ROOT_FRAME else n for n in names]
+        at_root = [False] * len(names)
     for f, k in enumerate(frames):
         t_ns = foxglove.nanoseconds(jt.t[k])
-        tfs = [foxglove.transform(BASE_FRAME, name, xyz, xyzw, t_ns)
-               for name, xyz, xyzw in zip(names, translations[f], rotations[f])]
+        tfs = [foxglove.transform(ROOT_FRAME, name, xyz, xyzw, t_ns)
+               for name, xyz, xyzw, skip in zip(names, translations[f], rotations[f], at_root) if not skip]
         tf_topic.messages.append((t_ns, foxglove.frame_transforms(tfs)))
         js_topic.messages.append((t_ns, foxglove.joint_states(jt.joint_names, jt.q[k], jt.qd[k], t_ns)))
     desc = Topic("/robot_description", "std_msgs/msg/String", [(0, {"data": jt.urdf})])

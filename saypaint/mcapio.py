@@ -43,7 +43,9 @@ FILE_SCHEMA = {"title": "saypaint.File", "description": "A program file written 
                "required": ["name", "media_type", "data", "encoding"], "additionalProperties": False}
 PROFILE = "saypaint"
 CANVAS_FRAME = "canvas"
-BASE_FRAME = "base"
+ROOT_FRAME = "world"
+"""The root of the job file's transform tree: the robot's base sits at its origin, and no link or
+canvas frame shares its name (a URDF link named like it, at the origin, is the same frame)."""
 
 
 @dataclass

@@ -235,6 +235,18 @@ def test_compile_runs_arm_and_sim_and_the_file_animates(cli, tmp_path, examples)
     assert {"shoulder_link", "wrist_3_link", "tool0"} <= names
     times = [t for t, _ in tf]
     assert times == sorted(times) and times[-1] > 1e9  # execution clock, in ns
+    # One transform tree: no frame its own parent, one parent per frame, every frame reaching the root.
+    edges = [(t["parent_frame_id"], t["child_frame_id"]) for t in tf[0][1]["transforms"]]
+    edges += [(t["parent_frame_id"], t["child_frame_id"]) for t in jf.topics["/tf"][0][1]["transforms"]]
+    parent = dict((c, p) for p, c in edges)
+    assert all(p != c for p, c in edges) and len(parent) == len(edges)
+    for frame in parent:
+        seen = {frame}
+        while frame in parent:
+            frame = parent[frame]
+            assert frame not in seen
+            seen.add(frame)
+        assert frame == "world"
     from test_mcap import _foxglove_messages_match_schemas
     _foxglove_messages_match_schemas(jf)
     gif = Image.open(io.BytesIO(jf.files["timelapse.gif"].data))

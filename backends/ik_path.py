@@ -1,0 +1,128 @@
+"""The nozzle trajectory solved sample by sample, complete where a solution exists.
+
+Path-following IK is warm-started from the last solved sample (fast, and the joints move
+continuously). Where it fails, the sample is tried again from random configurations within the
+joint limits (deterministic draws), keeping the solution nearest the last one in joint space. A
+solution on another branch (elbow, wrist) is carried backwards over the samples before it until it
+meets the old branch or cannot go on, so the posture changes once, and where possible during a
+travel move rather than inside a stroke. A sample that still fails is classified: out of reach
+(the tip itself cannot get there, with the distance) or reachable but with no pose that points
+the nozzle into the canvas; the two get different messages.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ik import NozzleIK
+from .robots import Robot
+
+AXIS_TOLERANCE_RAD = 1e-3
+BRANCH_JUMP_RAD = 0.5
+"""A joint moving more than this between two samples means the solution changed branch."""
+MAX_CARRY_BACK = 20_000
+"""Most samples a new branch is carried backwards over."""
+
+
+@dataclass
+class PathSolution:
+    q: np.ndarray
+    position_error: np.ndarray
+    axis_error: np.ndarray
+    recovered: int
+    """Samples the warm start missed and the restarts solved."""
+    carried_back: int
+    """Samples re-solved onto a new branch."""
+
+    def failed(self, tol: float) -> np.ndarray:
+        return (self.position_error > tol) | (self.axis_error > AXIS_TOLERANCE_RAD)
+
+
+class PathIK:
+    def __init__(self, ik: NozzleIK, robot: Robot, tol: float, restarts: int = 24, seed: int = 0):
+        self.ik, self.robot, self.tol = ik, robot, tol
+        lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+        hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+        rng = np.random.default_rng(seed)
+        self.restarts = [rng.uniform(np.maximum(lo, -math.pi), np.minimum(hi, math.pi)) for _ in range(restarts)]
+        self.lo, self.hi = lo, hi
+
+    def ok(self, ep: float, er: float) -> bool:
+        return ep <= self.tol and er <= AXIS_TOLERANCE_RAD
+
+    def first(self, target, axis, seeds=()) -> np.ndarray:
+        """A pose for the first sample: the given seeds, mid-range, then the restarts."""
+        tries = [np.clip(np.asarray(s, dtype=float), self.lo, self.hi) for s in seeds]
+        tries.append(np.where(np.isfinite(self.ik.mid), self.ik.mid, 0.0))
+        best, best_err = tries[0], np.inf
+        for q0 in tries + self.restarts:
+            q, ep, er, _ = self.ik.solve(q0, target, axis)
+            if self.ok(ep, er):
+                return q
+            if ep + er < best_err:
+                best, best_err = q, ep + er
+        return best
+
+    def recover(self, target, axis, near: np.ndarray):
+        """The restarts' solution nearest ``near`` in joint space, or None."""
+        best, best_d = None, np.inf
+        for q0 in self.restarts:
+            q, ep, er, _ = self.ik.solve(q0, target, axis)
+            if self.ok(ep, er):
+                d = float(np.max(np.abs(q - near)))
+                if d < best_d:
+                    best, best_d = (q, ep, er), d
+        return best
+
+    def solve(self, targets: np.ndarray, axis: np.ndarray, q0: np.ndarray) -> PathSolution:
+        n = len(targets)
+        qs = np.empty((n, len(q0)))
+        ep_all, er_all = np.empty(n), np.empty(n)
+        good, recovered, carried = np.asarray(q0, dtype=float), 0, 0
+        prev = None
+        for k, p in enumerate(targets):
+            if prev is not None and np.array_equal(p, prev):       # a dwell or a can change keeps its pose
+                qs[k], ep_all[k], er_all[k] = qs[k - 1], ep_all[k - 1], er_all[k - 1]
+                continue
+            prev = p
+            q, ep, er, _ = self.ik.solve(good, p, axis)
+            if not self.ok(ep, er):
+                found = self.recover(p, axis, good)
+                if found is not None:
+                    q, ep, er = found
+                    recovered += 1
+                    if k and np.max(np.abs(q - good)) > BRANCH_JUMP_RAD:
+                        carried += self._carry_back(targets, axis, qs, ep_all, er_all, k, q)
+            qs[k], ep_all[k], er_all[k] = q, ep, er
+            if self.ok(ep, er):
+                good = q
+        return PathSolution(qs, ep_all, er_all, recovered, carried)
+
+    def _carry_back(self, targets, axis, qs, ep_all, er_all, k: int, q_new: np.ndarray) -> int:
+        """Re-solve samples k-1, k-2, … from the new branch until it meets the old one or fails."""
+        q, count = q_new, 0
+        for j in range(k - 1, max(-1, k - 1 - MAX_CARRY_BACK), -1):
+            if j + 1 < len(targets) and np.array_equal(targets[j], targets[j + 1]):
+                qs[j] = q
+                continue
+            qj, ep, er, _ = self.ik.solve(q, targets[j], axis)
+            if not self.ok(ep, er):
+                break
+            met = np.max(np.abs(qj - qs[j])) < 0.05
+            qs[j], ep_all[j], er_all[j] = qj, ep, er
+            q, count = qj, count + 1
+            if met:
+                break
+        return count
+
+    def reach_gap(self, target) -> float:
+        """How far the tip itself stays from ``target`` at best, the nozzle's direction left free (m)."""
+        best = np.inf
+        for q0 in [np.where(np.isfinite(self.ik.mid), self.ik.mid, 0.0)] + self.restarts:
+            _, ep, _, _ = self.ik.solve(q0, target, np.array([0.0, 0.0, 1.0]), orient=False)
+            best = min(best, ep)
+            if best <= self.tol:
+                break
+        return best

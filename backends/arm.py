@@ -15,16 +15,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, JointTrajectory, Trajectory
+from saypaint.ir import Job, JointTrajectory, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
 from .ik import IKSettings, NozzleIK
 from .ik_path import PathIK, PathSolution
+from .placement import ranked_placements, wall_pose
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
 from .robots import check_robot_spec, load_robot
 
@@ -36,9 +38,20 @@ UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
 class ArmConfig:
     robot: str = option("ur5", "robot: ur3, ur5, ur10, panda (example-robot-data) or a .urdf file")
     tool_frame: str = option("", "URDF frame the nozzle is mounted on (default: the robot's flange)")
+    keep_joints: tuple[str, ...] = option((), "joints the IK moves (default: all but gripper and finger joints, "
+                                              "which are locked)")
     nozzle_offset_m: float = option(0.10, "nozzle tip distance along the tool frame's z axis (m)")
-    canvas_centre: tuple[float, float, float] = option((0.40, 0.0, 0.25), "canvas centre in the base frame (m)")
+    canvas_centre: tuple[float, float, float] | Literal["auto"] = option(
+        (0.40, 0.0, 0.25), "canvas centre in the base frame (m), or auto: the placement in front of the robot "
+                           "(within placement_*) that reaches every stroke with the most joint-limit margin")
     canvas_yaw_deg: float = option(0.0, "rotation of the canvas about the base's z axis (degrees)")
+    canvas_tilt_deg: float = option(0.0, "lean of the canvas's top away from the robot (degrees; 0: a wall)")
+    placement_distance_m: tuple[float, float] = option((0.3, 0.8), "auto placement: range of the canvas's "
+                                                                   "distance in front of the base (m)")
+    placement_height_m: tuple[float, float] = option((-0.1, 0.7), "auto placement: range of the canvas centre's "
+                                                                  "height above the base (m)")
+    placement_tilt_deg: tuple[float, float] = option((0.0, 0.0), "auto placement: range of the canvas's tilt "
+                                                                 "(degrees)")
     use_job_pose: bool = option(False, "keep the job's own canvas pose instead of canvas_centre/yaw")
     velocity_scale: float = option(1.0, "fraction of the URDF's joint velocity limits to use")
     acceleration_limit: float = option(15.0, "joint acceleration limit (rad/s²; URDFs carry none)")
@@ -51,20 +64,13 @@ class ArmConfig:
         check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
         check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
         check_range("spray_output", self.spray_output, 0, 15)
+        for name in ("placement_distance_m", "placement_height_m", "placement_tilt_deg"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise SaypaintError(f"option '{name}' is {lo},{hi}: its low end is above its high end",
+                                    f"give LOW,HIGH, e.g. --set arm.{name}={hi},{lo}")
+        check_range("placement_tilt_deg", max(abs(v) for v in self.placement_tilt_deg), 0, 60)
         check_robot_spec(self.robot)
-
-
-def wall_pose(canvas: Canvas, centre, yaw_deg: float) -> np.ndarray:
-    """Canvas frame in the base frame: a wall facing the robot (canvas x to the robot's right, y up,
-    z towards the robot), its centre at ``centre``, turned by ``yaw_deg`` about the base z axis."""
-    facing = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
-    yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    rot = yaw @ facing
-    pose = np.eye(4)
-    pose[:3, :3] = rot
-    pose[:3, 3] = np.asarray(centre, dtype=float) - rot @ np.array([canvas.width_m / 2, canvas.height_m / 2, 0.0])
-    return pose
 
 
 def nozzle_targets(traj: Trajectory, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,20 +175,43 @@ def solved_already(job: Job, cfg: ArmConfig) -> bool:
     return jt.robot == name and np.array_equal(jt.t, job.trajectory.t)
 
 
+def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmConfig, ctx: PassContext):
+    """The canvas pose and the path solved there: the configured pose, or with canvas_centre=auto
+    the best placements in turn until one solves every sample."""
+    if cfg.use_job_pose:
+        poses = [(job.canvas.pose, None)]
+    elif cfg.canvas_centre == "auto":
+        ranked = ranked_placements(job.canvas, traj, robot, ik, cfg)
+        if not ranked:
+            raise SaypaintError(f"no canvas placement within placement_distance_m {cfg.placement_distance_m} and "
+                                f"placement_height_m {cfg.placement_height_m} lets {robot.name} reach every stroke",
+                                "widen the placement ranges, use a smaller canvas, or another robot")
+        poses = [(p.pose, p) for p in ranked]
+    else:
+        poses = [(wall_pose(job.canvas, cfg.canvas_centre, cfg.canvas_yaw_deg, cfg.canvas_tilt_deg), None)]
+    for k, (pose, found) in enumerate(poses):
+        targets, axis = nozzle_targets(traj, pose)
+        sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m)
+        if not sol.failed(cfg.reach_tolerance_m).any():
+            if found is not None:
+                ctx.log(f"placement: canvas centre ({', '.join(f'{v:.3f}' for v in found.centre)}) m, tilt "
+                        f"{found.tilt_deg:.0f}°, joint-limit margin {found.margin * 100:.0f} % of the range "
+                        f"(choice {k + 1}; {found.tried} placements tried in {found.seconds:.1f} s)")
+            return replace(job.canvas, pose=pose), sol, targets
+        if k == len(poses) - 1:
+            raise unsolved_error(traj, targets, sol, PathIK(ik, robot, cfg.reach_tolerance_m))
+    raise AssertionError("unreachable")
+
+
 def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     """Solve the trajectory onto a URDF arm (Pinocchio IK), check joint limits, write JSON/CSV/URScript."""
     if solved_already(job, cfg):
         ctx.log(f"{job.joint_trajectory.robot}: using the job's joint trajectory ({len(job.joint_trajectory.t)} poses)")
         return job, arm_programs(job, cfg)
-    robot = load_robot(cfg.robot, cfg.tool_frame)
-    canvas = job.canvas if cfg.use_job_pose else replace(job.canvas, pose=wall_pose(job.canvas, cfg.canvas_centre,
-                                                                                     cfg.canvas_yaw_deg))
+    robot = load_robot(cfg.robot, cfg.tool_frame, cfg.keep_joints)
     traj = job.trajectory
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=cfg.nozzle_offset_m))
-    targets, axis = nozzle_targets(traj, canvas.pose)
-    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m)
-    if sol.failed(cfg.reach_tolerance_m).any():
-        raise unsolved_error(traj, targets, sol, PathIK(ik, robot, cfg.reach_tolerance_m))
+    canvas, sol, targets = place_and_solve(job, traj, robot, ik, cfg, ctx)
     q, err = sol.q, sol.position_error
     if sol.recovered:
         ctx.log(f"IK: the warm start missed {sol.recovered} samples, solved by restarts; {sol.carried_back} "

@@ -53,8 +53,26 @@ def check_robot_spec(spec: str) -> None:
         raise SaypaintError(f"robot file not found: {path}", "check the path of arm.robot")
 
 
-def load_robot(spec: str, tool_frame: str = "") -> Robot:
-    """``spec`` is a name in NAMED or a path to a .urdf file; ``tool_frame`` overrides the default."""
+GRIPPER_WORDS = ("finger", "gripper")
+"""Joints whose names hold one of these are a hand's, locked out of the model unless named to keep."""
+
+
+def joints_to_lock(model, named_locked: tuple[str, ...], keep: tuple[str, ...]) -> list[str]:
+    """The joints to lock: all but ``keep`` when it is given; else the named robot's list and every
+    gripper or finger joint."""
+    names = [model.names[i] for i in range(1, model.njoints)]
+    if keep:
+        unknown = [k for k in keep if k not in names]
+        if unknown:
+            raise SaypaintError(f"the robot has no joint {unknown[0]!r}",
+                                f"name joints to keep from: {', '.join(names)}")
+        return [n for n in names if n not in keep]
+    return [n for n in names if n in named_locked or any(w in n.lower() for w in GRIPPER_WORDS)]
+
+
+def load_robot(spec: str, tool_frame: str = "", keep_joints: tuple[str, ...] = ()) -> Robot:
+    """``spec`` is a name in NAMED or a path to a .urdf file; ``tool_frame`` overrides the default;
+    ``keep_joints`` names the joints to solve (default: all but gripper and finger joints)."""
     import pinocchio as pin
     locked: tuple[str, ...] = ()
     if spec.lower() in NAMED:
@@ -69,9 +87,9 @@ def load_robot(spec: str, tool_frame: str = "") -> Robot:
         model = pin.buildModelFromUrdf(str(path))
     except Exception as exc:  # pinocchio raises plain RuntimeErrors/ValueErrors for bad URDF
         raise SaypaintError(f"cannot read robot {path.name}: {exc}", "check that it is a valid URDF") from None
-    if locked:
-        ids = [model.getJointId(j) for j in locked if model.existJointName(j)]
-        model = pin.buildReducedModel(model, ids, pin.neutral(model))
+    lock = joints_to_lock(model, locked, tuple(keep_joints))
+    if lock:
+        model = pin.buildReducedModel(model, [model.getJointId(j) for j in lock], pin.neutral(model))
     frame = tool_frame or default_frame
     if not frame:
         frame = model.frames[len(model.frames) - 1].name

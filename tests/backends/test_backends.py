@@ -108,10 +108,20 @@ def test_valve_is_commanded_early_by_its_latency():
         assert t == pytest.approx(max(tr.t[0], edge - (tr.valve_on_lead_s if opens else tr.valve_off_lead_s)))
 
 
-def test_unreachable_strokes_are_one_error_naming_them():
+def test_unreachable_strokes_are_one_error_naming_them_and_the_distance():
     job = timed(tiny_job("two_cans"))
-    with pytest.raises(SaypaintError, match=r"cannot reach strokes 0 \(\d+ mm\), 1 \(\d+ mm\).*canvas_centre"):
+    with pytest.raises(SaypaintError, match=r"cannot reach strokes 0, 1 and travel moves \(2\d{3} of 2\d{3} "
+                                            r"samples\): the nozzle tip stays up to 5\d\d mm out of reach") as err:
         _run_backend("arm", job, canvas_centre=(1.6, 0.0, 0.3))
+    assert "canvas_centre" in err.value.hint
+
+
+def test_a_reachable_point_the_nozzle_cannot_face_is_not_blamed_on_reach():
+    job = timed(tiny_job("two_cans"))                    # the top of the canvas needs the arm straight up
+    with pytest.raises(SaypaintError, match=r"reaches strokes 1 and travel moves .* but no pose found there points "
+                                            "the nozzle into the canvas") as err:
+        _run_backend("arm", job, canvas_centre=(0.0, 0.0, 0.9))
+    assert "out of reach" not in str(err.value) and "canvas_yaw_deg" in err.value.hint
 
 
 def test_joint_limits_slow_the_trajectory_down():

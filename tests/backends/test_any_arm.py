@@ -1,0 +1,68 @@
+"""Any URDF arm: the SVG example on UR5, UR10 and the Panda at an automatic placement, verified;
+the IK's fallbacks; gripper joints locked out; the placement search."""
+import numpy as np
+import pytest
+from test_backends import _run_backend, timed, tiny_job
+
+from saypaint.backends.ik import IKSettings, NozzleIK
+from saypaint.backends.ik_path import PathIK
+from saypaint.backends.robots import load_robot, robots_dir
+from saypaint.errors import SaypaintError
+
+
+@pytest.mark.parametrize("robot", ["ur5", "ur10", "panda"])
+def test_the_svg_example_compiles_and_verifies_at_an_automatic_placement(robot, cli, examples, tmp_path):
+    from saypaint.mcapio import read_job
+    out = tmp_path / "job.mcap"
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "arm", "--set", f"arm.robot={robot}",
+            "--set", "arm.canvas_centre=auto", "-q")
+    assert r.exit_code == 0, r.stderr
+    job = read_job(out)
+    messages = [text for _, text in job.provenance.passes[-1].messages]
+    assert any(m.startswith("placement: canvas centre") for m in messages)
+    assert job.joint_trajectory.robot == robot
+    assert len(job.joint_trajectory.joint_names) == (7 if robot == "panda" else 6)
+    r = cli("verify", out)
+    assert r.exit_code == 0, r.stdout + r.stderr
+
+
+def test_restarts_solve_what_the_warm_start_misses():
+    robot = load_robot("ur5")
+    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=0.1))
+    path = PathIK(ik, robot, 1e-4)
+    axis = np.array([1.0, 0.0, 0.0])
+    targets = np.array([[0.4, 0.0, 0.25], [0.4, 0.1, 0.30]])
+    q0 = path.first(targets[0], axis)
+    far = np.clip(q0 + 2.5, robot.lower, robot.upper)                   # a warm start that cannot converge
+    _, ep, er, _ = ik.solve(far, targets[1], axis)
+    assert not path.ok(ep, er)
+    q, ep, er = path.recover(targets[1], axis, q0)
+    assert path.ok(ep, er) and np.max(np.abs(q - q0)) < np.pi         # and on q0's side, not just any
+    sol = path.solve(targets, axis, q0)
+    assert not sol.failed(1e-4).any()
+
+
+def test_gripper_joints_are_locked_out_of_a_urdf_unless_kept():
+    urdf = str(robots_dir() / "panda_description" / "urdf" / "panda.urdf")
+    assert len(load_robot(urdf, "panda_hand").joint_names) == 7
+    kept = load_robot(urdf, "panda_hand", keep_joints=tuple(f"panda_joint{i}" for i in range(1, 7)))
+    assert kept.joint_names == tuple(f"panda_joint{i}" for i in range(1, 7))
+    with pytest.raises(SaypaintError, match="no joint 'elbow'"):
+        load_robot(urdf, "panda_hand", keep_joints=("elbow",))
+
+
+def test_the_placement_search_picks_a_pose_inside_its_ranges_that_reaches_every_probe():
+    from saypaint.backends.arm import ArmConfig
+    from saypaint.backends.placement import probe_points, ranked_placements
+    job = timed(tiny_job("two_cans"))
+    robot = load_robot("ur5")
+    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=0.1))
+    cfg = ArmConfig(canvas_centre="auto", placement_distance_m=(0.3, 0.6), placement_height_m=(0.0, 0.4))
+    ranked = ranked_placements(job.canvas, job.trajectory, robot, ik, cfg)
+    assert ranked and all(0.3 <= p.centre[0] <= 0.6 and 0.0 <= p.centre[2] <= 0.4 for p in ranked)
+    assert ranked[0].margin >= ranked[-1].margin - 0.05
+    assert len(probe_points(job.canvas, job.trajectory)) >= 50
+    with pytest.raises(SaypaintError, match="no canvas placement"):
+        _run_backend("arm", job, canvas_centre="auto", placement_distance_m=(1.5, 1.6))
+    with pytest.raises(SaypaintError, match="low end is above its high end"):
+        ArmConfig(placement_height_m=(0.5, 0.1))

@@ -24,11 +24,12 @@ from saypaint.ir import Job, JointTrajectory, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
+from .collisions import CollisionModel, describe_contacts, describe_torques, torque_excess
 from .ik import IKSettings, NozzleIK
 from .ik_path import PathIK, PathSolution
 from .placement import ranked_placements, wall_pose
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
-from .robots import check_robot_spec, load_robot
+from .robots import DEFAULT_NOZZLE_OFFSET_M, NOZZLE_OFFSET_M, check_robot_spec, load_robot
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
 UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
@@ -40,7 +41,8 @@ class ArmConfig:
     tool_frame: str = option("", "URDF frame the nozzle is mounted on (default: the robot's flange)")
     keep_joints: tuple[str, ...] = option((), "joints the IK moves (default: all but gripper and finger joints, "
                                               "which are locked)")
-    nozzle_offset_m: float = option(0.10, "nozzle tip distance along the tool frame's z axis (m)")
+    nozzle_offset_m: float | None = option(None, "nozzle tip distance along the tool frame's z axis (m; default "
+                                                 "0.10, on the Panda 0.15, past its fingers)")
     canvas_centre: tuple[float, float, float] | Literal["auto"] = option(
         (0.40, 0.0, 0.25), "canvas centre in the base frame (m), or auto: the placement in front of the robot "
                            "(within placement_*) that reaches every stroke with the most joint-limit margin")
@@ -59,7 +61,8 @@ class ArmConfig:
     spray_output: int = option(0, "UR digital output that opens the valve")
 
     def __post_init__(self):
-        check_range("nozzle_offset_m", self.nozzle_offset_m, 0, 2)
+        if self.nozzle_offset_m is not None:
+            check_range("nozzle_offset_m", self.nozzle_offset_m, 0, 2)
         check_range("velocity_scale", self.velocity_scale, 0, 1, lo_open=True)
         check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
         check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
@@ -76,6 +79,19 @@ class ArmConfig:
 def nozzle_targets(traj: Trajectory, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nozzle positions in the base frame, and the nozzle axis (into the canvas)."""
     return traj.position @ pose[:3, :3].T + pose[:3, 3], -pose[:3, 2]
+
+
+def safety_problems(robot, canvas_pose: np.ndarray, t, q, qd, qdd) -> list[str]:
+    """Collisions (the arm with the wall and itself) and joint torques over the effort limits."""
+    contacts = CollisionModel(robot, canvas_pose).contacts(q)
+    tau, ratio = torque_excess(robot, q, qd, qdd)
+    return describe_contacts(contacts, t) + describe_torques(robot, ratio, tau, t)
+
+
+def nozzle_offset(cfg: ArmConfig, robot) -> float:
+    if cfg.nozzle_offset_m is not None:
+        return cfg.nozzle_offset_m
+    return NOZZLE_OFFSET_M.get(robot.name, DEFAULT_NOZZLE_OFFSET_M)
 
 
 def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float) -> PathSolution:
@@ -210,7 +226,7 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
         return job, arm_programs(job, cfg)
     robot = load_robot(cfg.robot, cfg.tool_frame, cfg.keep_joints)
     traj = job.trajectory
-    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=cfg.nozzle_offset_m))
+    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(cfg, robot)))
     canvas, sol, targets = place_and_solve(job, traj, robot, ik, cfg, ctx)
     q, err = sol.q, sol.position_error
     if sol.recovered:
@@ -234,6 +250,8 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
         ctx.log(f"joint limits needed the trajectory slowed locally, by up to {slowest:.2f}×: "
                 f"{duration:.1f} s → {traj.duration_s:.1f} s; the slowed stretches get up to {slowest:.2f}× "
                 "the target film", "warning")
+    for problem in safety_problems(robot, canvas.pose, traj.t, q, qd, qdd):
+        ctx.log(f"{problem} ('saypaint verify' fails this job)", "warning")
     jt = JointTrajectory(robot=robot.name, joint_names=robot.joint_names, t=traj.t, q=q, qd=qd, qdd=qdd,
                          urdf=robot.urdf_text)
     ctx.log(f"{robot.name}: {len(traj.t)} poses solved, largest nozzle error {err.max() * 1e3:.3f} mm; peak joint "

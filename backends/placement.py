@@ -1,7 +1,8 @@
 """Where the canvas goes in front of the robot: a wall pose from a centre, a yaw and a tilt, and
 ``canvas_centre=auto``, which searches a coarse grid of distances, heights and tilts for the pose
 that reaches every probe point of the job (the canvas's corners, edges and middle at the job's
-painting standoffs, and at its travel height) with the most joint-limit margin.
+painting standoffs, and at its travel height) with the most joint-limit margin and no collision of
+the arm with the wall or itself at any probe.
 
 The search is a reachability map, not a full solve: each candidate is rejected at its first probe
 that no pose reaches, so most cost a few IK solves. The arm back end then solves the whole path at
@@ -17,6 +18,7 @@ import numpy as np
 
 from saypaint.ir import Canvas, Trajectory
 
+from .collisions import CollisionModel
 from .ik_path import PathIK
 
 DISTANCES, HEIGHTS, TILTS = 6, 5, 3
@@ -105,8 +107,10 @@ def preference(cfg, c: tuple[float, float, float], margin: float) -> tuple:
     return (-math.floor(margin / MARGIN_STEP), float(np.hypot(c[0] - mid[0], c[1] - mid[1])), abs(c[2] - mid[2]))
 
 
-def score(canvas: Canvas, points: np.ndarray, pose: np.ndarray, path: PathIK, robot) -> float | None:
-    """The placement's joint-limit margin over every probe, or None at the first probe no pose reaches."""
+def score(canvas: Canvas, points: np.ndarray, pose: np.ndarray, path: PathIK, robot,
+          collisions=None) -> float | None:
+    """The placement's joint-limit margin over every probe, or None at the first probe no pose
+    reaches (or, given a collision model, where the arm's pose collides)."""
     targets = points @ pose[:3, :3].T + pose[:3, 3]
     axis = -pose[:3, 2]
     q, worst = None, np.inf
@@ -125,6 +129,8 @@ def score(canvas: Canvas, points: np.ndarray, pose: np.ndarray, path: PathIK, ro
                 return None
         q = q1
         worst = min(worst, limit_margin(q, robot.lower, robot.upper))
+        if collisions is not None and collisions.contacts(q[None], first_only=True):
+            return None
     return worst
 
 
@@ -133,6 +139,7 @@ def ranked_placements(canvas: Canvas, traj: Trajectory, robot, ik, cfg, keep: in
     start = time.perf_counter()
     points = probe_points(canvas, traj)
     path = PathIK(ik, robot, cfg.reach_tolerance_m, restarts=12)
+    collisions = CollisionModel(robot, np.eye(4))
     c, s = math.cos(math.radians(cfg.canvas_yaw_deg)), math.sin(math.radians(cfg.canvas_yaw_deg))
     scored: dict[tuple[float, float, float], tuple[float, Placement]] = {}
 
@@ -143,7 +150,8 @@ def ranked_placements(canvas: Canvas, traj: Trajectory, robot, ik, cfg, keep: in
             dist, height, tilt = cell
             centre = (dist * c, dist * s, height)
             pose = wall_pose(canvas, centre, cfg.canvas_yaw_deg, tilt)
-            m = score(canvas, points, pose, path, robot)
+            collisions.set_canvas(pose)
+            m = score(canvas, points, pose, path, robot, collisions)
             scored[cell] = (m, Placement(centre, tilt, pose, m if m is not None else -1.0, 0, 0.0))
 
     evaluate(candidates(cfg))

@@ -9,6 +9,11 @@ import numpy as np
 
 from saypaint.errors import SaypaintError
 
+NOZZLE_OFFSET_M = {"panda": 0.15}
+"""Where the nozzle tip must sit beyond the tool frame so the hand itself stays clear of the canvas
+(the Panda's fingers reach 0.11 m past its hand frame); every other arm: ``DEFAULT_NOZZLE_OFFSET_M``."""
+DEFAULT_NOZZLE_OFFSET_M = 0.10
+
 # name → (URDF path inside example-robot-data's robots/ folder, tool frame, joints to lock)
 NAMED = {
     "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0", ()),
@@ -36,10 +41,33 @@ class Robot:
     lower: np.ndarray
     upper: np.ndarray
     velocity_limit: np.ndarray
+    locked_joints: tuple[str, ...] = ()
+    """Joints locked out of the model at their neutral position (a hand's)."""
+    srdf_path: Path | None = None
+    """The SRDF whose disabled collision pairs apply (example-robot-data ships some)."""
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        return np.array(self.model.effortLimit, dtype=float)
 
     @property
     def is_ur(self) -> bool:
         return self.name.lower().startswith("ur")
+
+
+SRDF = {"ur3": "ur_description/srdf/ur5.srdf", "ur5": "ur_description/srdf/ur5.srdf",
+        "ur10": "ur_description/srdf/ur5.srdf", "panda": "panda_description/srdf/panda.srdf"}
+"""Disabled collision pairs per named robot (the UR arms share their link names and neighbours)."""
+
+
+def srdf_for(name: str, urdf: Path) -> Path | None:
+    """The named robot's SRDF, or one beside a URDF file (same stem, there or in ../srdf/)."""
+    if name in SRDF and urdf.is_relative_to(robots_dir()):
+        return robots_dir() / SRDF[name]
+    for candidate in (urdf.with_suffix(".srdf"), urdf.parent.parent / "srdf" / f"{urdf.stem}.srdf"):
+        if candidate.is_file():
+            return candidate
+    return None
 
 
 def check_robot_spec(spec: str) -> None:
@@ -103,4 +131,4 @@ def load_robot(spec: str, tool_frame: str = "", keep_joints: tuple[str, ...] = (
     upper = np.array(model.upperPositionLimit, dtype=float)
     return Robot(name, path, path.read_text(encoding="utf-8"), model, model.createData(), model.getFrameId(frame),
                  frame, tuple(model.names[i] for i in range(1, model.njoints)), lower, upper,
-                 np.array(model.velocityLimit, dtype=float))
+                 np.array(model.velocityLimit, dtype=float), tuple(lock), srdf_for(name, path))

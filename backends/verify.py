@@ -8,7 +8,9 @@ from that model fails. The acceleration limit, which URDFs do not carry, is the 
 Checks on the job: time strictly increasing; standoff within the motion model's range while
 spraying; the nozzle over the canvas while spraying; spray off throughout travel and only with a
 can loaded; joint positions within the limits, velocities (from the positions, not the stored
-derivatives) within the limits and accelerations within the arm's limit.
+derivatives) within the limits and accelerations within the arm's limit; no link of the arm in
+the wall behind the canvas or in another link (collisions.py), and no joint torque beyond the
+URDF's effort limit.
 
 Checks on a program: it parses (URScript against the grammar of what the back end writes, every
 statement); every number is finite; it covers the whole job, pose for pose; its own motion —
@@ -85,16 +87,34 @@ def check_trajectory(job: Job) -> list[str]:
     return out
 
 
+def trusted_robot(job: Job, robot: str | None):
+    from .robots import NAMED, load_robot
+    spec = robot or job.joint_trajectory.robot
+    if robot is None and spec.lower() not in NAMED:
+        raise SaypaintError(f"the job's robot '{job.joint_trajectory.robot}' is not one saypaint ships, so its "
+                            "limits are unknown", "name its URDF with --robot FILE.urdf")
+    return load_robot(spec)
+
+
+def check_safety(job: Job, model) -> list[str]:
+    """Collisions with the wall behind the canvas and between links, and torques over the URDF's
+    effort limits, at every sample (velocities and accelerations from the positions)."""
+    from .arm import derivatives, safety_problems
+    jt = job.joint_trajectory
+    if set(jt.joint_names) != set(model.joint_names):
+        return [f"collisions and torques not checked: the job moves {', '.join(jt.joint_names)}, robot "
+                f"{model.name} has {', '.join(model.joint_names)}"]
+    order = [jt.joint_names.index(n) for n in model.joint_names]
+    q = jt.q[:, order]
+    qd, qdd = derivatives(jt.t, q)
+    return safety_problems(model, job.canvas.pose, jt.t, q, qd, qdd)
+
+
 def trusted_limits(job: Job, robot: str | None, acceleration_limit: float) -> tuple[Limits | None, list[str]]:
     """The limits of the robot saypaint loads itself for the job's joints, and the problems found
     on the way (an embedded URDF that differs, joints the model lacks)."""
-    from .robots import NAMED, load_robot
     jt = job.joint_trajectory
-    spec = robot or jt.robot
-    if robot is None and spec.lower() not in NAMED:
-        raise SaypaintError(f"the job's robot '{jt.robot}' is not one saypaint ships, so its limits are unknown",
-                            "name its URDF with --robot FILE.urdf")
-    model = load_robot(spec)
+    model = trusted_robot(job, robot)
     problems = []
     if jt.urdf and jt.urdf != model.urdf_text:
         problems.append(f"the job's embedded URDF differs from robot {model.name}'s model ({model.urdf_path.name}): "
@@ -336,6 +356,7 @@ def verify(job: Job, programs: list[Path], robot: str | None = None,
         problems += found
         if limits is not None:
             problems += check_joints(limits, jt.t, jt.q, jt.joint_names)
+            problems += check_safety(job, trusted_robot(job, robot))
     output = config_from_provenance(job, "arm", ArmConfig).spray_output
     for p in programs:
         problems += check_program(job, limits, p, output)

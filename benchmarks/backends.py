@@ -1,9 +1,12 @@
 """Back ends on a 1024-stroke job: IK rate, program export time, simulation time, job file I/O.
 
 The job is the one ``order_time.py`` builds (astronaut, 1024 strokes, default-24) on a 0.6 m
-square canvas (a UR5's reach), ordered and timed. IK poses per second counts every control sample
-solved warm-started from the previous one on the UR5 (samples where the nozzle stands still reuse
-the previous pose); export is writing every
+square canvas (a UR5's reach), ordered and timed. Per robot (UR5, UR10, Panda), at the placement
+``canvas_centre=auto`` finds: the placement search's time, the share of control samples the IK
+solves (``ik_success``), IK poses per second (every sample, warm-started, with the fallbacks;
+samples where the nozzle stands still reuse the previous pose), and collision-check samples per
+second; and the arm back end's wall time with the share its collision and torque checks take.
+The top-level ``ik_poses_per_s`` is the UR5's. Export is writing every
 back end's programs for the solved job (arm JSON/CSV/URScript, G-code, cable); sim is the
 deposition replay. The job file is what ``compile`` writes for it (the solved and simulated job,
 every channel and the programs): written, read back as ``read_job`` reads it (the job alone, for a
@@ -25,8 +28,10 @@ import torch
 from order_time import fitted_job
 
 import saypaint
-from saypaint.backends.arm import ArmConfig, first_configuration, nozzle_targets, solve_all, wall_pose
+from saypaint.backends.arm import ArmConfig, nozzle_offset, nozzle_targets, safety_problems, solve_path
+from saypaint.backends.collisions import CollisionModel
 from saypaint.backends.ik import IKSettings, NozzleIK
+from saypaint.backends.placement import ranked_placements
 from saypaint.backends.robots import load_robot
 from saypaint.backends.sim import SimConfig, simulate
 from saypaint.mcapio import Attachment, read_job, read_job_file, write_job
@@ -42,15 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     job = saypaint.run_pass("time", saypaint.run_pass("order", fitted_job(args.strokes, 0.6)))
-    cfg = ArmConfig()
-    robot = load_robot(cfg.robot)
-    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=cfg.nozzle_offset_m))
-    pose = wall_pose(job.canvas, cfg.canvas_centre, cfg.canvas_yaw_deg)
-    targets, axis = nozzle_targets(job.trajectory, pose)
-    q0 = first_configuration(ik, targets[0], axis, robot, cfg.reach_tolerance_m)
-    t0 = time.perf_counter()
-    solve_all(ik, targets, axis, q0)
-    ik_s = time.perf_counter() - t0
+    robots = {name: robot_figures(job, name) for name in ("ur5", "ur10", "panda")}
     solved = run_step(get_step("arm"), job).job
     t1 = time.perf_counter()
     programs = {}
@@ -62,19 +59,53 @@ def main() -> None:
     t2 = time.perf_counter()
     simulate(solved, SimConfig())
     sim_s = time.perf_counter() - t2
-    out = {"ik_poses_per_s": len(targets) / ik_s, "export_s": export_s, "sim_s": sim_s,
-           **job_file_times(solved, programs, args.repeats)}
+    out = {"ik_poses_per_s": robots["ur5"]["ik_poses_per_s"], "export_s": export_s, "sim_s": sim_s,
+           **job_file_times(solved, programs, args.repeats), "robots": robots}
     if args.json:
         print(json.dumps(out))
         return
-    print(f"{len(job.strokes)} strokes, {len(targets)} control samples ({job.trajectory.duration_s:.0f} s at "
+    print(f"{len(job.strokes)} strokes, {len(job.trajectory.t)} control samples ({job.trajectory.duration_s:.0f} s at "
           f"{job.trajectory.rate_hz:g} Hz)")
-    print(f"IK (UR5, warm-started)  {out['ik_poses_per_s']:>10.0f} poses/s  ({ik_s:.1f} s)")
+    for name, r in robots.items():
+        print(f"{name:<6} placement {r['placement_s']:.1f} s, IK success {r['ik_success'] * 100:.2f} %, "
+              f"{r['ik_poses_per_s']:.0f} poses/s, collisions {r['collision_samples_per_s']:.0f} samples/s, "
+              f"arm {r['arm_s']:.1f} s of which checks {r['safety_share'] * 100:.0f} %")
     print(f"export (all programs)   {export_s:>10.2f} s  ({sum(sizes.values()) / 1e6:.1f} MB in {len(sizes)} files)")
     print(f"sim                     {sim_s:>10.2f} s")
     print(f"job file write          {out['job_file_write_s']:>10.2f} s  ({out['job_file_mb']:.1f} MB)")
     print(f"job file read (job)     {out['job_file_read_s']:>10.2f} s")
     print(f"job file read (all)     {out['job_file_read_all_s']:>10.2f} s  (every message decoded)")
+
+
+def robot_figures(job, name: str) -> dict:
+    """Placement, IK and collision figures for one robot at the automatic placement."""
+    cfg = ArmConfig(robot=name, canvas_centre="auto")
+    robot = load_robot(name)
+    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(cfg, robot)))
+    t0 = time.perf_counter()
+    ranked = ranked_placements(job.canvas, job.trajectory, robot, ik, cfg)
+    placement_s = time.perf_counter() - t0
+    if not ranked:
+        return {"placement_s": placement_s, "ik_success": 0.0, "ik_poses_per_s": 0.0,
+                "collision_samples_per_s": 0.0, "arm_s": 0.0, "safety_share": 0.0}
+    pose = ranked[0].pose
+    targets, axis = nozzle_targets(job.trajectory, pose)
+    t0 = time.perf_counter()
+    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m)
+    ik_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    CollisionModel(robot, pose).contacts(sol.q)
+    collision_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    solved = run_step(get_step("arm"), job, {"robot": name, "canvas_centre": "auto"}).job
+    arm_s = time.perf_counter() - t0
+    jt = solved.joint_trajectory
+    t0 = time.perf_counter()
+    safety_problems(robot, solved.canvas.pose, jt.t, jt.q, jt.qd, jt.qdd)
+    safety_s = time.perf_counter() - t0
+    return {"placement_s": placement_s, "ik_success": float(1.0 - sol.failed(cfg.reach_tolerance_m).mean()),
+            "ik_poses_per_s": len(targets) / ik_s, "collision_samples_per_s": len(targets) / collision_s,
+            "arm_s": arm_s, "safety_share": safety_s / max(arm_s - safety_s, 1e-9)}
 
 
 def job_file_times(solved, programs: dict[str, bytes], repeats: int) -> dict:

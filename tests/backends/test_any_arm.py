@@ -66,3 +66,47 @@ def test_the_placement_search_picks_a_pose_inside_its_ranges_that_reaches_every_
         _run_backend("arm", job, canvas_centre="auto", placement_distance_m=(1.5, 1.6))
     with pytest.raises(SaypaintError, match="low end is above its high end"):
         ArmConfig(placement_height_m=(0.5, 0.1))
+
+
+def test_a_canvas_inside_the_arms_base_is_a_collision_verify_reports(cli, tmp_path):
+    from saypaint.mcapio import write_job
+    job, _ = _run_backend("arm", timed(tiny_job("two_cans")), canvas_centre=(0.05, 0.0, 0.25))
+    warnings = [text for level, text in job.provenance.passes[-1].messages if level == "warning"]
+    assert any("collides with wall" in w for w in warnings)
+    path = tmp_path / "job.mcap"
+    write_job(job, path)
+    r = cli("verify", path)
+    assert r.exit_code == 1
+    lines = [x for x in r.stdout.splitlines() if "collides with wall" in x]
+    assert lines and all("first at t = " in x and "overlapping up to" in x for x in lines)
+    assert any(x.split("violation: joint trajectory: ")[1].split(" collides")[0] in ("forearm_link", "upper_arm_link",
+                                                                                       "shoulder_link", "base_link")
+               for x in lines)
+
+
+def test_a_trajectory_needing_more_torque_than_the_urdf_allows_is_rejected(cli, tmp_path):
+    import re
+
+    from saypaint.mcapio import write_job
+    job, _ = _run_backend("arm", timed(tiny_job("line")))
+    path = tmp_path / "job.mcap"
+    write_job(job, path)
+    weak = tmp_path / "ur5_weak.urdf"                          # the same arm with a hundredth of its effort
+    text = load_robot("ur5").urdf_text
+    weak.write_text(re.sub(r'effort="([0-9.]+)"', lambda m: f'effort="{float(m.group(1)) / 100:g}"', text))
+    r = cli("verify", path, "--robot", weak)
+    assert r.exit_code == 1
+    torque = [x for x in r.stdout.splitlines() if "N·m, more than its" in x]
+    assert any("shoulder_lift_joint needs" in x and "1.5 N·m limit" in x for x in torque), r.stdout
+    r = cli("verify", path)
+    assert r.exit_code == 0, r.stdout                          # the real UR5 holds it
+
+
+def test_links_that_touch_by_design_are_not_collisions():
+    from saypaint.backends.collisions import CollisionModel
+    for name in ("ur5", "panda"):
+        robot = load_robot(name)
+        model = CollisionModel(robot, None)
+        neutral = np.clip(np.zeros(len(robot.lower)), robot.lower, robot.upper)
+        assert model.pairs > 5
+        assert model.contacts(neutral[None]) == [], name

@@ -1,0 +1,139 @@
+"""Collisions and joint torques along a joint trajectory, through Pinocchio and coal.
+
+The URDF's collision meshes go into a ``GeometryModel`` (with the hand's locked joints reduced out
+as the kinematic model is), the wall behind the canvas is a half-space, and every sample is checked:
+each link against the wall, and each pair of links against each other except neighbours (links on
+the same joint or on a joint and its parent) and the pairs the robot's SRDF disables. Each mesh is
+checked as its convex hull first, which is cheap and never misses; a pair the hulls say collide is
+confirmed on the meshes themselves, so the hulls' extra volume reports nothing.
+
+Torques are inverse dynamics (``pin.rnea``) at each sample's position, velocity and acceleration
+against the URDF's effort limits. Neither the nozzle nor the spray can is in the URDF: add them to
+it as a link to have their mass and shape checked.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robots import Robot, robots_dir
+
+TORQUE_TOLERANCE = 0.05    # as verify's velocity tolerance: finite differences at the control rate
+
+
+@dataclass(frozen=True)
+class Contact:
+    sample: int
+    first: str
+    second: str
+    depth_m: float
+    """How far the convex hulls overlap: at least as far as the meshes themselves do."""
+
+
+def _link(name: str) -> str:
+    """A geometry's link: pinocchio names geometries LINK_0, LINK_1, …"""
+    head, _, tail = name.rpartition("_")
+    return head if tail.isdigit() and head else name
+
+
+class CollisionModel:
+    def __init__(self, robot: Robot, canvas_pose: np.ndarray | None):
+        import coal
+        import pinocchio as pin
+        self.pin = pin
+        share = str(robots_dir().parent.parent)
+        full = pin.buildModelFromUrdf(str(robot.urdf_path))
+        geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.GeometryType.COLLISION, package_dirs=[share])
+        if robot.locked_joints:
+            ids = [full.getJointId(j) for j in robot.locked_joints]
+            full, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
+        self.model, self.data = full, full.createData()
+        self.mesh = geom
+        self.hull = geom.copy()
+        for g in self.hull.geometryObjects:
+            if hasattr(g.geometry, "buildConvexHull"):
+                g.geometry.buildConvexHull(True, "Qt")
+                g.geometry = g.geometry.convex
+        self.wall: int | None = None
+        for gm in (self.mesh, self.hull):
+            if canvas_pose is not None:                 # solid behind the canvas: z ≤ 0 in the canvas frame
+                wall = coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+                self.wall = gm.addGeometryObject(pin.GeometryObject("wall", 0, 0, pin.SE3(canvas_pose), wall))
+            gm.addAllCollisionPairs()
+            if robot.srdf_path is not None:
+                pin.removeCollisionPairs(self.model, gm, str(robot.srdf_path))
+            self._remove_neighbours(gm)
+        self.mesh_data, self.hull_data = pin.GeometryData(self.mesh), pin.GeometryData(self.hull)
+        self.names = [g.name for g in self.mesh.geometryObjects]
+
+    def _remove_neighbours(self, gm) -> None:
+        parents = self.model.parents
+        for pair in list(gm.collisionPairs):
+            a, b = (gm.geometryObjects[pair.first].parentJoint, gm.geometryObjects[pair.second].parentJoint)
+            if a == b or parents[a] == b or parents[b] == a:
+                gm.removeCollisionPair(pair)
+
+    def set_canvas(self, pose: np.ndarray) -> None:
+        """Move the wall to another canvas pose (the placement search tries many)."""
+        for gm in (self.mesh, self.hull):
+            gm.geometryObjects[self.wall].placement = self.pin.SE3(pose)
+
+    @property
+    def pairs(self) -> int:
+        return len(self.mesh.collisionPairs)
+
+    def contacts(self, q_samples: np.ndarray, first_only: bool = False) -> list[Contact]:
+        """Every colliding pair at every sample (``first_only``: stop at the first)."""
+        pin = self.pin
+        out = []
+        for k, q in enumerate(np.asarray(q_samples, dtype=float)):
+            if not pin.computeCollisions(self.model, self.data, self.hull, self.hull_data, q, False):
+                continue
+            pin.updateGeometryPlacements(self.model, self.data, self.mesh, self.mesh_data, q)
+            for i, pair in enumerate(self.hull.collisionPairs):
+                if not self.hull_data.collisionResults[i].isCollision():
+                    continue
+                if not pin.computeCollision(self.mesh, self.mesh_data, i):
+                    continue
+                depth = -float(pin.computeDistance(self.hull, self.hull_data, i).min_distance)
+                out.append(Contact(k, _link(self.names[pair.first]), _link(self.names[pair.second]), max(depth, 0.0)))
+                if first_only:
+                    return out
+        return out
+
+
+def torque_excess(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample and joint, the inverse-dynamics torque, and its ratio to the URDF effort limit."""
+    import pinocchio as pin
+    model, data = robot.model, robot.model.createData()
+    tau = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q, qd, qdd)])
+    limit = robot.effort_limit
+    ratio = np.abs(tau) / np.where(limit > 0, limit, np.inf)
+    return tau, ratio
+
+
+def describe_contacts(contacts: list[Contact], t: np.ndarray, what: str = "joint trajectory") -> list[str]:
+    """One line per pair of links: how many samples collide, the first time and the deepest overlap."""
+    by_pair: dict[tuple[str, str], list[Contact]] = {}
+    for c in contacts:
+        by_pair.setdefault((c.first, c.second), []).append(c)
+    out = []
+    for (a, b), cs in sorted(by_pair.items()):
+        deepest = max(c.depth_m for c in cs)
+        out.append(f"{what}: {a} collides with {b} in {len(cs)} sample(s), first at t = {t[cs[0].sample]:.3f} s, "
+                   f"overlapping up to {deepest * 1000:.1f} mm")
+    return out
+
+
+def describe_torques(robot: Robot, ratio: np.ndarray, tau: np.ndarray, t: np.ndarray,
+                     what: str = "joint trajectory") -> list[str]:
+    out = []
+    limit = robot.effort_limit
+    for j, name in enumerate(robot.joint_names):
+        over = ratio[:, j] > 1 + TORQUE_TOLERANCE
+        if over.any():
+            i = int(np.flatnonzero(over)[0])
+            out.append(f"{what}: {name} needs {np.abs(tau[:, j]).max():.1f} N·m, more than its {limit[j]:.1f} N·m "
+                       f"limit, in {int(over.sum())} sample(s), first at t = {t[i]:.3f} s")
+    return out

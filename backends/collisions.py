@@ -68,11 +68,15 @@ class CollisionModel:
         self.names = [g.name for g in self.mesh.geometryObjects]
 
     def _remove_neighbours(self, gm) -> None:
+        """Drop link pairs on one joint or on a joint and its parent (the wall is never a neighbour)."""
         parents = self.model.parents
-        for pair in list(gm.collisionPairs):
-            a, b = (gm.geometryObjects[pair.first].parentJoint, gm.geometryObjects[pair.second].parentJoint)
+        pairs = [(p.first, p.second) for p in gm.collisionPairs]         # copies: removal shifts the vector
+        for i, j in pairs:
+            if self.wall is not None and self.wall in (i, j):
+                continue
+            a, b = gm.geometryObjects[i].parentJoint, gm.geometryObjects[j].parentJoint
             if a == b or parents[a] == b or parents[b] == a:
-                gm.removeCollisionPair(pair)
+                gm.removeCollisionPair(self.pin.CollisionPair(i, j))
 
     def set_canvas(self, pose: np.ndarray) -> None:
         """Move the wall to another canvas pose (the placement search tries many)."""

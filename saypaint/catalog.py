@@ -118,6 +118,7 @@ TOPICS: dict[str, str] = {
     "strokes": "saypaint.channels:stroke_topics",
     "robot": "saypaint.channels:robot_topics",
     "nozzle": "saypaint.channels:nozzle_topics",
+    "meshes": "saypaint.robot_meshes:mesh_topics",
 }
 
 FIGURES: dict[str, str] = {

@@ -113,11 +113,19 @@ def line_strip(points: np.ndarray, thickness: float, rgb: Sequence[float], alpha
 
 
 def entity(entity_id: str, frame_id: str, t_ns: int = 0, lines: Iterable = (), spheres: Iterable = (),
-           cubes: Iterable = (), metadata: dict[str, str] | None = None) -> fm.SceneEntity:
+           cubes: Iterable = (), models: Iterable = (), metadata: dict[str, str] | None = None) -> fm.SceneEntity:
     return fm.SceneEntity(timestamp=stamp(t_ns), frame_id=frame_id, id=entity_id, lifetime=fm.Duration(0, 0),
                           frame_locked=True,
                           metadata=[fm.KeyValuePair(key=k, value=v) for k, v in (metadata or {}).items()],
-                          cubes=list(cubes), spheres=list(spheres), lines=list(lines))
+                          cubes=list(cubes), spheres=list(spheres), lines=list(lines), models=list(models))
+
+
+def glb_model(glb: bytes, translation: Sequence[float], rotation: Sequence[float],
+              rgb: Sequence[float]) -> fm.ModelPrimitive:
+    """A glTF-binary model at a pose in its entity's frame (its own materials, ``rgb`` where it has none)."""
+    return fm.ModelPrimitive(pose=fm.Pose(position=vec3(translation), orientation=quat(rotation)),
+                             scale=vec3((1.0, 1.0, 1.0)), color=color(rgb), override_color=False, url="",
+                             media_type="model/gltf-binary", data=glb)
 
 
 def scene_update(entities: Iterable[fm.SceneEntity]) -> fm.SceneUpdate:

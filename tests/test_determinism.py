@@ -21,5 +21,24 @@ def test_same_input_and_seed_give_identical_job_content(tmp_path, examples):
     assert {k: v.data for k, v in a.files.items()} == {k: v.data for k, v in b.files.items()}  # programs too
     assert "program.script" in a.files
     assert a.job.provenance.seed == 7
-    # The SDK's protobuf channels keep the file smaller than the hand-written JSON did (2.75 MB).
-    assert (tmp_path / "a.mcap").stat().st_size < 2.75e6
+    # The arm's meshes add at most 4 MB; without them the SDK's protobuf channels keep the file
+    # smaller than the hand-written JSON did (2.75 MB).
+    growth = _mesh_bytes(a, tmp_path)
+    assert 0.5e6 < growth <= 4e6
+    assert (tmp_path / "a.mcap").stat().st_size - growth < 2.75e6
+
+
+def _mesh_bytes(jf, tmp_path) -> int:
+    """What the /robot/meshes channel adds to the job file: written with and without it."""
+    from saypaint import catalog
+    from saypaint.mcapio import write_job
+    files = list(jf.files.values())
+    write_job(jf.job, tmp_path / "with.mcap", files)
+    saved = dict(catalog.TOPICS)
+    try:
+        del catalog.TOPICS["meshes"]
+        write_job(jf.job, tmp_path / "without.mcap", files)
+    finally:
+        catalog.TOPICS.clear()
+        catalog.TOPICS.update(saved)
+    return (tmp_path / "with.mcap").stat().st_size - (tmp_path / "without.mcap").stat().st_size

@@ -259,6 +259,7 @@ def test_compile_runs_arm_and_sim_and_the_file_animates(cli, tmp_path, examples)
         assert frame == "world"
     from test_mcap import _foxglove_messages_match_schemas
     _foxglove_messages_match_schemas(jf)
+    _meshes_ride_on_the_animated_links(jf, names)
     gif = Image.open(io.BytesIO(jf.files["timelapse.gif"].data))
     assert gif.n_frames >= 5  # (the writer merges frames in which nothing changed)
     gif.seek(gif.n_frames - 1)
@@ -307,3 +308,23 @@ def test_a_new_motion_model_drops_the_trajectory_it_no_longer_describes():
     faster = saypaint.run_pass("motion", job, max_velocity=(1.0, 1.0, 0.5))
     assert faster.trajectory is None and faster.joint_trajectory is None and faster.plan is not None
     assert faster.motion.max_velocity == (1.0, 1.0, 0.5)
+
+
+def _meshes_ride_on_the_animated_links(jf, animated: set[str]):
+    """Every link's visual meshes are glTF-binary models in that link's frame, readable by trimesh,
+    turned Y-up (the URDF's z is the glTF's y)."""
+    import base64
+
+    import trimesh
+    (_, scene), = jf.topics["/robot/meshes"]
+    frames = {e["frame_id"] for e in scene["entities"]}
+    assert {"base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
+            "wrist_3_link"} <= frames <= animated | {"world"}
+    upper = next(e for e in scene["entities"] if e["frame_id"] == "upper_arm_link")
+    (model,) = upper["models"]
+    assert model["media_type"] == "model/gltf-binary" and not model["override_color"]
+    mesh = trimesh.load(io.BytesIO(base64.b64decode(model["data"])), file_type="glb", force="mesh")
+    from saypaint.backends.robots import robots_dir
+    dae = trimesh.load(str(robots_dir() / "ur_description/meshes/ur5/visual/upperarm.dae"), force="mesh")
+    np.testing.assert_allclose(mesh.extents, dae.extents[[0, 2, 1]], rtol=1e-6)     # z-up → y-up
+    assert upper["frame_locked"]

@@ -94,12 +94,13 @@ def nozzle_offset(cfg: ArmConfig, robot) -> float:
     return NOZZLE_OFFSET_M.get(robot.name, DEFAULT_NOZZLE_OFFSET_M)
 
 
-def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float) -> PathSolution:
+def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float,
+               valve_closed: np.ndarray | None = None) -> PathSolution:
     """Every sample solved (ik_path.py), starting from the UR seed on a UR arm."""
     path = PathIK(ik, robot, tol)
     seeds = [UR_SEED[:len(robot.lower)]] if robot.is_ur else []
     q0 = path.first(targets[0], axis, seeds)
-    return path.solve(targets, axis, q0)
+    return path.solve(targets, axis, q0, valve_closed)
 
 
 def unsolved_error(traj: Trajectory, targets: np.ndarray, sol: PathSolution, path: PathIK) -> SaypaintError:
@@ -207,7 +208,7 @@ def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmCon
         poses = [(wall_pose(job.canvas, cfg.canvas_centre, cfg.canvas_yaw_deg, cfg.canvas_tilt_deg), None)]
     for k, (pose, found) in enumerate(poses):
         targets, axis = nozzle_targets(traj, pose)
-        sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m)
+        sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~traj.spray)
         if not sol.failed(cfg.reach_tolerance_m).any():
             if found is not None:
                 ctx.log(f"placement: canvas centre ({', '.join(f'{v:.3f}' for v in found.centre)}) m, tilt "

@@ -20,6 +20,9 @@ from .ik import NozzleIK
 from .robots import Robot
 
 AXIS_TOLERANCE_RAD = 1e-3
+TRAVEL_AXIS_TOLERANCE_RAD = 0.35
+"""With the valve closed the nozzle's direction paints nothing: where no pose points it exactly into
+the canvas, one within 20° is accepted (the IK still aims at the exact direction)."""
 BRANCH_JUMP_RAD = 0.5
 """A joint moving more than this between two samples means the solution changed branch."""
 MAX_CARRY_BACK = 20_000
@@ -35,9 +38,10 @@ class PathSolution:
     """Samples the warm start missed and the restarts solved."""
     carried_back: int
     """Samples re-solved onto a new branch."""
+    axis_tolerance: np.ndarray | float = AXIS_TOLERANCE_RAD
 
     def failed(self, tol: float) -> np.ndarray:
-        return (self.position_error > tol) | (self.axis_error > AXIS_TOLERANCE_RAD)
+        return (self.position_error > tol) | (self.axis_error > self.axis_tolerance)
 
 
 class PathIK:
@@ -49,8 +53,8 @@ class PathIK:
         self.restarts = [rng.uniform(np.maximum(lo, -math.pi), np.minimum(hi, math.pi)) for _ in range(restarts)]
         self.lo, self.hi = lo, hi
 
-    def ok(self, ep: float, er: float) -> bool:
-        return ep <= self.tol and er <= AXIS_TOLERANCE_RAD
+    def ok(self, ep: float, er: float, axis_tol: float = AXIS_TOLERANCE_RAD) -> bool:
+        return ep <= self.tol and er <= axis_tol
 
     def first(self, target, axis, seeds=()) -> np.ndarray:
         """A pose for the first sample: the given seeds, mid-range, then the restarts."""
@@ -65,19 +69,25 @@ class PathIK:
                 best, best_err = q, ep + er
         return best
 
-    def recover(self, target, axis, near: np.ndarray):
+    def recover(self, target, axis, near: np.ndarray, axis_tol: float = AXIS_TOLERANCE_RAD):
         """The restarts' solution nearest ``near`` in joint space, or None."""
         best, best_d = None, np.inf
         for q0 in self.restarts:
             q, ep, er, _ = self.ik.solve(q0, target, axis)
-            if self.ok(ep, er):
+            if self.ok(ep, er, axis_tol):
                 d = float(np.max(np.abs(q - near)))
                 if d < best_d:
                     best, best_d = (q, ep, er), d
         return best
 
-    def solve(self, targets: np.ndarray, axis: np.ndarray, q0: np.ndarray) -> PathSolution:
+    def solve(self, targets: np.ndarray, axis: np.ndarray, q0: np.ndarray,
+              valve_closed: np.ndarray | None = None) -> PathSolution:
+        """Every sample; where ``valve_closed``, the nozzle's direction may miss by
+        TRAVEL_AXIS_TOLERANCE_RAD."""
         n = len(targets)
+        tols = np.full(n, AXIS_TOLERANCE_RAD)
+        if valve_closed is not None:
+            tols[np.asarray(valve_closed, dtype=bool)] = TRAVEL_AXIS_TOLERANCE_RAD
         qs = np.empty((n, len(q0)))
         ep_all, er_all = np.empty(n), np.empty(n)
         good, recovered, carried = np.asarray(q0, dtype=float), 0, 0
@@ -90,6 +100,10 @@ class PathIK:
             q, ep, er, _ = self.ik.solve(good, p, axis)
             if not self.ok(ep, er):
                 found = self.recover(p, axis, good)
+                if found is None and tols[k] > AXIS_TOLERANCE_RAD:
+                    best = min(((q, ep, er), *[self.ik.solve(q0, p, axis)[:3] for q0 in self.restarts]),
+                               key=lambda x: x[2] + (np.inf if x[1] > self.tol else 0.0))
+                    found = best if self.ok(best[1], best[2], tols[k]) else None
                 if found is not None:
                     q, ep, er = found
                     recovered += 1
@@ -98,7 +112,7 @@ class PathIK:
             qs[k], ep_all[k], er_all[k] = q, ep, er
             if self.ok(ep, er):
                 good = q
-        return PathSolution(qs, ep_all, er_all, recovered, carried)
+        return PathSolution(qs, ep_all, er_all, recovered, carried, tols)
 
     def _carry_back(self, targets, axis, qs, ep_all, er_all, k: int, q_new: np.ndarray) -> int:
         """Re-solve samples k-1, k-2, … from the new branch until it meets the old one or fails."""

@@ -34,6 +34,7 @@ from saypaint.backends.ik import IKSettings, NozzleIK
 from saypaint.backends.placement import ranked_placements
 from saypaint.backends.robots import load_robot
 from saypaint.backends.sim import SimConfig, simulate
+from saypaint.errors import SaypaintError
 from saypaint.mcapio import Attachment, read_job, read_job_file, write_job
 from saypaint.passes import get_step, run_step
 
@@ -69,7 +70,8 @@ def main() -> None:
     for name, r in robots.items():
         print(f"{name:<6} placement {r['placement_s']:.1f} s, IK success {r['ik_success'] * 100:.2f} %, "
               f"{r['ik_poses_per_s']:.0f} poses/s, collisions {r['collision_samples_per_s']:.0f} samples/s, "
-              f"arm {r['arm_s']:.1f} s of which checks {r['safety_share'] * 100:.0f} %")
+              + (f"arm {r['arm_s']:.1f} s of which checks {r['safety_share'] * 100:.0f} %" if r["arm_s"] is not None
+                 else f"arm failed: {r['error']}"))
     print(f"export (all programs)   {export_s:>10.2f} s  ({sum(sizes.values()) / 1e6:.1f} MB in {len(sizes)} files)")
     print(f"sim                     {sim_s:>10.2f} s")
     print(f"job file write          {out['job_file_write_s']:>10.2f} s  ({out['job_file_mb']:.1f} MB)")
@@ -91,21 +93,24 @@ def robot_figures(job, name: str) -> dict:
     pose = ranked[0].pose
     targets, axis = nozzle_targets(job.trajectory, pose)
     t0 = time.perf_counter()
-    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m)
+    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~job.trajectory.spray)
     ik_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     CollisionModel(robot, pose).contacts(sol.q)
     collision_s = time.perf_counter() - t0
+    figures = {"placement_s": placement_s, "ik_success": float(1.0 - sol.failed(cfg.reach_tolerance_m).mean()),
+               "ik_poses_per_s": len(targets) / ik_s, "collision_samples_per_s": len(targets) / collision_s}
     t0 = time.perf_counter()
-    solved = run_step(get_step("arm"), job, {"robot": name, "canvas_centre": "auto"}).job
+    try:
+        solved = run_step(get_step("arm"), job, {"robot": name, "canvas_centre": "auto"}).job
+    except SaypaintError as exc:                    # the figures above still say how far it got
+        return {**figures, "arm_s": None, "safety_share": None, "error": str(exc)}
     arm_s = time.perf_counter() - t0
     jt = solved.joint_trajectory
     t0 = time.perf_counter()
     safety_problems(robot, solved.canvas.pose, jt.t, jt.q, jt.qd, jt.qdd)
     safety_s = time.perf_counter() - t0
-    return {"placement_s": placement_s, "ik_success": float(1.0 - sol.failed(cfg.reach_tolerance_m).mean()),
-            "ik_poses_per_s": len(targets) / ik_s, "collision_samples_per_s": len(targets) / collision_s,
-            "arm_s": arm_s, "safety_share": safety_s / max(arm_s - safety_s, 1e-9)}
+    return {**figures, "arm_s": arm_s, "safety_share": safety_s / max(arm_s - safety_s, 1e-9)}
 
 
 def job_file_times(solved, programs: dict[str, bytes], repeats: int) -> dict:

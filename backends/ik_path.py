@@ -27,6 +27,10 @@ BRANCH_JUMP_RAD = 0.5
 """A joint moving more than this between two samples means the solution changed branch."""
 MAX_CARRY_BACK = 20_000
 """Most samples a new branch is carried backwards over."""
+RESTART_GAP = 25
+"""After restarts failed at a sample, the samples right after it try the warm start only, until
+this many have passed (a job with an unsolvable stretch fails either way; this keeps reporting it
+quick)."""
 
 
 @dataclass
@@ -91,20 +95,24 @@ class PathIK:
         qs = np.empty((n, len(q0)))
         ep_all, er_all = np.empty(n), np.empty(n)
         good, recovered, carried = np.asarray(q0, dtype=float), 0, 0
-        prev = None
+        prev, last_failed = None, -RESTART_GAP
         for k, p in enumerate(targets):
             if prev is not None and np.array_equal(p, prev):       # a dwell or a can change keeps its pose
                 qs[k], ep_all[k], er_all[k] = qs[k - 1], ep_all[k - 1], er_all[k - 1]
                 continue
             prev = p
             q, ep, er, _ = self.ik.solve(good, p, axis)
-            if not self.ok(ep, er):
+            if not self.ok(ep, er) and k - last_failed < RESTART_GAP:
+                pass                                   # just after a hopeless sample: no restarts yet
+            elif not self.ok(ep, er):
                 found = self.recover(p, axis, good)
                 if found is None and tols[k] > AXIS_TOLERANCE_RAD:
                     best = min(((q, ep, er), *[self.ik.solve(q0, p, axis)[:3] for q0 in self.restarts]),
                                key=lambda x: x[2] + (np.inf if x[1] > self.tol else 0.0))
                     found = best if self.ok(best[1], best[2], tols[k]) else None
-                if found is not None:
+                if found is None:
+                    last_failed = k
+                else:
                     q, ep, er = found
                     recovered += 1
                     if k and np.max(np.abs(q - good)) > BRANCH_JUMP_RAD:

@@ -35,13 +35,13 @@ class Channel:
         return all(t == 0 for t, _ in self.messages)
 
 
-def job_channels(path: Path) -> list[Channel]:
-    """Every Foxglove channel of a job file with its raw messages (the job's own channels left out).
-    The file is CRC-checked first, as every job file saypaint reads."""
+def job_channels(path: Path) -> tuple[list[Channel], bytes | None]:
+    """Every Foxglove channel of a job file with its raw messages (the job's own channels left out),
+    and its URDF attachment. The file is CRC-checked first, as every job file saypaint reads."""
     from mcap.reader import make_reader
 
     from .mcapio import FILES_TOPIC, JOB_TOPIC, read_job_file
-    read_job_file(path, messages=False)
+    urdf = read_job_file(path, messages=False).attachments.get("robot.urdf")
     out: dict[str, Channel] = {}
     with open(path, "rb") as f:
         for schema, channel, message in make_reader(io.BufferedReader(f)).iter_messages(log_time_order=True):
@@ -52,7 +52,7 @@ def job_channels(path: Path) -> list[Channel]:
                 ch = out[channel.topic] = Channel(channel.topic, schema.name, schema.encoding, bytes(schema.data),
                                                   channel.message_encoding)
             ch.messages.append((message.log_time, bytes(message.data)))
-    return [out[k] for k in sorted(out)]
+    return [out[k] for k in sorted(out)], urdf
 
 
 def package_roots(extra: Iterable[Path] = ()) -> dict[str, Path]:
@@ -110,11 +110,9 @@ def serve(path: Path, *, host: str = "127.0.0.1", port: int = 8765, speed: float
     import foxglove
     from foxglove.websocket import Capability
 
-    from .mcapio import read_job_file
     if speed <= 0:
         raise SaypaintError(f"--speed is {speed}, not a positive factor", "give e.g. --speed 1 (real time) or 10")
-    channels = job_channels(path)
-    urdf = read_job_file(path, messages=False).attachments.get("robot.urdf")
+    channels, urdf = job_channels(path)
     context = foxglove.Context()
     sdk = {c.topic: foxglove.Channel(c.topic, message_encoding=c.message_encoding, context=context,
                                      schema=foxglove.Schema(name=c.schema_name, encoding=c.schema_encoding,

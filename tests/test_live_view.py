@@ -51,7 +51,7 @@ def _binary(ws, opcode, count, timeout=20.0):
 
 
 def test_a_foxglove_client_gets_every_channel_static_and_timed_messages_and_meshes(job_file):
-    channels = {c.topic: c for c in job_channels(job_file)}
+    channels = {c.topic: c for c in job_channels(job_file)[0]}
     assert channels["/saypaint/strokes"].static and not channels["/robot/joint_states"].static
     port, stop, thread = _server(job_file, speed=20.0)
     try:

@@ -107,8 +107,7 @@ def preference(cfg, c: tuple[float, float, float], margin: float) -> tuple:
     return (-math.floor(margin / MARGIN_STEP), float(np.hypot(c[0] - mid[0], c[1] - mid[1])), abs(c[2] - mid[2]))
 
 
-def score(canvas: Canvas, points: np.ndarray, pose: np.ndarray, path: PathIK, robot,
-          collisions=None) -> float | None:
+def score(points: np.ndarray, pose: np.ndarray, path: PathIK, robot, collisions=None) -> float | None:
     """The placement's joint-limit margin over every probe, or None at the first probe no pose
     reaches (or, given a collision model, where the arm's pose collides)."""
     targets = points @ pose[:3, :3].T + pose[:3, 3]
@@ -151,7 +150,7 @@ def ranked_placements(canvas: Canvas, traj: Trajectory, robot, ik, cfg, keep: in
             centre = (dist * c, dist * s, height)
             pose = wall_pose(canvas, centre, cfg.canvas_yaw_deg, tilt)
             collisions.set_canvas(pose)
-            m = score(canvas, points, pose, path, robot, collisions)
+            m = score(points, pose, path, robot, collisions)
             scored[cell] = (m, Placement(centre, tilt, pose, m if m is not None else -1.0, 0, 0.0))
 
     evaluate(candidates(cfg))

@@ -110,11 +110,10 @@ def check_safety(job: Job, model) -> list[str]:
     return safety_problems(model, job.canvas.pose, jt.t, q, qd, qdd)
 
 
-def trusted_limits(job: Job, robot: str | None, acceleration_limit: float) -> tuple[Limits | None, list[str]]:
-    """The limits of the robot saypaint loads itself for the job's joints, and the problems found
-    on the way (an embedded URDF that differs, joints the model lacks)."""
+def trusted_limits(job: Job, model, acceleration_limit: float) -> tuple[Limits | None, list[str]]:
+    """The limits of ``model`` (the robot saypaint loads itself, ``trusted_robot``) for the job's
+    joints, and the problems found on the way (an embedded URDF that differs, joints it lacks)."""
     jt = job.joint_trajectory
-    model = trusted_robot(job, robot)
     problems = []
     if jt.urdf and jt.urdf != model.urdf_text:
         problems.append(f"the job's embedded URDF differs from robot {model.name}'s model ({model.urdf_path.name}): "
@@ -352,11 +351,12 @@ def verify(job: Job, programs: list[Path], robot: str | None = None,
     limits = None
     if job.joint_trajectory is not None:
         jt = job.joint_trajectory
-        limits, found = trusted_limits(job, robot, acceleration_limit)
+        model = trusted_robot(job, robot)
+        limits, found = trusted_limits(job, model, acceleration_limit)
         problems += found
         if limits is not None:
             problems += check_joints(limits, jt.t, jt.q, jt.joint_names)
-            problems += check_safety(job, trusted_robot(job, robot))
+            problems += check_safety(job, model)
     output = config_from_provenance(job, "arm", ArmConfig).spray_output
     for p in programs:
         problems += check_program(job, limits, p, output)

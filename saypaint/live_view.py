@@ -92,10 +92,8 @@ class _Listener:
 
     def __init__(self, static: dict[int, tuple]):
         self.static = static
-        self.subscriptions = 0
 
     def on_subscribe(self, client, channel) -> None:
-        self.subscriptions += 1
         entry = self.static.get(channel.id)
         if entry is not None:
             sdk_channel, messages = entry

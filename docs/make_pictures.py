@@ -2,9 +2,10 @@
 
     saypaint compile examples/astronaut.png -o astro.mcap
     python docs/make_pictures.py astro.mcap
+    python docs/make_pictures.py shapes.mcap --name shapes --no-timelapse   # the README's prompt job
 
-Writes docs/images/astronaut_pipeline.png (target | fitted strokes | simulated painting | nozzle
-path: can colours while spraying, grey travel) and docs/images/astronaut_timelapse.gif.
+Writes docs/images/NAME_pipeline.png (target, when the job has one | fitted strokes | simulated
+painting | nozzle path: can colours while spraying, grey travel) and docs/images/NAME_timelapse.gif.
 """
 from __future__ import annotations
 
@@ -41,10 +42,13 @@ def nozzle_path_image(job, side: int = SIDE, supersample: int = 3) -> Image.Imag
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("job", type=Path)
+    ap.add_argument("--name", default="astronaut", help="picture names' prefix")
+    ap.add_argument("--no-timelapse", action="store_true")
     args = ap.parse_args()
     jf = read_job_file(args.job)
     job = jf.job
-    tiles = [Image.fromarray(np.asarray(job.target)).convert("RGB").resize((SIDE, SIDE)),
+    target = [] if job.target is None else [Image.fromarray(np.asarray(job.target)).convert("RGB").resize((SIDE, SIDE))]
+    tiles = target + [
              Image.fromarray(to_uint8(render_strokes(job.strokes, job.canvas, order=job.plan.order, profile="spray"))),
              Image.open(io.BytesIO(jf.files["painting.png"].data)).convert("RGB").resize((SIDE, SIDE)),
              nozzle_path_image(job)]
@@ -52,9 +56,11 @@ def main() -> None:
     for i, tile in enumerate(tiles):
         sheet.paste(tile.resize((SIDE, SIDE)), (i * (SIDE + 8), 0))
     IMAGES.mkdir(exist_ok=True)
-    sheet.save(IMAGES / "astronaut_pipeline.png", optimize=True)
-    (IMAGES / "astronaut_timelapse.gif").write_bytes(jf.files["timelapse.gif"].data)
-    print(f"wrote {IMAGES / 'astronaut_pipeline.png'} and {IMAGES / 'astronaut_timelapse.gif'}")
+    sheet.save(IMAGES / f"{args.name}_pipeline.png", optimize=True)
+    print(f"wrote {IMAGES / (args.name + '_pipeline.png')}")
+    if not args.no_timelapse:
+        (IMAGES / f"{args.name}_timelapse.gif").write_bytes(jf.files["timelapse.gif"].data)
+        print(f"wrote {IMAGES / (args.name + '_timelapse.gif')}")
 
 
 if __name__ == "__main__":

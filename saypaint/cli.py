@@ -145,6 +145,7 @@ def main():
 @click.option("--clip-model", default=None, help="open_clip architecture or .json config (default ViT-B-32).")
 @click.option("--clip-pretrained", default=None, help="open_clip pretrained tag (default laion2b_s34b_b79k).")
 @click.option("--clip-checkpoint", default=None, help="Local CLIP weights (.pt or .safetensors).")
+@click.option("--clip-dir", default=None, metavar="DIR", help="A model folder written by finetune-clip.")
 @click.option("--backend", "backends", default=None, metavar="NAMES",
               help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
 @click.option("--palette", "palette", default=None, metavar="NAME|FILE",
@@ -154,7 +155,7 @@ def main():
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
 def compile_cmd(input_path, output, seed, device, assignments, stop_after, images, clip_model, clip_pretrained,
-                clip_checkpoint, backends, palette, check, progress, quiet):
+                clip_checkpoint, clip_dir, backends, palette, check, progress, quiet):
     """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
 
     Runs the default pipeline for the input's kind: every step that exists, in order.
@@ -177,7 +178,7 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
     if palette is not None:
         apply_palette_option(palette, steps, options)
     for key, value in (("images", images), ("clip_model", clip_model), ("clip_pretrained", clip_pretrained),
-                       ("clip_checkpoint", clip_checkpoint)):
+                       ("clip_checkpoint", clip_checkpoint), ("clip_dir", clip_dir)):
         if value is not None:
             apply_shared_option(key, value, steps, options)
     apply_machine_profile(steps, options)
@@ -351,14 +352,15 @@ def inside(folder: Path, name: str) -> Path:
 @click.option("--clip-model", default="ViT-B-32", show_default=True, help="open_clip architecture or .json config.")
 @click.option("--clip-pretrained", default="laion2b_s34b_b79k", show_default=True, help="open_clip pretrained tag.")
 @click.option("--clip-checkpoint", default="", help="Local CLIP weights (.pt or .safetensors).")
+@click.option("--clip-dir", default="", metavar="DIR", help="A model folder written by finetune-clip.")
 @click.option("--cache-dir", default=None, help="Embedding cache folder (default ~/.cache/saypaint/clip-embeddings).")
 @click.option("--json", "as_json", is_flag=True, help="Print the ranking as JSON.")
 @device_option
 @friendly
-def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretrained, clip_checkpoint, cache_dir,
-                 as_json, device):
+def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretrained, clip_checkpoint, clip_dir,
+                 cache_dir, as_json, device):
     """Rank the pictures of --images for PROMPT (or --query-image) with CLIP; write a contact sheet."""
-    from saypaint.compiler.clip.model import load_clip
+    from saypaint.compiler.clip.config import ClipOptions
     from saypaint.compiler.clip.retrieve import contact_sheet, list_images, rank, ranking_json
     from saypaint.pictures import png_bytes
 
@@ -376,7 +378,7 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
     files = list_images(Path(images))
     query = _input_file(query_image) if query_image else None
     where = resolve_device(device)
-    clip = load_clip(clip_model, clip_pretrained, clip_checkpoint, where)
+    clip = ClipOptions(clip_model, clip_pretrained, clip_checkpoint, clip_dir).clip(where)
     with deterministic(where):
         r = rank(clip, files, prompt=prompt, query_image=query, cache_dir=Path(cache_dir) if cache_dir else None)
     if out is not None:
@@ -451,6 +453,8 @@ def verify_cmd(job_path, programs, robot, acceleration_limit):
                "joint trajectory" if job.joint_trajectory is not None else None] + [Path(p).name for p in programs]
     click.echo(f"ok: {', '.join(c for c in checked if c) or 'nothing to check'}")
 
+
+from . import clip_commands  # noqa: E402,F401  (registers make-captions, finetune-clip, eval-clip)
 
 if __name__ == "__main__":  # pragma: no cover
     main()

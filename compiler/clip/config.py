@@ -1,5 +1,5 @@
 """The options of ``retrieve`` and ``draw``, and the CLIP options they share (``--clip-model``,
-``--clip-pretrained``, ``--clip-checkpoint`` on the command line). Kept apart from the CLIP code
+``--clip-pretrained``, ``--clip-checkpoint``, ``--clip-dir`` on the command line). Kept apart from the CLIP code
 so that listing the steps imports no torch."""
 from __future__ import annotations
 
@@ -22,9 +22,14 @@ class ClipOptions:
     clip_model: str = option(DEFAULT_MODEL, "open_clip architecture (e.g. ViT-B-32) or a .json model config")
     clip_pretrained: str = option(DEFAULT_PRETRAINED, "open_clip pretrained tag, looked up in the Hugging Face cache")
     clip_checkpoint: str = option("", "local CLIP weights (.pt or .safetensors state dict); overrides the tag")
+    clip_dir: str = option("", "a model folder from finetune-clip (open_clip_config.json and "
+                               "open_clip_model.safetensors); overrides the three above")
 
     def clip(self, device: str) -> Clip:
-        from saypaint.compiler.clip.model import load_clip
+        from saypaint.compiler.clip.model import load_clip, model_dir_files
+        if self.clip_dir:
+            config, weights = model_dir_files(self.clip_dir)
+            return load_clip(str(config), checkpoint=str(weights), device=device)
         return load_clip(self.clip_model, self.clip_pretrained, self.clip_checkpoint, device)
 
 

@@ -44,7 +44,9 @@ class Clip:
         """(B, 3, H, W) in [0, 1] → unit embeddings (B, D); differentiable."""
         x = images
         if x.shape[-1] != self.image_size or x.shape[-2] != self.image_size:
-            x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear", align_corners=False)
+            # antialias when shrinking: a small model (64 px) would otherwise see every fourth pixel
+            x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear", align_corners=False,
+                              antialias=x.shape[-1] > self.image_size)
         x = (x - self.mean[:, None, None]) / self.std[:, None, None]
         return F.normalize(self.model.encode_image(x), dim=-1)
 
@@ -62,12 +64,20 @@ def _missing(name: str, tag: str, detail: str) -> SaypaintError:
         "or pass a local weights file with --clip-checkpoint FILE (.pt or .safetensors)")
 
 
+OPEN_CLIP_DIR_CONFIG = "open_clip_config.json"
+
+
 def _model_name(model: str) -> str:
+    """The open_clip name of ``model``: a built-in architecture, a ``.json`` model config (its stem
+    becomes the name), or a model folder's ``open_clip_config.json`` (``local-dir:`` the folder, as
+    ``finetune-clip`` writes and the Hugging Face hub serves)."""
     import open_clip
     if model.lower().endswith(".json"):
         path = Path(model)
         if not path.is_file():
             raise SaypaintError(f"CLIP model config not found: {path}", "check the path of --clip-model")
+        if path.name == OPEN_CLIP_DIR_CONFIG:
+            return f"local-dir:{path.parent.resolve()}"
         open_clip.add_model_config(str(path))
         return path.stem
     if model not in open_clip.list_models():
@@ -75,6 +85,105 @@ def _model_name(model: str) -> str:
                             "use an open_clip architecture such as ViT-B-32 (open_clip.list_models()) or a "
                             ".json config")
     return model
+
+
+def model_dir_files(folder: str | Path) -> tuple[Path, Path]:
+    """The config and weights of a model folder in open_clip's layout (``finetune-clip`` writes one)."""
+    folder = Path(folder)
+    config, weights = folder / OPEN_CLIP_DIR_CONFIG, folder / "open_clip_model.safetensors"
+    if not folder.is_dir():
+        raise SaypaintError(f"CLIP model folder not found: {folder}", "give --clip-dir the folder finetune-clip wrote")
+    for f in (config, weights):
+        if not f.is_file():
+            raise SaypaintError(f"CLIP model folder {folder} has no {f.name}",
+                                "give --clip-dir a folder written by finetune-clip (or train one)")
+    return config, weights
+
+
+def _hf_text_tower_error(name: str, exc: Exception) -> SaypaintError | None:
+    """A Hugging Face text tower (e.g. the report's DistilBERT) needs transformers and its files."""
+    text = str(exc)
+    if "transformers" in text and "install" in text:
+        return SaypaintError(f"CLIP model {name} has a Hugging Face text tower, and transformers is not installed",
+                             "pip install transformers (its weights must also be in the Hugging Face cache)")
+    if "huggingface" in text.lower() or "hf_model_name" in text or isinstance(exc, OSError):
+        return SaypaintError(f"the Hugging Face text tower of CLIP model {name} cannot be loaded "
+                             f"({type(exc).__name__}: {text.splitlines()[0][:160] if text else ''})",
+                             "put its files in the Hugging Face cache (HF_HOME) or give a local folder as "
+                             "text_cfg.hf_model_name")
+    return None
+
+
+def _know_distilbert() -> None:
+    """open_clip's Hugging Face tower names each architecture's config fields; DistilBERT (the
+    report's text tower) is missing from its table. Its config maps BERT's field names onto its
+    own (hidden_size → dim …), so BERT's entry describes it."""
+    from open_clip import hf_configs
+    if "distilbert" not in hf_configs.arch_dict and "bert" in hf_configs.arch_dict:
+        hf_configs.arch_dict["distilbert"] = {"config_names": dict(hf_configs.arch_dict["bert"]["config_names"]),
+                                              "pooler": "mean_pooler"}
+
+
+def _quietly(make):
+    """open_clip logs "initialized randomly" for an architecture built without a tag; weights are
+    loaded next (or training starts), so that message would mislead."""
+    root = logging.getLogger()
+    level = root.level
+    root.setLevel(logging.ERROR)
+    try:
+        return make()
+    finally:
+        root.setLevel(level)
+
+
+def build_model(model: str, pretrained: str = DEFAULT_PRETRAINED, checkpoint: str = "",
+                from_scratch: bool = False) -> tuple[torch.nn.Module, str, str]:
+    """An open_clip model on the CPU in training mode: weights from ``checkpoint``, else random
+    (``from_scratch``), else the ``pretrained`` tag. Returns (model, open_clip name, weights key)."""
+    import open_clip
+    name = _model_name(model)
+    _know_distilbert()
+
+    def create(**kw):
+        try:
+            return _quietly(lambda: open_clip.create_model(name, device="cpu", **kw))
+        except (RuntimeError, OSError, ValueError, ImportError) as exc:
+            if (err := _hf_text_tower_error(name, exc)) is not None:
+                raise err from None
+            raise
+
+    if checkpoint or from_scratch:
+        # From scratch, a tower the config names on Hugging Face (DistilBERT …) still starts
+        # from its base weights, as open_clip does; a checkpoint brings every weight itself.
+        net = create(pretrained=None, load_weights=False, pretrained_text=not checkpoint)
+        if checkpoint:
+            try:
+                net.load_state_dict(_state_dict(Path(checkpoint)))
+            except RuntimeError as exc:
+                first = str(exc).splitlines()[0]
+                raise SaypaintError(f"CLIP checkpoint {Path(checkpoint).name} does not fit model {name}: {first}",
+                                    "pass the --clip-model the weights were trained for") from None
+        return net, name, "checkpoint" if checkpoint else "random"
+    cfg = open_clip.get_pretrained_cfg(name, pretrained)
+    if not cfg:
+        tags = ", ".join(open_clip.list_pretrained_tags_by_model(name)) or "none"
+        raise SaypaintError(f"open_clip has no pretrained tag '{pretrained}' for {name}",
+                            f"use one of: {tags}, or --clip-checkpoint FILE")
+    if not _cached_hub_file(name, pretrained) and (why := _hub_unreachable()):
+        raise _missing(name, pretrained, why)
+    try:
+        net = create(pretrained=pretrained, require_pretrained=True)
+    except SaypaintError:
+        raise
+    except Exception as exc:  # network, hub and file errors
+        raise _missing(name, pretrained, type(exc).__name__) from None
+    return net, name, pretrained
+
+
+def preprocess_mean_std(net: torch.nn.Module) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    import open_clip
+    pp = open_clip.get_model_preprocess_cfg(net)
+    return tuple(pp.get("mean", OPENAI_MEAN)), tuple(pp.get("std", OPENAI_STD))
 
 
 def _state_dict(path: Path) -> dict:
@@ -122,41 +231,10 @@ def _hub_unreachable() -> str:
 @lru_cache(maxsize=4)
 def _load(model: str, pretrained: str, checkpoint: str, checkpoint_id: str, device: str) -> Clip:
     import open_clip
-    name = _model_name(model)
-    if checkpoint:
-        # open_clip logs "initialized randomly" for an architecture built without a tag; the
-        # checkpoint's weights are loaded next, so that message would mislead.
-        root = logging.getLogger()
-        level = root.level
-        root.setLevel(logging.ERROR)
-        try:
-            net = open_clip.create_model(name, pretrained=None, device="cpu")
-        finally:
-            root.setLevel(level)
-        try:
-            net.load_state_dict(_state_dict(Path(checkpoint)))
-        except RuntimeError as exc:
-            first = str(exc).splitlines()[0]
-            raise SaypaintError(f"CLIP checkpoint {Path(checkpoint).name} does not fit model {name}: {first}",
-                                "pass the --clip-model the weights were trained for") from None
-        key = f"{name}|sha256:{checkpoint_id}"
-        mean, std = OPENAI_MEAN, OPENAI_STD
-    else:
-        cfg = open_clip.get_pretrained_cfg(name, pretrained)
-        if not cfg:
-            tags = ", ".join(open_clip.list_pretrained_tags_by_model(name)) or "none"
-            raise SaypaintError(f"open_clip has no pretrained tag '{pretrained}' for {name}",
-                                f"use one of: {tags}, or --clip-checkpoint FILE")
-        if not _cached_hub_file(name, pretrained) and (why := _hub_unreachable()):
-            raise _missing(name, pretrained, why)
-        try:
-            net = open_clip.create_model(name, pretrained=pretrained, device="cpu", require_pretrained=True)
-        except SaypaintError:
-            raise
-        except Exception as exc:  # network, hub and file errors
-            raise _missing(name, pretrained, type(exc).__name__) from None
-        key = f"{name}|{pretrained}"
-        mean, std = cfg.get("mean", OPENAI_MEAN), cfg.get("std", OPENAI_STD)
+    net, name, weights = build_model(model, pretrained, checkpoint)
+    label = "local-dir" if name.startswith("local-dir:") else name
+    key = f"{label}|sha256:{checkpoint_id}" if checkpoint else f"{label}|{weights}"
+    mean, std = preprocess_mean_std(net)
     net = net.to(device).eval()
     for p in net.parameters():
         p.requires_grad_(False)

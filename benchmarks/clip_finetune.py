@@ -8,8 +8,8 @@ and is not counted. (b) The README's synthetic model: ``make-captions``, ``finet
 from scratch with the README's options, its validation recall@5 (text→image) against chance, and
 the wall time of training.
 
-    python benchmarks/clip_finetune.py [--steps 4] [--device cpu|cuda] [--skip-open-clip-train]
-                                       [--skip-small] [--json]
+    python benchmarks/clip_finetune.py [--steps 4] [--device cpu|cuda] [--archs ViT-B-32 RN50]
+                                       [--skip-open-clip-train] [--skip-small] [--json]
 """
 from __future__ import annotations
 
@@ -70,6 +70,7 @@ def saypaint_rate(arch: str, data: Path, steps: int, device: str) -> float:
         now = time.perf_counter()
         times.append(now - last)
         last = now
+    print(f"{arch} finetune-clip step s: {' '.join(f'{t:.1f}' for t in times)}", file=sys.stderr)
     return BATCH / statistics.median(times[1:])
 
 
@@ -97,6 +98,7 @@ def open_clip_train_rate(arch: str, data: Path, steps: int, device: str, logs: P
     if run.returncode != 0 or len(batch_times) < 2:
         print(out[-2000:], file=sys.stderr)
         return None
+    print(f"{arch} open_clip_train step s: {' '.join(f'{t:.1f}' for t in batch_times)}", file=sys.stderr)
     return BATCH / statistics.median(batch_times[1:])
 
 
@@ -118,6 +120,7 @@ def main() -> None:
     ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     ap.add_argument("--skip-open-clip-train", action="store_true")
     ap.add_argument("--skip-small", action="store_true")
+    ap.add_argument("--archs", nargs="+", default=list(ARCHS), choices=ARCHS)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -125,7 +128,7 @@ def main() -> None:
         data = make_caption_set(tmp / "big", CaptionSetConfig(images=BATCH * (args.steps + 1) + 8, size=224,
                                                               captions_per_image=1))
         rates, reference = {}, {}
-        for arch in ARCHS:
+        for arch in args.archs:
             rates[arch] = saypaint_rate(arch, data, args.steps, args.device)
             if not args.skip_open_clip_train:
                 reference[arch] = open_clip_train_rate(arch, data, args.steps, args.device, tmp)
@@ -134,13 +137,13 @@ def main() -> None:
         if reference:
             out["open_clip_train_images_per_s"] = reference
             out["open_clip_train_over_saypaint"] = {a: (reference[a] / rates[a] if reference[a] else None)
-                                                    for a in ARCHS}
+                                                    for a in args.archs}
         if not args.skip_small:
             out["small_model"] = small_model(tmp, args.device)
     if args.json:
         print(json.dumps(out, indent=2))
         return
-    for arch in ARCHS:
+    for arch in args.archs:
         ref = reference.get(arch)
         print(f"{arch}: finetune-clip {rates[arch]:.2f} images/s" +
               (f", open_clip_train {ref:.2f} images/s ({ref / rates[arch]:.2f}×)" if ref else ""))

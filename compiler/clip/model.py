@@ -61,7 +61,8 @@ def _missing(name: str, tag: str, detail: str) -> SaypaintError:
         f"CLIP weights for {name} (open_clip pretrained tag '{tag}') are not on this machine and could not be "
         f"downloaded ({detail})",
         "either download them where there is internet into the Hugging Face cache and copy it here (HF_HOME), "
-        "or pass a local weights file with --clip-checkpoint FILE (.pt or .safetensors)")
+        "or pass a local weights file with --clip-checkpoint FILE (.pt or .safetensors), or a model folder "
+        "trained here with --clip-dir DIR (saypaint make-captions, then finetune-clip: see the README)")
 
 
 OPEN_CLIP_DIR_CONFIG = "open_clip_config.json"

@@ -48,10 +48,6 @@ class Scene:
         return "moon" if self.sky == "dark night sky" else "sun"
 
 
-def _region_colour(scene: Scene, in_sky: bool) -> tuple[int, int, int]:
-    return SKIES[scene.sky] if in_sky else GROUNDS[scene.ground]
-
-
 def random_scene(rng: np.random.Generator) -> Scene:
     sky = str(rng.choice(list(SKIES)))
     ground = str(rng.choice(list(GROUNDS)))

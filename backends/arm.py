@@ -132,6 +132,7 @@ def derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return qd, qdd
 
 
+NEED_SLACK = 1e-9    # a need this close to 1 is rounding in the smoothing filters, not a broken limit
 WARP_RAMP_S = 0.05   # a local slowdown starts this long before the fast spot and ends this long after:
 #                      short, so slowing a travel move spills little into the strokes beside it
 
@@ -150,21 +151,38 @@ def slowdown_needed(t: np.ndarray, q: np.ndarray, vlim: np.ndarray, alim: float,
     return np.where(still, 1.0, need)
 
 
+def whole_period_stretch(dt: np.ndarray, f: np.ndarray, period: float) -> np.ndarray:
+    """Each sample interval's new length under the per-sample stretch ``f``, with every slowed
+    stretch made longer by a whole number of control periods (its excess scaled up to the next
+    one): outside the slowed stretches, resampled times then fall on the old samples, and the
+    valve switches where it did."""
+    excess = dt * ((f[1:] + f[:-1]) / 2 - 1.0)
+    slowed = excess > 1e-15
+    edges = np.flatnonzero(np.diff(np.r_[False, slowed, False].astype(np.int8)))
+    for a, b in zip(edges[::2], edges[1::2]):
+        total = excess[a:b].sum()
+        excess[a:b] *= math.ceil(total / period - 1e-9) * period / total
+    return dt + np.where(slowed, excess, 0.0)
+
+
 def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndarray]:
-    """Stretch time by ``factor`` (one number, or one per sample) and resample at the control rate
-    (linear in q and position)."""
+    """Stretch time by ``factor`` (one number, or one per sample; a stretch's added time rounded
+    up to whole control periods) and resample at the control rate (linear in q and position)."""
     dt = 1.0 / traj.rate_hz
     f = np.broadcast_to(np.asarray(factor, dtype=float), traj.t.shape)
-    warped = np.r_[0.0, np.cumsum(np.diff(traj.t) * (f[1:] + f[:-1]) / 2)]   # new time of each old sample
+    step = np.diff(traj.t) * (f[1:] + f[:-1]) / 2 if np.ndim(factor) == 0 else \
+        whole_period_stretch(np.diff(traj.t), f, dt)
+    warped = np.r_[0.0, np.cumsum(step)]                 # new time of each old sample
     t_new = np.arange(0.0, warped[-1] + 0.5 * dt, dt)
     src = np.interp(t_new, warped, traj.t)
-    idx = np.clip(np.searchsorted(traj.t, src, side="right") - 1, 0, len(traj.t) - 1)
+    idx = np.clip(np.searchsorted(traj.t, src + 1e-6 * dt, side="right") - 1, 0, len(traj.t) - 1)
+    on_sample = np.abs(src - traj.t[idx]) < 1e-6 * dt
+    src = np.where(on_sample, traj.t[idx], src)
     pos = np.column_stack([np.interp(src, traj.t, traj.position[:, i]) for i in range(3)])
     qn = np.column_stack([np.interp(src, traj.t, q[:, i]) for i in range(q.shape[1])])
     # A resampled point between two old samples lies between their positions: it sprays only where
     # both did, so paint never flows on the way out of a stroke into its travel move.
     after = np.minimum(idx + 1, len(traj.t) - 1)
-    on_sample = np.isclose(src, traj.t[idx], rtol=0, atol=1e-12)
     spray = traj.spray[idx] & (traj.spray[after] | on_sample)
     new = replace(traj, t=t_new + traj.t[0], position=pos, spray=spray, paint=traj.paint[idx],
                   stroke=traj.stroke[idx])
@@ -238,10 +256,10 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     slowest = 1.0
     for _ in range(8):
         need = slowdown_needed(traj.t, q, vlim, cfg.acceleration_limit, traj.rate_hz)
-        if need.max() <= 1.0:
+        if need.max() <= 1.0 + NEED_SLACK:
             break
         slowest = max(slowest, float(need.max()))
-        traj, q = retime(traj, q, np.where(need > 1.0, need * 1.02, 1.0))
+        traj, q = retime(traj, q, np.where(need > 1.0 + NEED_SLACK, need * 1.02, 1.0))
     qd, qdd = derivatives(traj.t, q)
     over = max(float(np.max(np.abs(qd) / vlim)), math.sqrt(float(np.max(np.abs(qdd))) / cfg.acceleration_limit))
     if over > 1.0:                                   # what the local warp left: slow everything a little

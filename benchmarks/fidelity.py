@@ -8,7 +8,9 @@ share of painted length flown within ±10 % of its commanded speed, the painting
 every pass's wall time. Run with ``PYTHONPATH`` pointing at an older checkout to measure it as the
 baseline: the figures are computed with the code that made the job.
 
-    python benchmarks/fidelity.py [--pictures astronaut coffee chelsea] [--json]
+    python benchmarks/fidelity.py [--pictures astronaut coffee chelsea] [--set STEP.KEY=VALUE ...] [--json]
+
+``--set`` is passed to every ``saypaint compile``, to measure an option against the defaults.
 """
 from __future__ import annotations
 
@@ -64,12 +66,14 @@ def speed_share(job) -> float:
         return float(step[same & ok].sum() / step[same].sum())
 
 
-def measure(name: str, folder: Path) -> dict:
+def measure(name: str, folder: Path, sets: tuple[str, ...] = ()) -> dict:
     from saypaint.backends.sim import SimConfig, simulate
     from saypaint.mcapio import read_job
     src = picture(name, folder)
     out = folder / f"{name}.mcap"
-    subprocess.run([sys.executable, "-m", "saypaint.cli", "compile", str(src), "-o", str(out), "-q"], check=True)
+    extra = [arg for kv in sets for arg in ("--set", kv)]
+    subprocess.run([sys.executable, "-m", "saypaint.cli", "compile", str(src), "-o", str(out), "-q", *extra],
+                   check=True)
     job = read_job(out)
     target = job.target.astype(np.float64) / 255.0
     fit_mse = float(np.mean((render(job) - target) ** 2))
@@ -90,10 +94,14 @@ def measure(name: str, folder: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pictures", nargs="+", default=list(PICTURES), choices=PICTURES)
+    ap.add_argument("--set", nargs="*", default=[], metavar="STEP.KEY=VALUE", help="compile options")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="write the compiled jobs into DIR")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [measure(n, Path(tmp)) for n in args.pictures]
+        folder = args.keep or Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        rows = [measure(n, folder, tuple(args.set)) for n in args.pictures]
     if args.json:
         print(json.dumps({"pictures": rows}))
         return

@@ -278,6 +278,14 @@ class Motion:
     """The paint: the fraction of the layer below that a film of ``film_m`` hides."""
     max_film_m: float = 75e-6
     """The thickest wet film one pass may lay before the paint sags and runs."""
+    travel_acceleration_share: float = 1.0
+    """Of ``max_acceleration``, the share moves with the valve shut (travel, turns) use: gentler
+    than painting, so an arm's joints follow them without slowing the strokes beside them."""
+
+    @property
+    def travel_acceleration(self) -> tuple[float, float, float]:
+        """Per axis x, y, z (m/s²), with the valve shut."""
+        return tuple(a * self.travel_acceleration_share for a in self.max_acceleration)
 
     def __post_init__(self):
         for name in ("spray_angle_rad", "min_standoff_m", "max_standoff_m", "flow_m3_s", "film_m"):
@@ -293,6 +301,10 @@ class Motion:
             raise _invalid("motion.hiding", f"must be in (0, 1), got {self.hiding!r}")
         object.__setattr__(self, "hiding", h)
         object.__setattr__(self, "max_film_m", _positive("motion.max_film_m", self.max_film_m))
+        share = _positive("motion.travel_acceleration_share", self.travel_acceleration_share)
+        if share > 1:
+            raise _invalid("motion.travel_acceleration_share", f"must be at most 1, got {share!r}")
+        object.__setattr__(self, "travel_acceleration_share", share)
         for name in ("retract_m", "can_change_s"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0:
@@ -319,7 +331,8 @@ class Trajectory:
     can's palette index (-1 before the first can); ``stroke`` the stroke being painted (-1 in travel);
     ``path_grid_m`` the spacing of the centreline points the strokes were timed on (the duration's
     lower bound cuts them the same way); ``cusp_turns`` whether the nozzle turned at strokes' cusps
-    with the valve shut (else it stopped there, spraying).
+    with the valve shut (else it stopped there, spraying); ``bend_tolerance`` how far (a share of
+    the width) bends too tight for the paint speed were rounded.
     """
 
     t: np.ndarray
@@ -332,6 +345,7 @@ class Trajectory:
     valve_off_lead_s: float = 0.0
     path_grid_m: float = 0.004
     cusp_turns: bool = False
+    bend_tolerance: float = 0.0
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -354,6 +368,10 @@ class Trajectory:
         if not isinstance(self.cusp_turns, (bool, np.bool_)):
             raise _invalid("trajectory.cusp_turns", f"must be true or false, got {self.cusp_turns!r}")
         object.__setattr__(self, "cusp_turns", bool(self.cusp_turns))
+        bend = float(self.bend_tolerance)
+        if not 0 <= bend <= 1:
+            raise _invalid("trajectory.bend_tolerance", f"must be in [0, 1], got {self.bend_tolerance!r}")
+        object.__setattr__(self, "bend_tolerance", bend)
 
     @property
     def duration_s(self) -> float:

@@ -85,7 +85,8 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
         out["trajectory"] = {"t": t.t.tolist(), "position": t.position.tolist(), "spray": t.spray.tolist(),
                              "paint": t.paint.tolist(), "rate_hz": t.rate_hz, "stroke": t.stroke.tolist(),
                              "valve_on_lead_s": t.valve_on_lead_s, "valve_off_lead_s": t.valve_off_lead_s,
-                             "path_grid_m": t.path_grid_m, "cusp_turns": t.cusp_turns}
+                             "path_grid_m": t.path_grid_m, "cusp_turns": t.cusp_turns,
+                             "bend_tolerance": t.bend_tolerance}
     if job.joint_trajectory is not None:
         j = job.joint_trajectory
         out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": j.t.tolist(),
@@ -139,7 +140,8 @@ def job_from_dict(d: dict) -> Job:
             traj = Trajectory(t=t["t"], position=np.array(t["position"], dtype=np.float64).reshape(-1, 3),
                               spray=t["spray"], paint=t["paint"], rate_hz=t["rate_hz"], stroke=t["stroke"],
                               valve_on_lead_s=t["valve_on_lead_s"], valve_off_lead_s=t["valve_off_lead_s"],
-                              path_grid_m=t["path_grid_m"], cusp_turns=t.get("cusp_turns", False))
+                              path_grid_m=t["path_grid_m"], cusp_turns=t.get("cusp_turns", False),
+                              bend_tolerance=t.get("bend_tolerance", 0.0))
         jt = None
         if d.get("joint_trajectory"):
             j = d["joint_trajectory"]

@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+import numpy as np
+
 from saypaint import jobjson
 from saypaint.mcapio import read_job_file
 
@@ -22,10 +24,12 @@ def test_same_input_and_seed_give_identical_job_content(tmp_path, examples):
     assert "program.script" in a.files
     assert a.job.provenance.seed == 7
     # The arm's meshes add at most 4 MB; without them the SDK's protobuf channels keep the file
-    # smaller than the hand-written JSON did (2.75 MB).
+    # under 5.5 MB per minute of motion (the hand-written JSON took 2.75 MB for 28 s of it: 5.9).
     growth = _mesh_bytes(a, tmp_path)
     assert 0.5e6 < growth <= 4e6
-    assert (tmp_path / "a.mcap").stat().st_size - growth < 2.75e6
+    traj = a.job.trajectory
+    moving_s = float(np.count_nonzero(np.any(np.diff(traj.position, axis=0) != 0, axis=1))) / traj.rate_hz
+    assert (tmp_path / "a.mcap").stat().st_size - growth < 5.5e6 * moving_s / 60
 
 
 def _mesh_bytes(jf, tmp_path) -> int:

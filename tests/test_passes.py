@@ -134,7 +134,8 @@ def test_a_schema_1_job_gets_its_motion_model_from_the_pass_that_flew_it():
     doc["schema_version"] = 1
     del doc["motion"]
     motion = jobjson.loads(json.dumps(doc).encode()).motion
-    want = MotionConfig(flow_ml_s=0.8, film_um=30.0, max_velocity=(1.0, 1.0, 0.5), can_change_s=20.0).motion()
+    want = MotionConfig(flow_ml_s=0.8, film_um=30.0, max_velocity=(1.0, 1.0, 0.5), can_change_s=20.0,
+                        travel_acceleration_share=1.0).motion()                  # as schema 1 flew it
     assert motion == want and motion.flow_m3_s == 0.8e-6 and motion.spray_angle_rad == math.radians(30)
     doc["provenance"]["passes"] = doc["provenance"]["passes"][:1]              # ordered, never timed
     assert jobjson.loads(json.dumps(doc).encode()).motion.flow_m3_s == 0.9e-6

@@ -113,7 +113,7 @@ ENDS_CHUNKS = 8         # strokes are bounded in this many interleaved chunks: a
 ENDS_PARALLEL_MIN = 64  # fewer strokes are bounded in this process (starting workers costs more)
 
 
-def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False) -> StrokeEnds:
+def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False, bend_tolerance: float = 0.0) -> StrokeEnds:
     """The strokes as the time pass flies them on a path grid of ``grid_m``: pieces cut at cusps
     (bounded by ``analysis.path_speed``: at rest there, or with ``cusp_turns`` free there, the turn
     in the air between them counted as no time), a dot a dwell on its spot. Strokes are bounded in
@@ -122,7 +122,8 @@ def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False) -> StrokeEnds
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
     chunks = [np.arange(k, n, ENDS_CHUNKS) for k in range(min(ENDS_CHUNKS, n))]
-    tasks = [([(int(i), job.strokes[i]) for i in idx], job.motion, grid_m, cusp_turns) for idx in chunks]
+    tasks = [([(int(i), job.strokes[i]) for i in idx], job.motion, grid_m, cusp_turns, bend_tolerance)
+             for idx in chunks]
     workers = 0 if n >= ENDS_PARALLEL_MIN else 1
     for idx, part in zip(chunks, ordered_map(_chunk_ends, tasks, workers)):
         for name in ("speed", "tangent", "standoff", "slope", "table"):
@@ -132,14 +133,14 @@ def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False) -> StrokeEnds
 
 def _chunk_ends(task: tuple) -> StrokeEnds:
     """``stroke_ends`` of a chunk of (index, stroke) pairs. Pure, for a worker process."""
-    strokes, motion, grid_m, cusp_turns = task
+    strokes, motion, grid_m, cusp_turns, bend_tolerance = task
     n, cells = len(strokes), SPEED_CELLS
     vmax, amax = np.array(motion.max_velocity), np.array(motion.max_acceleration)
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
     pieces, owner, chains = [], [], {}
     for i, (index, s) in enumerate(strokes):
-        items = pieces_of(index, s, False, motion, grid_m, cusp_turns)
+        items = pieces_of(index, s, False, motion, grid_m, cusp_turns, bend_tolerance)
         if isinstance(items[0], Dwell):
             out.table[i] += items[0].duration
             out.standoff[i] = items[0].position[2]
@@ -167,7 +168,7 @@ def _chunk_ends(task: tuple) -> StrokeEnds:
             times = pieces_time_bounds([pieces[k][1] for k in group], amax, start, end)
             np.add.at(out.table, who, times)      # (cells or 1) × (cells or 1), broadcast
     for i, steps in chains.items():
-        out.table[i] = turning_chain(steps, vmax, amax)
+        out.table[i] = turning_chain(steps, vmax, amax, np.array(motion.travel_acceleration))
     return out
 
 
@@ -177,13 +178,14 @@ def min_plus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a[:, :, None] + b[None]).min(axis=1)
 
 
-def turning_chain(steps: list, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray:
+def turning_chain(steps: list, vmax: np.ndarray, amax: np.ndarray, turn_amax: np.ndarray | None = None) -> np.ndarray:
     """(cells, cells): the fewest seconds a stroke cut at cusps takes when each piece is entered
     and left at speed and the nozzle turns between them, spray off: each piece's time for the
     speed cells its ends are in, and each turn's — x and y a double integrator from the velocity
     one piece is left with to the one the next is entered with, going nowhere in between
     (``time.axis_times.axis_gap_time`` at distance 0, either way round) — the cells between them
-    chosen best."""
+    chosen best. The turns accelerate at ``turn_amax`` (the valve shut), by default ``amax``."""
+    turn_amax = amax if turn_amax is None else turn_amax
     tops = speed_levels()[1:]
     speeds = np.array([st.end_speeds for st in steps])                       # (P, 2)
     tables = pieces_time_bounds(steps, amax, tops * speeds[:, :1], tops * speeds[:, 1:])
@@ -193,7 +195,8 @@ def turning_chain(steps: list, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray
         t_out, t_in = steps[j].end_tangents[1], steps[j + 1].end_tangents[0]
         cells = np.arange(SPEED_CELLS)
         axes = [np.minimum(*(axis_gap_time(np.zeros((1, 1)), most_in_cell(t_out[k] * way * v_out, cells)[:, None],
-                                           most_in_cell(t_in[k] * way * v_in, cells)[None, :], vmax[k], amax[k])
+                                           most_in_cell(t_in[k] * way * v_in, cells)[None, :], vmax[k],
+                                           turn_amax[k])
                              for way in (1.0, -1.0)))
                 for k in range(2)]
         turn = np.maximum(*axes)
@@ -215,7 +218,7 @@ def job_ends(job: Job, ends: StrokeEnds) -> tuple[np.ndarray, np.ndarray]:
     first, last = job.plan.order[0], job.plan.order[-1]
     rev_first, rev_last = bool(job.plan.reverse[0]), bool(job.plan.reverse[-1])
     motion, traj = job.motion, job.trajectory
-    amax, vmax = np.array(motion.max_acceleration), np.array(motion.max_velocity)
+    amax, vmax = np.array(motion.travel_acceleration), np.array(motion.max_velocity)
     e_in, s_in = (1, -1.0) if rev_first else (0, 1.0)
     e_out, s_out = (0, -1.0) if rev_last else (1, 1.0)
     falling = -ends.slope[first, e_in] * s_in * ends.speed[first, e_in]
@@ -252,7 +255,7 @@ def gap_tables(job: Job, ends: StrokeEnds) -> np.ndarray:
     cans = stroke_cans(job.strokes)
     change = cans[order[:-1]] != cans[order[1:]]         # where the time pass changes cans
     motion = job.motion
-    vmax, amax = np.array(motion.max_velocity), np.array(motion.max_acceleration)
+    vmax, amax = np.array(motion.max_velocity), np.array(motion.travel_acceleration)
     start, end = sequence_ends(job.strokes, order, rev)
     out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from
     in_end = 1 - out_end
@@ -355,7 +358,7 @@ def time_figures(job: Job) -> dict:
         change_s = job.motion.can_change_s
         # Without a palette the time pass loads one can for everything (time_pass), so no changes.
         fewest, proven = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else (0, True)
-        paint, travel, together = motion_bound(job, stroke_ends(job, t.path_grid_m, t.cusp_turns))
+        paint, travel, together = motion_bound(job, stroke_ends(job, t.path_grid_m, t.cusp_turns, t.bend_tolerance))
         bound = together + fewest * change_s
         out["can_change_time_s"] = changes * change_s
         out["fewest_paint_changes"] = fewest

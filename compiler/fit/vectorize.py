@@ -40,7 +40,9 @@ def paintable_widths(job: Job, min_width_m: float, max_width_m: float, ctx: Pass
                             "widen the width range, or choose a cap with less flow (--set motion.flow_ml_s)")
     if lo > min_width_m * (1 + 1e-9):
         ctx.log(f"this cap paints strokes no narrower than {lo * 1000:.1f} mm within the "
-                f"{motion.max_film_m * 1e6:.0f} µm film limit at the axes' speed: the fit's narrowest is "
+                f"{spray.thickest_film(motion) * 1e6:.0f} µm film it commands a pass (the "
+                f"{motion.max_film_m * 1e6:.0f} µm sag limit, less a margin) at the axes' speed: "
+                f"the fit's narrowest is "
                 f"{lo * 1000:.1f} mm, not {min_width_m * 1000:.1f} mm (finer lines need a cap with less flow)",
                 "warning")
     return lo, hi

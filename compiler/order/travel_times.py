@@ -82,7 +82,7 @@ def _entering(ends: EndStates, s, rev):
 
 
 def _xy_times(d, v0, v1, model: Motion) -> list[np.ndarray]:
-    vmax, amax = model.max_velocity, model.max_acceleration
+    vmax, amax = model.max_velocity, model.travel_acceleration
     times = []
     for k in range(2):
         toward = np.where(d[..., k] < 0, -1.0, 1.0)
@@ -94,7 +94,7 @@ def _xy_times(d, v0, v1, model: Motion) -> list[np.ndarray]:
 
 def _z_time(rise, rate, model: Motion) -> np.ndarray:
     """z from a standoff to ``rise`` higher, at rest there, starting at ``rate`` upwards."""
-    return axis_gap_time(rise, rate, np.zeros(np.shape(rise)), model.max_velocity[2], model.max_acceleration[2])
+    return axis_gap_time(rise, rate, np.zeros(np.shape(rise)), model.max_velocity[2], model.travel_acceleration[2])
 
 
 def hop_times(ends: EndStates, a, rev_a, b, rev_b, model: Motion) -> np.ndarray:
@@ -117,4 +117,4 @@ def from_rest_times(ends: EndStates, where: np.ndarray, b, rev_b, model: Motion)
 def braking_times(ends: EndStates, s, rev, model: Motion) -> np.ndarray:
     """Seconds for stroke s's exit velocity to come to rest, flat out on the slowest axis."""
     _, v, _, _ = _leaving(ends, s, rev)
-    return np.max(np.abs(v) / np.array(model.max_acceleration)[:2], axis=-1)
+    return np.max(np.abs(v) / np.array(model.travel_acceleration)[:2], axis=-1)

@@ -147,12 +147,26 @@ def fastest_speed(motion, radius_m=math.inf):
     return np.minimum(axis_speed(motion), np.sqrt(a * np.asarray(radius_m, dtype=float)))
 
 
+SAG_MARGIN = 1.15
+"""A pass is commanded at most the sag limit over this: the inside of a curve and a small slow-down
+lay a little more than a straight pass's centreline, and they must stay under the limit too."""
+
+
+def thickest_film(motion) -> float:
+    """The thickest peak film a pass is commanded: the sag limit per pass, less SAG_MARGIN."""
+    return motion.max_film_m / SAG_MARGIN
+
+
 def film_range(motion, width, radius_m=math.inf):
     """(thinnest, thickest) peak film a pass of ``width`` can lay: its fastest speed (the axes',
-    and the curve's), and the sag limit per pass — or, where even the fastest pass lays more than
-    that limit, that film for both: the robot cannot go faster."""
-    thinnest = peak_film(motion.flow_m3_s, fastest_speed(motion, radius_m), width)
-    return thinnest, np.maximum(thinnest, motion.max_film_m)
+    and the curve's), and ``thickest_film``. The sag limit wins over the curve: a stroke whose
+    curve is too tight for the speed its film limit needs is painted at that speed, its bend
+    rounded or turned (``time.nozzle_paths``). Only where even the axes' speed lays more than the
+    limit (a stroke narrower than ``narrowest_width``) is the film above it, for both."""
+    axis = peak_film(motion.flow_m3_s, axis_speed(motion), width)
+    cap = np.maximum(thickest_film(motion), axis)
+    thinnest = np.minimum(peak_film(motion.flow_m3_s, fastest_speed(motion, radius_m), width), cap)
+    return thinnest, cap
 
 
 def opacity_range(motion, width, radius_m=math.inf):
@@ -250,8 +264,8 @@ def curl_excess_torch(points, n_segments, opacity, widths_px, b: FitBounds):
 
 
 def narrowest_width(motion) -> float:
-    """The narrowest stroke (m) the cap can paint within the film limit at the axes' speed."""
-    return float(4 * motion.flow_m3_s * PEAK / (axis_speed(motion) * motion.max_film_m))
+    """The narrowest stroke (m) the cap can paint within the commanded film limit at the axes' speed."""
+    return float(4 * motion.flow_m3_s * PEAK / (axis_speed(motion) * thickest_film(motion)))
 
 
 @dataclass(frozen=True)
@@ -261,7 +275,7 @@ class FitBounds:
     hide_flow_px: float
     """k·Q·g(0)·σ·4·ppm: the hiding of a pass w_px pixels wide at speed v is this / (w_px·v)."""
     thickest_hide: float
-    """k·max_film: the hiding of the thickest film allowed."""
+    """k·thickest_film: the hiding of the thickest film a pass is commanded."""
     axis_speed: float
     curve_accel_px: float
     """CURVE_SHARE of the axes' acceleration over the pixels per metre: √(this·R_px) is v²/R's speed (m/s)."""
@@ -270,14 +284,15 @@ class FitBounds:
 def fit_bounds(motion, pixels_per_m: float) -> FitBounds:
     k = hiding_k(motion.film_m, motion.hiding)
     a = CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
-    return FitBounds(k * 4 * motion.flow_m3_s * PEAK * pixels_per_m, k * motion.max_film_m, axis_speed(motion),
+    return FitBounds(k * 4 * motion.flow_m3_s * PEAK * pixels_per_m, k * thickest_film(motion), axis_speed(motion),
                      a / pixels_per_m)
 
 
 def opacity_bounds_torch(widths_px, radius_px, b: FitBounds):
-    """(least, most) opacity per stroke for the fit: the thinnest film its fastest pass lays (the
-    axes' speed, or the curve's), and the thickest allowed."""
+    """(least, most) opacity per stroke for the fit, as ``film_range``: the thinnest film its
+    fastest pass lays (the axes' speed, or the curve's), but no more than the thickest commanded."""
     import torch
     fastest = torch.clamp((b.curve_accel_px * radius_px).sqrt(), max=b.axis_speed)
-    thinnest = b.hide_flow_px / (widths_px * fastest)
-    return -torch.expm1(-thinnest), -torch.expm1(-torch.clamp(thinnest, min=b.thickest_hide))
+    cap = torch.clamp(b.hide_flow_px / (widths_px * b.axis_speed), min=b.thickest_hide)
+    thinnest = torch.minimum(b.hide_flow_px / (widths_px * fastest), cap)
+    return -torch.expm1(-thinnest), -torch.expm1(-cap)

@@ -31,6 +31,9 @@ class MotionConfig:
                                 "about 3 mils wet a coat")
     max_velocity: tuple[float, float, float] = option((0.6, 0.6, 0.4), "velocity bound per axis x,y,z (m/s)")
     max_acceleration: tuple[float, float, float] = option((3.0, 3.0, 3.0), "acceleration bound per axis x,y,z (m/s²)")
+    travel_acceleration_share: float = option(0.7, "share of the acceleration bounds that moves with the valve "
+                                              "shut (travel, turns) use: gentler, so an arm's joints follow "
+                                              "them without slowing the strokes beside them")
     retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
     can_change_s: float = option(15.0, "time to change the spray can (s)")
 
@@ -46,6 +49,7 @@ class MotionConfig:
         for name in ("max_velocity", "max_acceleration"):
             if any(v <= 0 for v in getattr(self, name)):
                 raise SaypaintError(f"option '{name}' needs three positive values", f"use --set {name}=1,1,0.5")
+        check_range("travel_acceleration_share", self.travel_acceleration_share, 0.05, 1)
         check_range("retract_m", self.retract_m, 0, None)
         check_range("can_change_s", self.can_change_s, 0, None)
 
@@ -55,7 +59,8 @@ class MotionConfig:
                       max_standoff_m=self.max_standoff_m, flow_m3_s=self.flow_ml_s * 1e-6,
                       film_m=self.film_um * 1e-6, max_velocity=self.max_velocity,
                       max_acceleration=self.max_acceleration, retract_m=self.retract_m,
-                      can_change_s=self.can_change_s, hiding=self.hiding, max_film_m=self.max_film_um * 1e-6)
+                      can_change_s=self.can_change_s, hiding=self.hiding, max_film_m=self.max_film_um * 1e-6,
+                      travel_acceleration_share=self.travel_acceleration_share)
 
 
 def motion_pass(job: Job, cfg: MotionConfig, ctx: PassContext) -> Job:

@@ -47,10 +47,13 @@ class TimeConfig:
     valve_off_lead_s: float = option(0.02, "valve closing latency: programs command it this much earlier (s)")
     rate_hz: float = option(125.0, "control rate the trajectory is sampled at (Hz)")
     grid_m: float = option(0.004, "TOPPRA grid spacing on gentle curves (m); finer where the path bends")
-    cusps: Literal["stop", "turn"] = option("stop", "at a stroke's cusp: stop: stop there, spraying (extra paint "
+    cusps: Literal["stop", "turn"] = option("turn", "at a stroke's cusp: stop: stop there, spraying (extra paint "
                                             "round the cusp); turn: shut the valve and turn at the standoff, "
                                             "each side painted at speed (slower: the turn overshoots and comes "
                                             "back)")
+    bend_tolerance: float = option(0.1, "largest sideways step off the fitted centreline, as a share of the "
+                                   "stroke's width, that rounding a bend too tight for its paint speed may take "
+                                   "(0: follow every bend, slowing down there and laying more paint)")
     workers: int = option(0, "processes solving TOPPRA pieces in parallel (0: one per CPU core); "
                           "the trajectory does not depend on it")
 
@@ -59,6 +62,7 @@ class TimeConfig:
         check_range("valve_off_lead_s", self.valve_off_lead_s, 0, 5)
         check_range("rate_hz", self.rate_hz, 1, 10000)
         check_range("grid_m", self.grid_m, 1e-4, 0.1)
+        check_range("bend_tolerance", self.bend_tolerance, 0, 1)
         check_range("workers", self.workers, 0, 256)
 
 
@@ -129,9 +133,12 @@ def stroke_points(stroke, reverse: bool, grid_m: float) -> tuple[np.ndarray, np.
     return (pts[::-1], widths[::-1]) if reverse else (pts, widths)
 
 
-def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float, turn_at_cusps: bool = False) -> list:
+def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float, turn_at_cusps: bool = False,
+              bend_tolerance: float = 0.0) -> list:
     """What the nozzle does over one stroke in painting direction: a dwell (a dot) or the pieces
-    between its cusps (``time.nozzle_paths``). The duration's lower bound (``analysis``) uses the same."""
+    between its cusps (``time.nozzle_paths``), bends rounded where the paint speed cannot hold
+    them, by at most ``bend_tolerance`` of the width. The duration's lower bound (``analysis``)
+    uses the same."""
     radius = spray.tightest_radius(stroke)
 
     def speed(width):
@@ -140,8 +147,9 @@ def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float, 
     def dwell(width: float) -> float:
         return spray.dwell_s(motion.flow_m3_s, float(spray.stroke_film(motion, stroke.opacity, width)), width)
 
+    curve_accel = spray.CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
     return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, speed, dwell, grid_m,
-                         turn_at_cusps)
+                         turn_at_cusps, curve_accel, bend_tolerance)
 
 
 PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)
@@ -153,7 +161,7 @@ def time_run(args) -> list[list]:
     strokes, motion, cfg = args
     out = []
     for i, s, rev in strokes:
-        items = pieces_of(i, s, rev, motion, cfg.grid_m, cfg.cusps == "turn")
+        items = pieces_of(i, s, rev, motion, cfg.grid_m, cfg.cusps == "turn", cfg.bend_tolerance)
         out.append([p if isinstance(p, Dwell) else timed_piece(p, i, motion.max_velocity, motion.max_acceleration,
                                                                cfg.grid_m, cfg.rate_hz) for p in items])
     return out
@@ -193,7 +201,7 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion) -> list[list[Mo
     A can change stops at the safe standoff either where braking flat out after the last stroke
     ends or where the run-up to the next one starts, whichever makes the two moves quicker. All
     moves found in one vectorised search."""
-    amax = np.array(motion.max_acceleration)
+    amax = np.array(motion.travel_acceleration)
     legs = []        # (p0, v0, p1, v1, safe, gap, choice) — gap: before stroke k, or len for the end
     for k, (paint, items) in enumerate(strokes):
         p1, v1 = entry_state(items)
@@ -218,7 +226,7 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion) -> list[list[Mo
                  len(strokes), 0))
     cols = list(zip(*legs))
     moves = plan_moves(np.array(cols[0]), np.array(cols[1]), np.array(cols[2]), np.array(cols[3]),
-                       np.array(cols[4]), motion.max_velocity, motion.max_acceleration)
+                       np.array(cols[4]), motion.max_velocity, motion.travel_acceleration)
     choices: list[dict[int, list[Move]]] = [{} for _ in range(len(strokes) + 1)]
     for move, gap, choice in zip(moves, cols[5], cols[6]):
         choices[gap].setdefault(choice, []).append(move)
@@ -331,4 +339,4 @@ def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:
     return Trajectory(t=np.concatenate(ts), position=np.concatenate(pos), spray=np.concatenate(spray),
                       paint=np.concatenate(paint), rate_hz=cfg.rate_hz, stroke=np.concatenate(stroke),
                       valve_on_lead_s=cfg.valve_on_lead_s, valve_off_lead_s=cfg.valve_off_lead_s,
-                      path_grid_m=cfg.grid_m, cusp_turns=cfg.cusps == "turn")
+                      path_grid_m=cfg.grid_m, cusp_turns=cfg.cusps == "turn", bend_tolerance=cfg.bend_tolerance)

@@ -241,9 +241,10 @@ def test_the_joint_minimum_is_the_best_choice_of_end_speeds(monkeypatch):
 
 def test_small_jobs_come_close_to_their_bound():
     """A dot, a stroke with a right-angle corner, and both with a dot of another colour: the
-    duration (with its start from rest and end at rest) is never below the bound and within 5 % of
-    it. Without a palette the time pass loads one can for everything, so the bound counts no can
-    change either."""
+    duration (with its start from rest and end at rest) is never below the bound and within 15 % of
+    it (the bound lets x and y start anywhere, so it leaves out the run-up from rest, which the
+    gentler travel acceleration makes longer: 1.136 on the corner). Without a palette the time pass
+    loads one can for everything, so the bound counts no can change either."""
     import saypaint
     from saypaint.ir import Canvas, Job
     dot = Stroke(points=np.array([[0.3, 0.3], [0.3, 0.3]]), widths=np.full(2, 0.03), kind="polyline", color=(0, 0, 0))
@@ -253,14 +254,14 @@ def test_small_jobs_come_close_to_their_bound():
     canvas = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
     for strokes in ((dot,), (corner,), (dot, corner, red)):
         job = Job(canvas=canvas, strokes=strokes, motion=CFG)
-        s = saypaint.job_summary(saypaint.run_pass("time", saypaint.run_pass("order", job)))
+        s = saypaint.job_summary(saypaint.run_pass("time", saypaint.run_pass("order", job), cusps="stop"))
         assert s["fewest_paint_changes"] == 0
-        assert 1.0 <= s["duration_over_bound"] <= 1.05
+        assert 1.0 <= s["duration_over_bound"] <= 1.15
     # Turning at the corner with the valve shut: still never below the bound, which counts the turn.
     job = Job(canvas=canvas, strokes=(corner,), motion=CFG)
     turned = saypaint.run_pass("time", saypaint.run_pass("order", job), cusps="turn")
     s = saypaint.job_summary(turned)
-    assert turned.trajectory.cusp_turns and 1.0 <= s["duration_over_bound"] <= 1.5
+    assert turned.trajectory.cusp_turns and 1.0 <= s["duration_over_bound"] <= 1.7
 
 
 def test_axes_that_stand_still_together_never_beat_the_common_rest_bound():

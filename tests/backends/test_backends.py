@@ -150,21 +150,22 @@ def test_joint_limits_slow_only_the_fast_stretches():
 
 
 def test_sim_shows_extra_paint_where_the_nozzle_slows():
-    job = timed(tiny_job("dot_corner"))
+    job = saypaint.run_pass("time", saypaint.run_pass("order", tiny_job("dot_corner")), cusps="stop")
     res = simulate(job, SimConfig())
     c = job.canvas
     ppm = c.raster_width / c.width_m
     at = lambda x, y: res.film[int((c.height_m - y) * ppm), int(x * ppm)]  # noqa: E731
     assert at(0.2, 0.05) > 1.3 * at(0.12, 0.05)   # the corner gets more than the straight run
-    # Opaque strokes are painted with the thickest film allowed: the straight pass lays it at its
+    # Opaque strokes are painted with the thickest film commanded: the straight pass lays it at its
     # centre, and the dot dwells until its centre has it too.
     from saypaint.compiler.render import spray
     off = abs(c.height_m - (int((c.height_m - 0.05) * ppm) + 0.5) / ppm - 0.05)   # the pixel centre's offset
-    assert at(0.12, 0.05) == pytest.approx(job.motion.max_film_m * spray.cross_section(off / 0.005), rel=0.05)
+    most = spray.thickest_film(job.motion)
+    assert at(0.12, 0.05) == pytest.approx(most * spray.cross_section(off / 0.005), rel=0.05)
     dx = abs((int(0.2 * ppm) + 0.5) / ppm - 0.2)                               # the dot's pixel: a spot, not a pass
     dy = abs(c.height_m - (int((c.height_m - 0.15) * ppm) + 0.5) / ppm - 0.15)
     spot = spray.spot_density(dx, dy, 0.02) / spray.spot_density(0.0, 0.0, 0.02)
-    assert at(0.2, 0.15) == pytest.approx(job.motion.max_film_m * spot, rel=0.05)
+    assert at(0.2, 0.15) == pytest.approx(most * spot, rel=0.05)
     assert np.allclose(res.painting[0, -1], c.background)  # untouched corner of the canvas
     blue = res.painting[int((c.height_m - 0.05) * ppm), int(0.12 * ppm)]
     assert blue[2] > 0.7 and blue[0] < 0.3

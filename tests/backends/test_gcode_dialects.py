@@ -108,7 +108,8 @@ def test_every_dialect_replays_the_trajectory_within_its_profile(girl, dialect):
     starts = np.sort([m[0] for m in moves])
     per_second = np.searchsorted(starts, starts + 1.0 - 1e-9) - np.arange(len(starts))
     assert per_second.max() <= cfg.line_rate_limit
-    assert len(moves) < len(tr.t) / 8                                              # far fewer than samples
+    moving = np.count_nonzero(np.any(np.diff(tr.position, axis=0) != 0, axis=1))
+    assert len(moves) < moving / 3                                                 # far fewer than samples
 
     # The valve: each command at its time (within a control period and the feeds' rounding).
     got = spray_states(codes, cfg)

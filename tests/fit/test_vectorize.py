@@ -33,7 +33,7 @@ def test_vectorize_fits_the_target(blobs):
     assert len(out.strokes) == 48
     assert _mse(out) < 0.2 * white
     rec = out.provenance.passes[-1]
-    assert rec.name == "vectorize" and "MSE" in rec.messages[0][1]
+    assert rec.name == "vectorize" and any("MSE" in text for _, text in rec.messages)
     for s in out.strokes:
         assert s.kind == "bezier" and (len(s.points) - 1) % 3 == 0
         assert np.all(s.points >= 0) and np.all(s.points[:, 0] <= 1.0) and np.all(s.points[:, 1] <= 1.0)

@@ -27,7 +27,7 @@ def test_a_hop_in_line_at_full_speed_is_the_time_pass_move():
     hop = hop_times(ends, 0, False, 1, False, MODEL)
     z = ends.standoff[0, 1]
     move = plan_moves([0.3, 0.5, z], [0.6, 0, 0], [0.5, 0.5, z], [0.6, 0, 0], [z + MODEL.retract_m],
-                      MODEL.max_velocity, MODEL.max_acceleration)[0]
+                      MODEL.max_velocity, MODEL.travel_acceleration)[0]
     assert abs(hop - 0.2 / 0.6) < 1e-9 and abs(move.duration - hop) < 1e-6
     assert abs(hop_times(ends, 1, True, 0, True, MODEL) - hop) < 1e-12    # the same hop, both reversed
 
@@ -50,7 +50,7 @@ def test_hops_are_time_symmetric_and_never_above_the_time_pass_move(seed):
     p1 = np.c_[ends.position[b, enter_end], ends.standoff[b, enter_end]]
     v1 = np.c_[ends.velocity[b, enter_end] * sb[:, None], ends.z_rate[b, enter_end] * sb]
     safe = np.maximum(p0[:, 2], p1[:, 2]) + MODEL.retract_m
-    moves = plan_moves(p0, v0, p1, v1, safe, MODEL.max_velocity, MODEL.max_acceleration)
+    moves = plan_moves(p0, v0, p1, v1, safe, MODEL.max_velocity, MODEL.travel_acceleration)
     durations = np.array([m.duration for m in moves])
     assert np.all(hop <= durations + 1e-9)                    # each axis at its fastest, unsynchronised
     assert np.median(hop / durations) > 0.9                   # and mostly what the synchronised move takes

@@ -94,8 +94,9 @@ def test_two_overlapping_strokes_render_as_the_sim_paints_them():
 
 
 def test_the_fit_only_makes_strokes_the_robot_can_paint(tmp_path):
-    """Every fitted stroke's opacity asks for a film the robot lays: no speed above its fastest
-    (the axes', or the curve's), no film above the sag limit."""
+    """Every fitted stroke's opacity asks for a film the robot lays: no film above the commanded
+    limit (the sag limit less its margin), no speed above the axes' — nor above the curve's, unless
+    holding the film limit needs it (then ``time`` rounds or turns the bend)."""
     from PIL import Image
 
     import saypaint
@@ -110,7 +111,11 @@ def test_the_fit_only_makes_strokes_the_robot_can_paint(tmp_path):
         least, most = spray.opacity_range(MOTION, w, radius)
         assert least - 1e-6 <= s.opacity <= most + 1e-6                 # the fit works in float32
         film = spray.stroke_film(MOTION, s.opacity, w, radius)
-        assert spray.speed_for_film(MOTION.flow_m3_s, film, w) <= spray.fastest_speed(MOTION, radius) * (1 + 1e-9)
+        speed = spray.speed_for_film(MOTION.flow_m3_s, film, w)
+        at_limit = spray.speed_for_film(MOTION.flow_m3_s, spray.thickest_film(MOTION), w)
+        assert film <= spray.thickest_film(MOTION) * (1 + 1e-9)
+        assert speed <= max(spray.fastest_speed(MOTION, radius), at_limit) * (1 + 1e-9)
+        assert speed <= spray.axis_speed(MOTION) * (1 + 1e-9)
         assert w >= spray.narrowest_width(MOTION) * (1 - 1e-6)
 
 

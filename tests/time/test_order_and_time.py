@@ -176,11 +176,11 @@ def test_dots_duplicates_and_sharp_corners():
     assert np.linalg.norm(t.position[on[-1], :2] - [0.9, 0.5]) < 0.01
 
 
-def test_by_default_a_stroke_stops_at_its_cusp_spraying():
+def test_with_cusps_stop_a_stroke_stops_at_its_cusp_spraying():
     c = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
     corner = Stroke(points=np.array([[0.6, 0.2], [0.9, 0.2], [0.9, 0.5]]), widths=np.full(3, 0.02),
                     color=(0, 0, 0), kind="polyline")
-    t = _timed(Job(canvas=c, strokes=(corner,))).trajectory                 # the default
+    t = _timed(Job(canvas=c, strokes=(corner,)), cusps="stop").trajectory
     on = np.flatnonzero(t.stroke == 0)
     assert np.all(np.diff(on) == 1)                                 # one pass through the stop
     p = t.position[on, :2]
@@ -282,7 +282,7 @@ def test_strokes_of_one_can_are_flown_through_at_paint_speed():
     assert v[last[-2]] == pytest.approx(v_paint, rel=0.05)   # and left at speed, braking to rest after it
     first = job.strokes[timed.plan.order[0]]
     entry = first.points[-1] if timed.plan.reverse[0] else first.points[0]
-    run_up = v_paint ** 2 / (2 * MOTION.max_acceleration[0])    # flat out from rest to paint speed
+    run_up = v_paint ** 2 / (2 * MOTION.travel_acceleration[0])    # flat out from rest to paint speed
     assert np.linalg.norm(t.position[0, :2] - entry) == pytest.approx(run_up, rel=0.02)   # starts behind it
     first_off = np.flatnonzero(t.stroke == timed.plan.order[0])[-1]
     last_on = np.flatnonzero(t.stroke == timed.plan.order[-1])[0]
@@ -340,7 +340,7 @@ def test_no_stroke_is_sprayed_quicker_than_its_bound(cusps):
     job = random_job(11, 10, kinds=("bezier", "polyline"))
     t = _timed(job, cusps=cusps).trajectory
     assert t.cusp_turns == (cusps == "turn")
-    least = stroke_ends(job, TimeConfig().grid_m, t.cusp_turns).table.min(axis=(1, 2))
+    least = stroke_ends(job, TimeConfig().grid_m, t.cusp_turns, t.bend_tolerance).table.min(axis=(1, 2))
     dt = np.diff(t.t)
     on = t.spray[:-1] & (t.stroke[:-1] >= 0)
     sprayed = np.bincount(t.stroke[:-1][on], weights=dt[on], minlength=len(job.strokes))
@@ -367,8 +367,10 @@ def test_a_u_turn_between_strokes_still_enters_at_paint_speed():
     assert _speeds(t)[second[0]] == pytest.approx(v_paint, rel=0.03)
     gap = t.t[second[0]] - t.t[first[-1]]
     # x turns round from +v_paint to −v_paint (2·v_paint/a) while z rises 1 cm and comes down, each
-    # rest to rest (2·√(0.01/a) apiece): the slower of the two, a sample step either side.
-    need = max(2 * v_paint / 3.0, 4 * np.sqrt(0.01 / 3.0))
+    # rest to rest (2·√(0.01/a) apiece), at the travel acceleration: the slower of the two, a sample
+    # step either side.
+    a = MOTION.travel_acceleration[0]
+    need = max(2 * v_paint / a, 4 * np.sqrt(0.01 / a))
     assert need - 2 / t.rate_hz <= gap <= need + 2 / t.rate_hz
 
 
@@ -386,7 +388,8 @@ def test_a_can_change_waits_where_the_two_moves_are_quickest():
     wait = t.position[still[0], 0]                    # where the new can is loaded (standing still)
     start = job.strokes[out.plan.order[1]].points[-1 if out.plan.reverse[1] else 0, 0]
     v_paint = float(spray.paint_speed(MOTION, 1.0, 0.05))
-    assert abs(wait - start) == pytest.approx(v_paint ** 2 / (2 * 3.0), abs=1e-3)   # the run-up's start
+    run_up = v_paint ** 2 / (2 * MOTION.travel_acceleration[0])
+    assert abs(wait - start) == pytest.approx(run_up, abs=1e-3)   # the run-up's start
 
 
 def test_the_bound_sees_the_stop_for_a_can_change():

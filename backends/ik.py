@@ -24,6 +24,11 @@ class IKSettings:
     max_step_rad: float = 0.3     # largest joint change per iteration (keeps far starts stable)
 
 
+def _cross(a, b):
+    """a × b of two 3-vectors, as numpy's cross computes it (without its per-call overhead)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _skew(v):
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
@@ -61,7 +66,7 @@ class NozzleIK:
             axis = m.rotation[:, 2]
             tip = m.translation + s.nozzle_offset_m * axis
             e_p = target - tip
-            e_r = np.cross(axis, axis_target)
+            e_r = _cross(axis, axis_target)
             err_p, err_r = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r)) if orient else 0.0
             if (err_p < s.tolerance and err_r < s.tolerance) or it == s.max_iterations:
                 return q, err_p, float(np.arccos(np.clip(axis @ axis_target, -1, 1))), it

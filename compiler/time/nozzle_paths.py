@@ -67,12 +67,17 @@ def waypoints_and_widths(points: np.ndarray, widths: np.ndarray, standoff, paint
 BEND_ITERATIONS = 400     # smoothing sweeps at most; a bend spreads over about one more waypoint a sweep
 
 
+def _lengths(d: np.ndarray) -> np.ndarray:
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
 def bend_curvature(xy: np.ndarray) -> np.ndarray:
     """Curvature at each interior point of a polyline: that of the circle through it and its two
     neighbours (4·area / product of the three sides)."""
-    a, b, c = xy[:-2], xy[1:-1], xy[2:]
-    cross = np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
-    sides = (np.linalg.norm(b - a, axis=1) * np.linalg.norm(c - b, axis=1) * np.linalg.norm(c - a, axis=1))
+    ab, bc = xy[1:-1] - xy[:-2], xy[2:] - xy[1:-1]
+    ac = ab + bc
+    cross = np.abs(ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+    sides = _lengths(ab) * _lengths(bc) * _lengths(ac)
     return 2 * cross / np.maximum(sides, 1e-300)
 
 
@@ -85,16 +90,19 @@ def round_bends(xy: np.ndarray, most_curvature: np.ndarray, tolerance: np.ndarra
     if len(xy) < 3:
         return xy
     p = xy.astype(np.float64).copy()
+    fixed, limit, tol = xy[1:-1], most_curvature[1:-1], tolerance[1:-1]
+    move = np.zeros(len(xy) - 2, dtype=bool)
     for _ in range(BEND_ITERATIONS):
-        over = bend_curvature(p) > most_curvature[1:-1]
+        over = bend_curvature(p) > limit
         if not over.any():
             break
-        move = over | np.r_[over[1:], False] | np.r_[False, over[:-1]]
+        move[:] = over
+        move[:-1] |= over[1:]
+        move[1:] |= over[:-1]
         inner = p[1:-1] + 0.5 * ((p[:-2] + p[2:]) / 2 - p[1:-1]) * move[:, None]
-        shift = inner - xy[1:-1]
-        dist = np.linalg.norm(shift, axis=1)
-        inner = xy[1:-1] + shift * np.minimum(1.0, tolerance[1:-1] / np.maximum(dist, 1e-300))[:, None]
-        if np.allclose(inner, p[1:-1], rtol=0, atol=1e-9):
+        shift = inner - fixed
+        inner = fixed + shift * np.minimum(1.0, tol / np.maximum(_lengths(shift), 1e-300))[:, None]
+        if np.abs(inner - p[1:-1]).max() <= 1e-9:
             break
         p[1:-1] = inner
     return p
@@ -131,13 +139,14 @@ def stroke_pieces(index: int, points: np.ndarray, widths: np.ndarray, standoff, 
     if is_dot(way):
         return [Dwell(way[0, :3].copy(), float(dwell_s(float(np.max(widths)))), index)]
     cuts = [0] + corner_splits(way) + [len(way) - 1]
-    spans = list(zip(cuts[:-1], cuts[1:]))
+    spans = [(a, b, None) for a, b in zip(cuts[:-1], cuts[1:])]
     if turn_at_cusps:
-        spans = [part for a, b in spans for part in tight_splits(way, a, b, paint_speed, curve_accel, bend_tolerance)]
+        spans = [part for a, b, _ in spans
+                 for part in tight_splits(way, a, b, paint_speed, curve_accel, bend_tolerance)]
     last = len(spans) - 1
-    return [Piece(rounded(way[a:b + 1], paint_speed, curve_accel, bend_tolerance),
+    return [Piece(done if done is not None else rounded(way[a:b + 1], paint_speed, curve_accel, bend_tolerance),
                   turn_at_cusps or k == 0, turn_at_cusps or k == last)
-            for k, (a, b) in enumerate(spans)]
+            for k, (a, b, done) in enumerate(spans)]
 
 
 SPLIT_CURVATURE = 1.2   # with turns at cusps, a bend still this much tighter than its paint speed allows
@@ -147,19 +156,19 @@ SPLIT_MOST = 12         # ... and no stroke is cut into more pieces than this
 
 
 def tight_splits(way: np.ndarray, a: int, b: int, paint_speed, curve_accel: float, bend_tolerance: float,
-                 budget: int = SPLIT_MOST) -> list[tuple[int, int]]:
+                 budget: int = SPLIT_MOST) -> list[tuple[int, int, np.ndarray | None]]:
     """The piece way[a..b] cut, in order, at its bends that rounding cannot bring within
     SPLIT_CURVATURE × the curvature its paint speed holds: each cut at the tightest such bend,
-    then each side in turn."""
+    then each side in turn. Each part comes with its rounded waypoints where they were worked out."""
     if budget <= 1 or b - a < 2 * SPLIT_MIN_STEPS or not math.isfinite(curve_accel):
-        return [(a, b)]
-    xy = rounded(way[a:b + 1], paint_speed, curve_accel, bend_tolerance)[:, :2]
-    excess = bend_curvature(xy) * paint_speed(way[a + 1:b, 4]) ** 2 / curve_accel
+        return [(a, b, None)]
+    piece = rounded(way[a:b + 1], paint_speed, curve_accel, bend_tolerance)
+    excess = bend_curvature(piece[:, :2]) * paint_speed(way[a + 1:b, 4]) ** 2 / curve_accel
     excess[:SPLIT_MIN_STEPS - 1] = 0.0
     excess[len(excess) - SPLIT_MIN_STEPS + 1:] = 0.0
     j = int(np.argmax(excess))
     if excess[j] <= SPLIT_CURVATURE:
-        return [(a, b)]
+        return [(a, b, piece)]
     cut = a + 1 + j
     left = tight_splits(way, a, cut, paint_speed, curve_accel, bend_tolerance, budget // 2)
     return left + tight_splits(way, cut, b, paint_speed, curve_accel, bend_tolerance, budget - len(left))

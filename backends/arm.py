@@ -44,8 +44,9 @@ class ArmConfig:
     nozzle_offset_m: float | None = option(None, "nozzle tip distance along the tool frame's z axis (m; default "
                                                  "0.10, on the Panda 0.15, past its fingers)")
     canvas_centre: tuple[float, float, float] | Literal["auto"] = option(
-        (0.40, 0.0, 0.25), "canvas centre in the base frame (m), or auto: the placement in front of the robot "
-                           "(within placement_*) that reaches every stroke with the most joint-limit margin")
+        "auto", "canvas centre in the base frame (m), e.g. 0.40,0,0.25, or auto: the placement in front of the "
+                "robot (within placement_*) that reaches every stroke with the most joint-limit margin and no "
+                "collision")
     canvas_yaw_deg: float = option(0.0, "rotation of the canvas about the base's z axis (degrees)")
     canvas_tilt_deg: float = option(0.0, "lean of the canvas's top away from the robot (degrees; 0: a wall)")
     placement_distance_m: tuple[float, float] = option((0.3, 0.8), "auto placement: range of the canvas's "
@@ -228,6 +229,10 @@ def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmCon
         targets, axis = nozzle_targets(traj, pose)
         sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~traj.spray)
         if not sol.failed(cfg.reach_tolerance_m).any():
+            if found is not None and k < len(poses) - 1 and \
+                    CollisionModel(robot, pose).contacts(np.unique(sol.q, axis=0), first_only=True):
+                ctx.log(f"placement choice {k + 1}: the arm collides somewhere along the path; trying the next")
+                continue
             if found is not None:
                 ctx.log(f"placement: canvas centre ({', '.join(f'{v:.3f}' for v in found.centre)}) m, tilt "
                         f"{found.tilt_deg:.0f}°, joint-limit margin {found.margin * 100:.0f} % of the range "

@@ -236,7 +236,7 @@ def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmCon
             if found is not None:
                 ctx.log(f"placement: canvas centre ({', '.join(f'{v:.3f}' for v in found.centre)}) m, tilt "
                         f"{found.tilt_deg:.0f}°, joint-limit margin {found.margin * 100:.0f} % of the range "
-                        f"(choice {k + 1}; {found.tried} placements tried in {found.seconds:.1f} s)")
+                        f"(choice {k + 1} of {found.tried} placements tried)")
             return replace(job.canvas, pose=pose), sol, targets
         if k == len(poses) - 1:
             raise unsolved_error(traj, targets, sol, PathIK(ik, robot, cfg.reach_tolerance_m))

@@ -11,7 +11,6 @@ the best candidate, and at the next best ones if a sample between the probes fai
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +52,6 @@ class Placement:
     margin: float
     """Smallest distance of any probe's joints from their limits, as a fraction of the joint's range."""
     tried: int
-    seconds: float
 
 
 def probe_points(canvas: Canvas, traj: Trajectory) -> np.ndarray:
@@ -135,7 +133,6 @@ def score(points: np.ndarray, pose: np.ndarray, path: PathIK, robot, collisions=
 
 def ranked_placements(canvas: Canvas, traj: Trajectory, robot, ik, cfg, keep: int = 3) -> list[Placement]:
     """The ``keep`` best placements that reach every probe, best first (empty if none does)."""
-    start = time.perf_counter()
     points = probe_points(canvas, traj)
     path = PathIK(ik, robot, cfg.reach_tolerance_m, restarts=12)
     collisions = CollisionModel(robot, np.eye(4))
@@ -151,7 +148,7 @@ def ranked_placements(canvas: Canvas, traj: Trajectory, robot, ik, cfg, keep: in
             pose = wall_pose(canvas, centre, cfg.canvas_yaw_deg, tilt)
             collisions.set_canvas(pose)
             m = score(points, pose, path, robot, collisions)
-            scored[cell] = (m, Placement(centre, tilt, pose, m if m is not None else -1.0, 0, 0.0))
+            scored[cell] = (m, Placement(centre, tilt, pose, m if m is not None else -1.0, 0))
 
     evaluate(candidates(cfg))
     reachable = [cell for cell, (m, _) in scored.items() if m is not None]
@@ -159,8 +156,7 @@ def ranked_placements(canvas: Canvas, traj: Trajectory, robot, ik, cfg, keep: in
         evaluate(refinements(cfg, min(reachable, key=lambda x: preference(cfg, x, scored[x][0]))))
     ranked = sorted((cell for cell, (m, _) in scored.items() if m is not None),
                     key=lambda x: preference(cfg, x, scored[x][0]))
-    seconds = time.perf_counter() - start
     out = [scored[cell][1] for cell in ranked[:keep]]
     for p in out:
-        p.tried, p.seconds = len(scored), seconds
+        p.tried = len(scored)
     return out

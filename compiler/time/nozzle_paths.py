@@ -6,9 +6,10 @@ centreline bends more tightly than the axes can follow at the stroke's paint spe
 their acceleration), the path is rounded there, within a tolerance of the stroke's width: the
 robot holds the speed, and so the film, a hair off the line, rather than slowing down and laying
 more paint (``round_bends``). It is cut into pieces only where the nozzle cannot follow it at
-speed at all: at a turn sharper than CORNER_DEG. There it
-either stops, spraying on through the stop (which lays extra paint round the cusp), or turns with
-the valve shut: each piece is then painted like a stroke of its own, entered and left at speed.
+speed at all: at a turn sharper than CORNER_DEG and, turning at cusps, at a bend still too tight
+after rounding (``tight_splits``). There it either stops, spraying on through the stop (which lays
+extra paint round the cusp), or turns with the valve shut: each piece is then painted like a stroke
+of its own, entered and left at speed.
 The stroke's first piece may start and its last may end at speed (the travel before and after it
 brings and takes that speed). A dot is a dwell on its spot.
 

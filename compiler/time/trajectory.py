@@ -13,10 +13,12 @@ Motion. Each stroke is sprayed along its centreline, time-parameterised by TOPPR
 velocity and acceleration bounds and ds/dt ≤ v_paint (``time.path_timing``), entered and left at the
 fastest speed from which the stroke stays controllable, so the film is even from its first
 millimetre and the spray switches at its ends instead of starting and stopping on the canvas
-(which pools paint). It stops only at cusps inside a stroke (spraying on through the stop) and
-for dots (a dwell laying the film over the spot). Between strokes the nozzle travels spray off
-(``time.axis_moves``): from the velocity one stroke ends with to the velocity the next starts with, x
-and y each time-optimal and synchronised, z rising to the safe standoff (``retract_m`` above the
+(which pools paint). At a cusp inside a stroke it turns with the valve shut (``cusps=turn``) or
+stops there, spraying on (``cusps=stop``); bends too tight for the paint speed are rounded or
+turned at (``time.nozzle_paths``); dots are a dwell laying the film over the spot. Between strokes
+the nozzle travels spray off (``time.axis_moves``) at the motion model's travel acceleration: from
+the velocity one stroke ends with to the velocity the next starts with, x and y each time-optimal
+and synchronised, z rising to the safe standoff (``retract_m`` above the
 higher of the two standoffs, stopping there) and coming down. A can change comes to rest at the
 safe standoff (after braking, or where the next stroke's run-up starts: the quicker), waits
 ``can_change_s`` there, and starts again from rest; the job starts and ends at rest the same way.

@@ -110,3 +110,27 @@ def test_links_that_touch_by_design_are_not_collisions():
         neutral = np.clip(np.zeros(len(robot.lower)), robot.lower, robot.upper)
         assert model.pairs > 5
         assert model.contacts(neutral[None]) == [], name
+
+
+def test_where_the_solved_path_collides_the_next_placement_is_taken(monkeypatch):
+    """The placement search checks collisions at its probes only; a path solved at the best one
+    that collides between them falls back to the next ranked placement."""
+    from saypaint.backends import arm, collisions
+    job = timed(tiny_job("two_cans"))
+    best, _ = _run_backend("arm", job)
+    first = best.canvas.pose
+
+    class CollidesAtTheFirst(collisions.CollisionModel):
+        """The arm back end's collision model, reporting a contact at the best placement."""
+
+        def contacts(self, q, first_only=False):
+            if np.allclose(self.mesh.geometryObjects[self.wall].placement.homogeneous, first):
+                return [collisions.Contact(0, "forearm_link", "wrist_2_link", 0.01)]
+            return super().contacts(q, first_only)
+
+    monkeypatch.setattr(arm, "CollisionModel", CollidesAtTheFirst)        # the placement search keeps its own
+    moved, _ = _run_backend("arm", job)
+    messages = [text for _, text in moved.provenance.passes[-1].messages]
+    assert any("placement choice 1: the arm collides" in m for m in messages)
+    assert any("(choice 2 of" in m for m in messages)
+    assert not np.allclose(moved.canvas.pose, first)

@@ -1,8 +1,9 @@
 """``arm`` back end: the nozzle trajectory solved onto any URDF arm through Pinocchio.
 
-The canvas is placed in the robot's base frame (default: a wall 0.40 m in front of the base,
-centred 0.25 m above it, facing the robot — reachable by a UR5 for canvases up to 1 m wide), each
-sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the previous
+The canvas is placed in the robot's base frame as a wall facing the robot (by default where the
+placement search finds every stroke reachable with the most joint-limit margin and no collision,
+trying the next placement if the solved path collides between its probes; or at a given centre),
+each sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the previous
 one, and the joint motion is checked against the URDF's velocity limits and an acceleration limit;
 where they are exceeded the trajectory is slowed there — a smooth local time warp, ramping in and
 out over ``WARP_RAMP_S`` — until they hold (which lays more paint on those stretches; the log says

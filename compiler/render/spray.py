@@ -140,11 +140,15 @@ def axis_speed(motion) -> float:
     return float(min(motion.max_velocity[0], motion.max_velocity[1]))
 
 
+def curve_acceleration(motion) -> float:
+    """The v²/R a stroke may take round its curves: CURVE_SHARE of the slower of x's and y's bounds."""
+    return CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
+
+
 def fastest_speed(motion, radius_m=math.inf):
     """The fastest a stroke whose tightest radius of curvature is ``radius_m`` can be painted at
     one speed: the axes' speed, or less where the curve's v²/R would exceed their acceleration."""
-    a = CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
-    return np.minimum(axis_speed(motion), np.sqrt(a * np.asarray(radius_m, dtype=float)))
+    return np.minimum(axis_speed(motion), np.sqrt(curve_acceleration(motion) * np.asarray(radius_m, dtype=float)))
 
 
 SAG_MARGIN = 1.15
@@ -283,9 +287,8 @@ class FitBounds:
 
 def fit_bounds(motion, pixels_per_m: float) -> FitBounds:
     k = hiding_k(motion.film_m, motion.hiding)
-    a = CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
     return FitBounds(k * 4 * motion.flow_m3_s * PEAK * pixels_per_m, k * thickest_film(motion), axis_speed(motion),
-                     a / pixels_per_m)
+                     curve_acceleration(motion) / pixels_per_m)
 
 
 def opacity_bounds_torch(widths_px, radius_px, b: FitBounds):

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CORNER_DEG = 85.0   # a sharper turn between neighbouring waypoints (right-angle kinks too) is a cusp: stop
+CORNER_DEG = 85.0   # a sharper turn between neighbouring waypoints (right-angle kinks too) is a cusp
 
 
 @dataclass

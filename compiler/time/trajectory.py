@@ -149,9 +149,8 @@ def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float, 
     def dwell(width: float) -> float:
         return spray.dwell_s(motion.flow_m3_s, float(spray.stroke_film(motion, stroke.opacity, width)), width)
 
-    curve_accel = spray.CURVE_SHARE * float(min(motion.max_acceleration[0], motion.max_acceleration[1]))
     return stroke_pieces(index, *stroke_points(stroke, reverse, grid_m), motion.standoff, speed, dwell, grid_m,
-                         turn_at_cusps, curve_accel, bend_tolerance)
+                         turn_at_cusps, spray.curve_acceleration(motion), bend_tolerance)
 
 
 PARALLEL_MIN_RUNS = 16   # fewer can runs are timed in this process (starting workers costs more)

@@ -24,13 +24,15 @@ from saypaint.errors import SaypaintError
 from saypaint.ir import Job, JointTrajectory, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
+from saypaint.robot_meshes import link_meshes
 
+from .clearance import open_clearance
 from .collisions import CollisionModel, describe_contacts, describe_torques, torque_excess
 from .ik import IKSettings, NozzleIK
-from .ik_path import PathIK, PathSolution
+from .ik_path import BRANCH_JUMP_RAD, PathIK, PathSolution
 from .placement import ranked_placements, wall_pose
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
-from .robots import DEFAULT_NOZZLE_OFFSET_M, NOZZLE_OFFSET_M, check_robot_spec, load_robot
+from .robots import DEFAULT_NOZZLE_OFFSET_M, NAMED, NOZZLE_OFFSET_M, check_robot_spec, load_robot
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
 UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
@@ -60,6 +62,8 @@ class ArmConfig:
     velocity_scale: float = option(1.0, "fraction of the URDF's joint velocity limits to use")
     acceleration_limit: float = option(15.0, "joint acceleration limit (rad/s²; URDFs carry none)")
     reach_tolerance_m: float = option(1e-4, "largest nozzle position error accepted (m)")
+    clearance_m: float = option(0.02, "clearance kept between links and from the wall where the null space "
+                                      "allows: closer samples are steered away (m; 0: off)")
     spray_output: int = option(0, "UR digital output that opens the valve")
 
     def __post_init__(self):
@@ -68,6 +72,7 @@ class ArmConfig:
         check_range("velocity_scale", self.velocity_scale, 0, 1, lo_open=True)
         check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
         check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
+        check_range("clearance_m", self.clearance_m, 0, 0.5)
         check_range("spray_output", self.spray_output, 0, 15)
         for name in ("placement_distance_m", "placement_height_m", "placement_tilt_deg"):
             lo, hi = getattr(self, name)
@@ -83,9 +88,10 @@ def nozzle_targets(traj: Trajectory, pose: np.ndarray) -> tuple[np.ndarray, np.n
     return traj.position @ pose[:3, :3].T + pose[:3, 3], -pose[:3, 2]
 
 
-def safety_problems(robot, canvas_pose: np.ndarray, t, q, qd, qdd) -> list[str]:
+def safety_problems(robot, canvas_pose: np.ndarray, t, q, qd, qdd,
+                    collisions: CollisionModel | None = None) -> list[str]:
     """Collisions (the arm with the wall and itself) and joint torques over the effort limits."""
-    contacts = CollisionModel(robot, canvas_pose).contacts(q)
+    contacts = (collisions or CollisionModel(robot, canvas_pose)).contacts(q)
     tau, ratio = torque_excess(robot, q, qd, qdd)
     return describe_contacts(contacts, t) + describe_torques(robot, ratio, tau, t)
 
@@ -97,12 +103,16 @@ def nozzle_offset(cfg: ArmConfig, robot) -> float:
 
 
 def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float,
-               valve_closed: np.ndarray | None = None) -> PathSolution:
-    """Every sample solved (ik_path.py), starting from the UR seed on a UR arm."""
+               valve_closed: np.ndarray | None = None, stroke: np.ndarray | None = None) -> PathSolution:
+    """Every sample solved (ik_path.py), starting from the UR seed on a UR arm; with ``stroke``
+    (each sample's stroke, -1 in travel), a stroke that changed branch is solved again whole."""
     path = PathIK(ik, robot, tol)
     seeds = [UR_SEED[:len(robot.lower)]] if robot.is_ur else []
     q0 = path.first(targets[0], axis, seeds)
-    return path.solve(targets, axis, q0, valve_closed)
+    sol = path.solve(targets, axis, q0, valve_closed)
+    if stroke is not None:
+        sol.whole_strokes = path.whole_strokes(targets, axis, sol, stroke)
+    return sol
 
 
 def unsolved_error(traj: Trajectory, targets: np.ndarray, sol: PathSolution, path: PathIK) -> SaypaintError:
@@ -212,6 +222,17 @@ def solved_already(job: Job, cfg: ArmConfig) -> bool:
     return jt.robot == name and np.array_equal(jt.t, job.trajectory.t)
 
 
+def poses_passed(q: np.ndarray, step_rad: float = 0.05) -> np.ndarray:
+    """Every distinct solved pose, and the poses between two samples where the posture changes
+    (a joint moving more than BRANCH_JUMP_RAD): the arm sweeps through those in joint space when
+    the change is slowed to the limits, so they must be clear too."""
+    poses = [np.unique(q, axis=0)]
+    for k in np.flatnonzero(np.abs(np.diff(q, axis=0)).max(axis=1) > BRANCH_JUMP_RAD) if len(q) > 1 else ():
+        steps = int(np.ceil(np.abs(q[k + 1] - q[k]).max() / step_rad))
+        poses.append(q[k] + np.linspace(0.0, 1.0, steps + 1)[1:-1, None] * (q[k + 1] - q[k]))
+    return np.vstack(poses)
+
+
 def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmConfig, ctx: PassContext):
     """The canvas pose and the path solved there: the configured pose, or with canvas_centre=auto
     the best placements in turn until one solves every sample."""
@@ -228,10 +249,10 @@ def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmCon
         poses = [(wall_pose(job.canvas, cfg.canvas_centre, cfg.canvas_yaw_deg, cfg.canvas_tilt_deg), None)]
     for k, (pose, found) in enumerate(poses):
         targets, axis = nozzle_targets(traj, pose)
-        sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~traj.spray)
+        sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~traj.spray, traj.stroke)
         if not sol.failed(cfg.reach_tolerance_m).any():
             if found is not None and k < len(poses) - 1 and \
-                    CollisionModel(robot, pose).contacts(np.unique(sol.q, axis=0), first_only=True):
+                    CollisionModel(robot, pose).contacts(poses_passed(sol.q), first_only=True):
                 ctx.log(f"placement choice {k + 1}: the arm collides somewhere along the path; trying the next")
                 continue
             if found is not None:
@@ -244,6 +265,18 @@ def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmCon
     raise AssertionError("unreachable")
 
 
+def user_meshes(robot, cfg: ArmConfig, ctx: PassContext) -> tuple:
+    """A user URDF's visual meshes, for the job to carry (a shipped robot's are drawn from
+    example-robot-data when the job file is written)."""
+    if cfg.robot.lower() in NAMED:
+        return ()
+    meshes, left_out = link_meshes(robot.urdf_path)
+    if left_out:
+        ctx.log(f"{robot.name}: meshes left out of the job file's 3-D view: {'; '.join(left_out[:6])}"
+                + (f" and {len(left_out) - 6} more" if len(left_out) > 6 else ""), "warning")
+    return meshes
+
+
 def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     """Solve the trajectory onto a URDF arm (Pinocchio IK), check joint limits, write JSON/CSV/URScript."""
     if solved_already(job, cfg):
@@ -253,10 +286,21 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     traj = job.trajectory
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(cfg, robot)))
     canvas, sol, targets = place_and_solve(job, traj, robot, ik, cfg, ctx)
-    q, err = sol.q, sol.position_error
+    collisions = CollisionModel(robot, canvas.pose)
+    steered = open_clearance(ik, collisions, sol.q, targets, nozzle_targets(traj, canvas.pose)[1],
+                             cfg.reach_tolerance_m, np.broadcast_to(sol.axis_tolerance, len(targets)),
+                             cfg.clearance_m, traj.rate_hz)
+    if steered.near:
+        ctx.log(f"clearance: {steered.near} samples came within {cfg.clearance_m * 1000:.0f} mm (links or wall); "
+                f"steered through the null space, {steered.cleared} now clear, the closest at "
+                f"{steered.worst_m * 1000:.1f} mm")
+    q, err = steered.q, sol.position_error
     if sol.recovered:
         ctx.log(f"IK: the warm start missed {sol.recovered} samples, solved by restarts; {sol.carried_back} "
                 "samples re-solved onto the new posture")
+    if sol.whole_strokes:
+        ctx.log(f"IK: strokes that changed posture while spraying solved again whole on one posture "
+                f"({sol.whole_strokes} samples)")
     vlim = robot.velocity_limit * cfg.velocity_scale
     duration = traj.duration_s
     slowest = 1.0
@@ -275,10 +319,10 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
         ctx.log(f"joint limits needed the trajectory slowed locally, by up to {slowest:.2f}×: "
                 f"{duration:.1f} s → {traj.duration_s:.1f} s; the slowed stretches get up to {slowest:.2f}× "
                 "the target film", "warning")
-    for problem in safety_problems(robot, canvas.pose, traj.t, q, qd, qdd):
+    for problem in safety_problems(robot, canvas.pose, traj.t, q, qd, qdd, collisions):
         ctx.log(f"{problem} ('saypaint verify' fails this job)", "warning")
     jt = JointTrajectory(robot=robot.name, joint_names=robot.joint_names, t=traj.t, q=q, qd=qd, qdd=qdd,
-                         urdf=robot.urdf_text)
+                         urdf=robot.urdf_text, meshes=user_meshes(robot, cfg, ctx))
     ctx.log(f"{robot.name}: {len(traj.t)} poses solved, largest nozzle error {err.max() * 1e3:.3f} mm; peak joint "
             f"speed {np.max(np.abs(qd) / robot.velocity_limit) * 100:.0f} % of the URDF limit")
     new = job.replace(canvas=canvas, trajectory=traj, joint_trajectory=jt)

@@ -87,6 +87,51 @@ class CollisionModel:
     def pairs(self) -> int:
         return len(self.mesh.collisionPairs)
 
+    def near(self, q_samples: np.ndarray, margin: float) -> np.ndarray:
+        """Per sample, whether any checked pair's convex hulls come within ``margin`` (m) of each
+        other: never misses a pair that close, and costs what a collision check does."""
+        pin = self.pin
+        for request in self.hull_data.collisionRequests:
+            request.security_margin = margin
+        try:
+            return np.array([pin.computeCollisions(self.model, self.data, self.hull, self.hull_data, q, True)
+                             for q in np.asarray(q_samples, dtype=float)], dtype=bool)
+        finally:
+            for request in self.hull_data.collisionRequests:
+                request.security_margin = 0.0
+
+    def clearance_push(self, q: np.ndarray, margin: float) -> tuple[float, np.ndarray | None]:
+        """The smallest clearance between checked hulls at ``q`` (m), and the joint direction that
+        widens every clearance under ``margin``, each weighted by how far it is inside (None when
+        none is): the gradient of the distances, from each pair's nearest points moving with
+        their links."""
+        pin = self.pin
+        pin.computeDistances(self.model, self.data, self.hull, self.hull_data, q)
+        results = self.hull_data.distanceResults
+        d = np.array([r.min_distance for r in results])
+        close = np.flatnonzero(d < margin)
+        if not len(close):
+            return float(d.min()), None
+        pin.computeJointJacobians(self.model, self.data, q)
+        push = np.zeros(self.model.nv)
+        for i in close.tolist():
+            pair, r = self.hull.collisionPairs[i], results[i]
+            normal = np.asarray(r.normal)                     # from the first object towards the second
+            grow = normal @ (self._point_jacobian(pair.second, r.getNearestPoint2())
+                             - self._point_jacobian(pair.first, r.getNearestPoint1()))
+            push += (margin - d[i]) / margin * grow
+        return float(d.min()), push
+
+    def _point_jacobian(self, geometry: int, point: np.ndarray) -> np.ndarray:
+        """3 × nv: how a point fixed to a geometry's link moves with the joints (zero for the wall)."""
+        joint = self.hull.geometryObjects[geometry].parentJoint
+        if joint == 0:
+            return np.zeros((3, self.model.nv))
+        jac = self.pin.getJointJacobian(self.model, self.data, joint, self.pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        r = np.asarray(point) - self.data.oMi[joint].translation
+        skew = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+        return jac[:3] - skew @ jac[3:]
+
     def contacts(self, q_samples: np.ndarray, first_only: bool = False) -> list[Contact]:
         """Every colliding pair at every sample (``first_only``: stop at the first)."""
         pin = self.pin

@@ -4,6 +4,8 @@ The task has five dimensions: the nozzle tip's position, and its axis (the tool 
 by the nozzle along it) pointing into the canvas. Rotation about the nozzle axis does not matter to
 the paint, so that sixth degree of freedom is left free and spent in the task's null space on
 keeping the joints away from their limits. Joint limits are also enforced by clamping each step.
+The same null space (larger on a redundant arm) is what ``steer`` moves in to open a clearance
+without moving the nozzle.
 """
 from __future__ import annotations
 
@@ -22,6 +24,13 @@ class IKSettings:
     limit_gain: float = 0.05      # null-space step towards mid-range joints
     nozzle_offset_m: float = 0.10
     max_step_rad: float = 0.3     # largest joint change per iteration (keeps far starts stable)
+
+
+STEER_STEP_RAD = 0.1
+"""The largest joint change of one null-space step towards more clearance."""
+STEER_STEPS = 12
+AXIS_TOLERANCE_RAD = 1e-3
+"""How far the nozzle's axis may miss the canvas normal while it sprays."""
 
 
 def _cross(a, b):
@@ -53,31 +62,34 @@ class NozzleIK:
         axis = m.rotation[:, 2]
         return m.translation + self.s.nozzle_offset_m * axis, axis
 
+    def _task(self, q, target, axis_target, orient: bool = True):
+        """The task's Jacobian and error at ``q`` (joint Jacobians computed), and the tip's axis."""
+        pin, r, s = self.pin, self.r, self.s
+        pin.computeJointJacobians(r.model, r.data, q)
+        pin.updateFramePlacements(r.model, r.data)
+        m = r.data.oMf[r.tool_frame]
+        axis = m.rotation[:, 2]
+        tip = m.translation + s.nozzle_offset_m * axis
+        e_p = target - tip
+        j6 = pin.getFrameJacobian(r.model, r.data, r.tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        jv = j6[:3] - _skew(tip - m.translation) @ j6[3:]
+        if not orient:
+            return jv, e_p, axis
+        proj = np.eye(3) - np.outer(axis_target, axis_target)
+        return np.vstack([jv, proj @ j6[3:]]), np.concatenate([e_p, _cross(axis, axis_target)]), axis
+
     def solve(self, q0, target, axis_target, orient: bool = True):
         """Iterate from q0; returns (q, position error m, axis error rad, iterations). With
         ``orient`` False the axis is left free: how close the tip itself can get (reach)."""
-        pin, r, s = self.pin, self.r, self.s
+        s = self.s
         q = np.array(q0, dtype=float)
         lam2 = s.damping ** 2
         for it in range(s.max_iterations + 1):
-            pin.computeJointJacobians(r.model, r.data, q)
-            pin.updateFramePlacements(r.model, r.data)
-            m = r.data.oMf[r.tool_frame]
-            axis = m.rotation[:, 2]
-            tip = m.translation + s.nozzle_offset_m * axis
-            e_p = target - tip
-            e_r = _cross(axis, axis_target)
-            err_p, err_r = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r)) if orient else 0.0
+            jac, err, axis = self._task(q, target, axis_target, orient)
+            err_p = float(np.linalg.norm(err[:3]))
+            err_r = float(np.linalg.norm(err[3:])) if orient else 0.0
             if (err_p < s.tolerance and err_r < s.tolerance) or it == s.max_iterations:
                 return q, err_p, float(np.arccos(np.clip(axis @ axis_target, -1, 1))), it
-            j6 = pin.getFrameJacobian(r.model, r.data, r.tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            jv = j6[:3] - _skew(tip - m.translation) @ j6[3:]
-            proj = np.eye(3) - np.outer(axis_target, axis_target)
-            if orient:
-                jac = np.vstack([jv, proj @ j6[3:]])
-                err = np.concatenate([e_p, e_r])
-            else:
-                jac, err = jv, e_p
             inv = jac.T @ np.linalg.inv(jac @ jac.T + lam2 * np.eye(len(err)))
             dq = inv @ err
             grad = 2 * (q - self.mid) * self.inv_span2
@@ -87,3 +99,28 @@ class NozzleIK:
                 dq *= s.max_step_rad / big
             q = np.clip(q + dq, self.lower, self.upper)
         return q, err_p, 0.0, s.max_iterations
+
+    def steer(self, q, target, axis_target, push, tol: float, axis_tol: float = AXIS_TOLERANCE_RAD,
+              steps: int = STEER_STEPS):
+        """Move ``q`` through the task's null space along ``push(q)`` (a joint direction, or
+        None when nothing needs it), re-solving the nozzle after each step; a step that loses the
+        nozzle or does not raise the clearance is halved, and the best pose found is returned
+        with its clearance."""
+        clear, direction = push(q)
+        size = STEER_STEP_RAD
+        for _ in range(steps):
+            if direction is None or size < STEER_STEP_RAD / 16:
+                break
+            jac, _, _ = self._task(q, target, axis_target)
+            free = direction - np.linalg.pinv(jac) @ (jac @ direction)       # the null-space part
+            big = np.abs(free).max()
+            if big < 1e-9:
+                break
+            trial, ep, er, _ = self.solve(np.clip(q + free * (size / big), self.lower, self.upper), target,
+                                          axis_target)
+            trial_clear, trial_direction = push(trial)
+            if ep <= tol and er <= axis_tol and trial_clear > clear:
+                q, clear, direction = trial, trial_clear, trial_direction
+            else:
+                size /= 2
+        return q, clear

@@ -4,8 +4,9 @@ Path-following IK is warm-started from the last solved sample (fast, and the joi
 continuously). Where it fails, the sample is tried again from random configurations within the
 joint limits (deterministic draws), keeping the solution nearest the last one in joint space. A
 solution on another branch (elbow, wrist) is carried backwards over the samples before it until it
-meets the old branch or cannot go on, so the posture changes once, and where possible during a
-travel move rather than inside a stroke. A sample that still fails is classified: out of reach
+meets the old branch or cannot go on, so the posture changes once. A stroke whose solution still
+changes branch while it sprays is then solved again whole on one branch (``whole_strokes``), so the
+change falls in a travel move. A sample that still fails is classified: out of reach
 (the tip itself cannot get there, with the distance) or reachable but with no pose that points
 the nozzle into the canvas; the two get different messages.
 """
@@ -16,10 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ik import NozzleIK
+from .ik import AXIS_TOLERANCE_RAD, NozzleIK
 from .robots import Robot
 
-AXIS_TOLERANCE_RAD = 1e-3
 TRAVEL_AXIS_TOLERANCE_RAD = 0.35
 """With the valve closed the nozzle's direction paints nothing: where no pose points it exactly into
 the canvas, one within 20° is accepted (the IK still aims at the exact direction)."""
@@ -43,6 +43,8 @@ class PathSolution:
     carried_back: int
     """Samples re-solved onto a new branch."""
     axis_tolerance: np.ndarray | float = AXIS_TOLERANCE_RAD
+    whole_strokes: int = 0
+    """Samples changed when strokes that changed branch were solved again whole."""
 
     def failed(self, tol: float) -> np.ndarray:
         return (self.position_error > tol) | (self.axis_error > self.axis_tolerance)
@@ -124,9 +126,14 @@ class PathIK:
 
     def _carry_back(self, targets, axis, qs, ep_all, er_all, k: int, q_new: np.ndarray) -> int:
         """Re-solve samples k-1, k-2, … from the new branch until it meets the old one or fails."""
+        return self._carry(targets, axis, qs, ep_all, er_all, k, q_new, max(0, k - MAX_CARRY_BACK), -1)
+
+    def _carry(self, targets, axis, qs, ep_all, er_all, k: int, q_new: np.ndarray, stop: int, step: int) -> int:
+        """Re-solve the samples from k + step towards ``stop`` (included), warm-started from
+        ``q_new``, until the solution meets the old one or fails; how many changed."""
         q, count = q_new, 0
-        for j in range(k - 1, max(-1, k - 1 - MAX_CARRY_BACK), -1):
-            if j + 1 < len(targets) and np.array_equal(targets[j], targets[j + 1]):
+        for j in range(k + step, stop + step, step):
+            if np.array_equal(targets[j], targets[j - step]):
                 qs[j] = q
                 continue
             qj, ep, er, _ = self.ik.solve(q, targets[j], axis)
@@ -138,6 +145,57 @@ class PathIK:
             if met:
                 break
         return count
+
+    def _sweep(self, targets, axis, seed: np.ndarray, backward: bool = False):
+        """The samples solved in turn from ``seed``, warm start only: (q, ep, er), or None where one
+        fails or the solution jumps branch."""
+        order = range(len(targets) - 1, -1, -1) if backward else range(len(targets))
+        qs, ep_all, er_all = np.empty((len(targets), len(seed))), np.empty(len(targets)), np.empty(len(targets))
+        q = seed
+        for k in order:
+            qk, ep, er, _ = self.ik.solve(q, targets[k], axis)
+            if not self.ok(ep, er) or np.max(np.abs(qk - q)) > BRANCH_JUMP_RAD:
+                return None
+            qs[k], ep_all[k], er_all[k], q = qk, ep, er, qk
+        return qs, ep_all, er_all
+
+    def whole_strokes(self, targets: np.ndarray, axis: np.ndarray, sol: PathSolution, stroke: np.ndarray) -> int:
+        """Solve again, whole, each stroke whose solution changes branch or fails while it
+        sprays: from its entry posture, back from its exit posture, and from every restart that
+        solves its first sample, keeping the sweep that holds one branch over the whole stroke and
+        starts nearest the posture coming in. The change of posture then falls in the travel moves
+        either side, carried over them until it meets the old solution. Returns the samples changed."""
+        q, ep_all, er_all = sol.q, sol.position_error, sol.axis_error
+        stroke = np.asarray(stroke)
+        step = np.abs(np.diff(q, axis=0)).max(axis=1) if len(q) > 1 else np.zeros(0)
+        inside = (stroke[1:] == stroke[:-1]) & (stroke[1:] >= 0)
+        bad = set(stroke[1:][inside & (step > BRANCH_JUMP_RAD)].tolist())
+        bad |= set(stroke[sol.failed(self.tol) & (stroke >= 0)].tolist())
+        changed = 0
+        for s in sorted(bad):
+            where = np.flatnonzero(stroke == s)
+            a, b = int(where[0]), int(where[-1]) + 1
+            coming = q[a - 1] if a else q[a]
+            sweeps = [self._sweep(targets[a:b], axis, q[a]), self._sweep(targets[a:b], axis, q[b - 1], backward=True)]
+            for seed in self.restarts:
+                qa, ep, er, _ = self.ik.solve(seed, targets[a], axis)
+                if self.ok(ep, er):
+                    sweeps.append(self._sweep(targets[a:b], axis, qa))
+            sweeps = [w for w in sweeps if w is not None]
+            if not sweeps:
+                continue
+            best = min(sweeps, key=lambda w: float(np.max(np.abs(w[0][0] - coming))))
+            q[a:b], ep_all[a:b], er_all[a:b] = best
+            changed += b - a
+            before = np.flatnonzero(stroke[:a] >= 0)
+            after = np.flatnonzero(stroke[b:] >= 0)
+            if a:
+                changed += self._carry(targets, axis, q, ep_all, er_all, a, q[a], int(before[-1]) + 1 if len(before)
+                                       else 0, -1)
+            if b < len(q):
+                changed += self._carry(targets, axis, q, ep_all, er_all, b - 1, q[b - 1],
+                                       b + int(after[0]) - 1 if len(after) else len(q) - 1, 1)
+        return changed
 
     def reach_gap(self, target) -> float:
         """How far the tip itself stays from ``target`` at best, the nozzle's direction left free (m)."""

@@ -55,10 +55,11 @@ class Placement:
 
 
 def probe_points(canvas: Canvas, traj: Trajectory) -> np.ndarray:
-    """Canvas-frame points the arm must reach: a grid over the painted area at the lowest and
-    highest painting standoff, and at the highest travel point."""
+    """Canvas-frame points the arm must reach: a grid over everywhere the nozzle goes (travel moves
+    may leave the painted area) at the lowest and highest painting standoff, and at the highest
+    travel point."""
     painted = traj.position[traj.spray] if traj.spray.any() else traj.position
-    lo, hi = painted[:, :2].min(axis=0), painted[:, :2].max(axis=0)
+    lo, hi = traj.position[:, :2].min(axis=0), traj.position[:, :2].max(axis=0)
     xs = np.linspace(lo[0], hi[0], PROBES_PER_SIDE)
     ys = np.linspace(lo[1], hi[1], PROBES_PER_SIDE)
     grid = np.array([(x, y) for i, y in enumerate(ys) for x in (xs if i % 2 == 0 else xs[::-1])])  # a snake

@@ -188,6 +188,20 @@ def sim_topics(job: Job, res: SimResult) -> list[Topic]:
     return [painting, lapse]
 
 
+MSE_LOGGED = "MSE against the target"
+
+
+def logged_mse(job: Job) -> float | None:
+    """The MSE the last sim run logged in the job's provenance (None if none ran or there was no target)."""
+    for record in reversed(job.provenance.passes):
+        if record.name == "sim":
+            for _, text in record.messages:
+                if MSE_LOGGED in text:
+                    return float(text.rsplit(MSE_LOGGED, 1)[1].split()[0])
+            return None
+    return None
+
+
 def sim_backend(job: Job, cfg: SimConfig, ctx: PassContext):
     """Replay the trajectory with a spray deposition model: painting, film map, time-lapse, MSE."""
     if len(job.trajectory.t) == 0:
@@ -200,7 +214,7 @@ def sim_backend(job: Job, cfg: SimConfig, ctx: PassContext):
            f"{res.single_pass_max_m * 1e6:.1f} µm (limit {cap.max_film_m * 1e6:.0f} µm, exceeded on "
            f"{res.over_limit_px} px)")
     if res.mse is not None:
-        msg += f"; MSE against the target {res.mse:.5f}"
+        msg += f"; {MSE_LOGGED} {res.mse:.5f}"
     ctx.log(msg)
     files = {"painting.png": png_bytes(res.painting), "film.png": png_bytes(film_image(res.film, cap.film_m)),
              "timelapse.gif": gif_bytes(res.frames, cfg.frame_ms)}

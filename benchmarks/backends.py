@@ -1,11 +1,15 @@
 """Back ends on a 1024-stroke job: IK rate, program export time, simulation time, job file I/O.
 
 The job is the one ``order_time.py`` builds (astronaut, 1024 strokes, default-24) on a 0.6 m
-square canvas (a UR5's reach), ordered and timed. Per robot (UR5, UR10, Panda), at the placement
-``canvas_centre=auto`` finds: the placement search's time, the share of control samples the IK
-solves (``ik_success``), IK poses per second (every sample, warm-started, with the fallbacks;
-samples where the nozzle stands still reuse the previous pose), and collision-check samples per
-second; and the arm back end's wall time with the share its collision and torque checks take.
+square canvas (a UR5's reach), ordered and timed; the Panda paints it on a 0.45 m canvas
+(``ROBOT_CANVAS_M``: at 0.6 m its travel moves, which reach 6 cm past the canvas, leave no
+placement with every probe reachable). Per robot (UR5, UR10, Panda), at the placement
+``canvas_centre=auto`` finds: the placement search's time, the share of the control samples that
+have a solution which the IK solves (``ik_success``; a sample the path IK misses counts as having
+one when any of ``DENSE_RESTARTS`` fresh starts solves it, and ``no_solution`` counts those none
+does), IK poses per second (every sample, warm-started, with the fallbacks; samples where the
+nozzle stands still reuse the previous pose), and collision-check samples per second; and the arm
+back end's wall time with the share its collision and torque checks take.
 The top-level ``ik_poses_per_s`` is the UR5's. Export is writing every
 back end's programs for the solved job (arm JSON/CSV/URScript, G-code, cable); sim is the
 deposition replay. The job file is what ``compile`` writes for it (the solved and simulated job,
@@ -24,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 from order_time import fitted_job
 
@@ -31,6 +36,7 @@ import saypaint
 from saypaint.backends.arm import ArmConfig, nozzle_offset, nozzle_targets, safety_problems, solve_path
 from saypaint.backends.collisions import CollisionModel
 from saypaint.backends.ik import IKSettings, NozzleIK
+from saypaint.backends.ik_path import PathIK
 from saypaint.backends.placement import ranked_placements
 from saypaint.backends.robots import load_robot
 from saypaint.backends.sim import SimConfig, simulate
@@ -48,7 +54,10 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     job = saypaint.run_pass("time", saypaint.run_pass("order", fitted_job(args.strokes, 0.6)))
-    robots = {name: robot_figures(job, name) for name in ("ur5", "ur10", "panda")}
+    robots = {name: robot_figures(job if name not in ROBOT_CANVAS_M else
+                                  saypaint.run_pass("time", saypaint.run_pass("order", fitted_job(
+                                      args.strokes, ROBOT_CANVAS_M[name]))), name)
+              for name in ("ur5", "ur10", "panda")}
     solved = run_step(get_step("arm"), job).job
     t1 = time.perf_counter()
     programs = {}
@@ -68,7 +77,8 @@ def main() -> None:
     print(f"{len(job.strokes)} strokes, {len(job.trajectory.t)} control samples ({job.trajectory.duration_s:.0f} s at "
           f"{job.trajectory.rate_hz:g} Hz)")
     for name, r in robots.items():
-        print(f"{name:<6} placement {r['placement_s']:.1f} s, IK success {r['ik_success'] * 100:.2f} %, "
+        print(f"{name:<6} {r.get('canvas_m', 0):.2f} m canvas, placement {r['placement_s']:.1f} s, IK success "
+              f"{r['ik_success'] * 100:.2f} % ({r.get('no_solution', 0)} samples without a solution), "
               f"{r['ik_poses_per_s']:.0f} poses/s, collisions {r['collision_samples_per_s']:.0f} samples/s, "
               + (f"arm {r['arm_s']:.1f} s of which checks {r['safety_share'] * 100:.0f} %" if r["arm_s"] is not None
                  else f"arm failed: {r['error']}"))
@@ -77,6 +87,31 @@ def main() -> None:
     print(f"job file write          {out['job_file_write_s']:>10.2f} s  ({out['job_file_mb']:.1f} MB)")
     print(f"job file read (job)     {out['job_file_read_s']:>10.2f} s")
     print(f"job file read (all)     {out['job_file_read_all_s']:>10.2f} s  (every message decoded)")
+
+
+ROBOT_CANVAS_M = {"panda": 0.45}
+DENSE_RESTARTS = 400
+MOST_CHECKED = 60
+"""Missed samples checked for a solution (evenly spread; the share found solvable is scaled up)."""
+
+
+def has_solution(robot, ik, target, axis, axis_tol: float, tol: float) -> bool:
+    """Whether any of DENSE_RESTARTS starts within the joint limits solves the sample."""
+    dense = PathIK(ik, robot, tol, restarts=DENSE_RESTARTS, seed=12345)
+    return any(dense.ok(*ik.solve(q0, target, axis)[1:3], axis_tol) for q0 in dense.restarts)
+
+
+def ik_success(robot, ik, sol, targets, axis, tol: float) -> tuple[float, int]:
+    """The share of the samples with a solution that the path IK solved, and how many have none."""
+    missed = np.flatnonzero(sol.failed(tol))
+    if not len(missed):
+        return 1.0, 0
+    checked = missed[np.linspace(0, len(missed) - 1, min(len(missed), MOST_CHECKED)).astype(int)]
+    tols = np.broadcast_to(sol.axis_tolerance, len(targets))
+    solvable = sum(has_solution(robot, ik, targets[k], axis, tols[k], tol) for k in checked)
+    missed_solvable = solvable * len(missed) / len(checked)
+    without = round(len(missed) - missed_solvable)
+    return float(1.0 - missed_solvable / (len(targets) - without)), without
 
 
 def robot_figures(job, name: str) -> dict:
@@ -93,12 +128,14 @@ def robot_figures(job, name: str) -> dict:
     pose = ranked[0].pose
     targets, axis = nozzle_targets(job.trajectory, pose)
     t0 = time.perf_counter()
-    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~job.trajectory.spray)
+    sol = solve_path(robot, ik, targets, axis, cfg.reach_tolerance_m, ~job.trajectory.spray, job.trajectory.stroke)
     ik_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     CollisionModel(robot, pose).contacts(sol.q)
     collision_s = time.perf_counter() - t0
-    figures = {"placement_s": placement_s, "ik_success": float(1.0 - sol.failed(cfg.reach_tolerance_m).mean()),
+    success, without = ik_success(robot, ik, sol, targets, axis, cfg.reach_tolerance_m)
+    figures = {"placement_s": placement_s, "ik_success": success, "no_solution": without,
+               "samples": len(targets), "canvas_m": job.canvas.width_m,
                "ik_poses_per_s": len(targets) / ik_s, "collision_samples_per_s": len(targets) / collision_s}
     t0 = time.perf_counter()
     try:

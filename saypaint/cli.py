@@ -15,6 +15,7 @@ from pathlib import Path
 
 import click
 
+from .compiling import write_outputs
 from .errors import SaypaintError
 from .reproducible import deterministic
 
@@ -105,26 +106,12 @@ def _progress(flag: bool | None) -> bool:
     return sys.stderr.isatty() if flag is None else flag
 
 
-MEDIA_TYPES = {".json": "application/json", ".csv": "text/csv", ".script": "text/plain", ".gcode": "text/plain",
-               ".png": "image/png", ".gif": "image/gif", ".txt": "text/plain"}
-
-
 def still_valid_files(before, after, files: dict) -> dict:
     """The program files of an earlier job file that still describe the new job: every back end
     writes them from the trajectory and the joint trajectory, so a step that changed either
     leaves none of them."""
     same = after.trajectory is before.trajectory and after.joint_trajectory is before.joint_trajectory
     return dict(files) if same else {}
-
-
-def _write_outputs(result, out: Path, previous=None) -> None:
-    """Write the job file with the back ends' files and channels; files from an earlier job file
-    are kept unless a step rewrote them."""
-    from .mcapio import Attachment, write_job
-    merged = dict(previous or {})
-    merged.update({name: Attachment(name, MEDIA_TYPES.get(Path(name).suffix, "application/octet-stream"), data)
-                   for name, data in result.files.items()})
-    write_job(result.job, out, merged.values(), result.topics)
 
 
 @click.group(cls=FriendlyGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -150,38 +137,30 @@ def main():
               help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
 @click.option("--palette", "palette", default=None, metavar="NAME|FILE",
               help="Cans for every step that takes a palette (default-24 unless set; 'free' fits free colours).")
+@click.option("--executor", type=click.Choice(["serial", "local", "ray"]), default=None,
+              help="Where a step's independent pieces (vectorize's tiles) run: here (default), local worker "
+                   "processes, or Ray tasks. The job is the same bytes on each.")
+@click.option("--workers", type=int, default=None, help="Local processes or Ray CPUs to start (0: one per core).")
+@click.option("--ray-address", default=None, metavar="ADDRESS", help="Join this Ray cluster instead of starting one.")
 @check_option
 @progress_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
 def compile_cmd(input_path, output, seed, device, assignments, stop_after, images, clip_model, clip_pretrained,
-                clip_checkpoint, clip_dir, backends, palette, check, progress, quiet):
+                clip_checkpoint, clip_dir, backends, palette, executor, workers, ray_address, check, progress, quiet):
     """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
 
     Runs the default pipeline for the input's kind: every step that exists, in order.
     """
-    from .options import parse_assignments
-    from .pipelines import (
-        apply_machine_profile,
-        apply_palette_option,
-        apply_shared_option,
-        pipeline_for,
-        run_pipeline,
-        split_options,
-    )
+    from .compiling import CompileOptions, compile_file
 
     path = _input_file(input_path)
     out = Path(output)
     check_output_path(out, ".mcap")
-    steps = pipeline_for(path, stop_after, backends, images=images is not None)
-    options = split_options(parse_assignments(assignments), steps)
-    if palette is not None:
-        apply_palette_option(palette, steps, options)
-    for key, value in (("images", images), ("clip_model", clip_model), ("clip_pretrained", clip_pretrained),
-                       ("clip_checkpoint", clip_checkpoint), ("clip_dir", clip_dir)):
-        if value is not None:
-            apply_shared_option(key, value, steps, options)
-    apply_machine_profile(steps, options)
+    opts = CompileOptions(seed=seed, device=device, assignments=tuple(assignments), stop_after=stop_after,
+                          images=images, clip_model=clip_model, clip_pretrained=clip_pretrained,
+                          clip_checkpoint=clip_checkpoint, clip_dir=clip_dir, backends=backends, palette=palette,
+                          executor=executor, workers=workers, ray_address=ray_address, check=check)
 
     def report(i, n, spec, wall):
         if quiet:
@@ -191,9 +170,7 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
         else:
             click.echo(f"[{i + 1}/{n}] {spec.name} done in {wall:.2f} s", err=True)
 
-    result = run_pipeline(path, steps, options, seed=0 if seed is None else seed, device=device,
-                          check=check, show_progress=_progress(progress) and not quiet, on_step=report)
-    _write_outputs(result, out)
+    result = compile_file(path, out, opts, show_progress=_progress(progress) and not quiet, on_step=report)
     if not quiet:
         click.echo(f"wrote {out} ({len(result.job.strokes)} strokes)", err=True)
 
@@ -228,7 +205,7 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
     if len(kept) < len(jf.files):
         click.echo(f"dropped {', '.join(sorted(set(jf.files) - set(kept)))}: written for the trajectory "
                    f"'{step_name}' replaced", err=True)
-    _write_outputs(result, out, kept)
+    write_outputs(result, out, kept)
 
 
 @main.command("passes")
@@ -302,6 +279,57 @@ def render_cmd(job_path, output, scale, profile, device):
     with deterministic(where):
         img = render_strokes(job.strokes, job.canvas, order=order, profile=profile, scale=scale, device=where)
     atomic_write(out, png_bytes(img))
+
+
+@main.command("batch")
+@click.argument("manifest", metavar="MANIFEST")
+@click.option("-o", "--output", "output", required=True, type=click.Path(), help="Folder for the job files.")
+@click.option("--executor", type=click.Choice(["serial", "local", "ray"]), default="serial", show_default=True,
+              help="Where the jobs run: one after another here, local worker processes, or Ray tasks.")
+@click.option("--workers", type=int, default=0, show_default=True,
+              help="Local processes or Ray CPUs to start (0: one per core).")
+@click.option("--ray-address", default=None, metavar="ADDRESS", help="Join this Ray cluster instead of starting one.")
+@progress_option
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors and failed jobs.")
+@friendly
+def batch_cmd(manifest, output, executor, workers, ray_address, progress, quiet):
+    """Compile every job of MANIFEST (one input and its compile options per line) into a folder.
+
+    Jobs already there from the same line are kept, so a stopped batch resumes; summary.csv and
+    summary.json list every job. A failed job is reported and does not stop the others.
+    """
+    from .batch import read_manifest, run_batch, write_summary
+    from .executors import ExecutorConfig
+    from .progress import progress_counter
+
+    outdir = Path(output)
+    if outdir.exists() and not outdir.is_dir():
+        raise SaypaintError(f"output {outdir} is a file", "give a folder for the job files")
+    jobs = read_manifest(Path(manifest), outdir)
+    gpus = 1.0 if any(j.options.device == "cuda" for j in jobs) else 0.0
+    cfg = ExecutorConfig(executor, workers, ray_address, gpus)
+    outdir.mkdir(parents=True, exist_ok=True)
+    bar = progress_counter(len(jobs), "batch", _progress(progress) and not quiet)
+
+    def done(job, row):
+        bar.update()
+        if row["status"] == "failed":
+            click.echo(f"{job.output.name}: failed: {row['error']}", err=True)
+
+    rows = run_batch(jobs, cfg, done)
+    bar.close()
+    write_summary(rows, outdir)
+    failed = sum(r["status"] == "failed" for r in rows)
+    if not quiet:
+        for r in rows:
+            figures = "" if r["status"] == "failed" else (f"{r['strokes']} strokes, {r['duration_s']} s"
+                                                          + (f", sim MSE {r['sim_mse']}" if r["sim_mse"] is not None
+                                                             else ""))
+            click.echo(f"{r['output']:<40} {r['status']:<7} {figures}", err=True)
+        click.echo(f"wrote {outdir / 'summary.csv'}: {len(rows) - failed} of {len(rows)} jobs done", err=True)
+    if failed:
+        click.echo(f"{failed} of {len(rows)} jobs failed (see {outdir / 'summary.csv'})", err=True)
+        sys.exit(1)
 
 
 @main.command("export")

@@ -379,6 +379,25 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
+class LinkMesh:
+    """One visual mesh of a link, as glTF-binary (Y-up), at its pose in the link's frame."""
+
+    link: str
+    glb: bytes
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+
+    def __post_init__(self):
+        if not isinstance(self.glb, bytes) or not self.glb.startswith(b"glTF"):
+            raise _invalid(f"joint_trajectory.meshes[{self.link}]", "is not glTF-binary")
+        for name in ("xyz", "rpy"):
+            v = tuple(float(x) for x in getattr(self, name))
+            if len(v) != 3 or not all(math.isfinite(x) for x in v):
+                raise _invalid(f"joint_trajectory.meshes[{self.link}].{name}", "must be three finite numbers")
+            object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True)
 class JointTrajectory:
     """Joint-space motion of an arm: positions (rad or m), velocities and accelerations per sample."""
 
@@ -389,6 +408,9 @@ class JointTrajectory:
     qd: np.ndarray
     qdd: np.ndarray
     urdf: str = ""
+    meshes: tuple[LinkMesh, ...] = ()
+    """A user URDF's visual meshes, carried so the job file shows the arm with no mesh files beside
+    it (the robots saypaint ships are drawn from example-robot-data instead)."""
 
     def __post_init__(self):
         names = tuple(str(n) for n in self.joint_names)
@@ -400,6 +422,7 @@ class JointTrajectory:
         shape = (len(t), len(names))
         object.__setattr__(self, "joint_names", names)
         object.__setattr__(self, "t", t)
+        object.__setattr__(self, "meshes", tuple(self.meshes))
         for name in ("q", "qd", "qdd"):
             object.__setattr__(self, name, frozen_array(f"joint_trajectory.{name}", getattr(self, name),
                                                         np.float64, shape))

@@ -21,6 +21,7 @@ from .ir import (
     InputRecord,
     Job,
     JointTrajectory,
+    LinkMesh,
     Motion,
     Paint,
     Palette,
@@ -92,6 +93,10 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
         out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": j.t.tolist(),
                                    "q": j.q.tolist(), "qd": j.qd.tolist(), "qdd": j.qdd.tolist(),
                                    "urdf": j.urdf}
+        if j.meshes:
+            out["joint_trajectory"]["meshes"] = [
+                {"link": m.link, "xyz": list(m.xyz), "rpy": list(m.rpy),
+                 "glb_base64": base64.b64encode(m.glb).decode("ascii")} for m in j.meshes]
     if job.target is not None:
         out["target"] = {"shape": list(job.target.shape),
                          "base64": base64.b64encode(job.target.tobytes()).decode("ascii")}
@@ -149,7 +154,10 @@ def job_from_dict(d: dict) -> Job:
             jt = JointTrajectory(robot=j["robot"], joint_names=tuple(j["joint_names"]), t=j["t"],
                                  q=np.array(j["q"], dtype=np.float64).reshape(-1, n),
                                  qd=np.array(j["qd"], dtype=np.float64).reshape(-1, n),
-                                 qdd=np.array(j["qdd"], dtype=np.float64).reshape(-1, n), urdf=j.get("urdf", ""))
+                                 qdd=np.array(j["qdd"], dtype=np.float64).reshape(-1, n), urdf=j.get("urdf", ""),
+                                 meshes=tuple(LinkMesh(str(m["link"]), base64.b64decode(m["glb_base64"], validate=True),
+                                                       tuple(m["xyz"]), tuple(m["rpy"]))
+                                              for m in j.get("meshes", ())))
         pv = d["provenance"]
         prov = Provenance(
             inputs=tuple(InputRecord(i["path"], i["sha256"], i["kind"]) for i in pv["inputs"]),

@@ -96,15 +96,17 @@ def _collector_paused() -> Iterator[None]:
 
 
 def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = (),
-              topics: Iterable[Topic | Attachment] = ()) -> None:
+              topics: Iterable[Topic | Attachment] = (), metadata: dict[str, dict[str, str]] | None = None) -> None:
     """Write the job file atomically: a temporary file in the same folder, renamed into place.
-    ``attachments`` are the back ends' program files; ``topics`` the channels back ends computed."""
+    ``attachments`` are the back ends' program files; ``topics`` the channels back ends computed;
+    ``metadata`` more metadata records (name → string map) beside the job's own."""
     with _collector_paused():
-        data = _job_file_bytes(job, attachments, list(topics))
+        data = _job_file_bytes(job, attachments, list(topics), metadata or {})
     atomic_write(Path(path), data)
 
 
-def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list) -> bytes:
+def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list,
+                    metadata: dict[str, dict[str, str]]) -> bytes:
     """The whole job file, written by the Foxglove SDK's MCAP writer: every channel the providers
     derive and the back ends computed (the SDK's typed messages as protobuf, the rest as JSON), the
     job, its files, attachments, metadata. Zstd chunks and CRCs everywhere; single-threaded, so the
@@ -153,6 +155,8 @@ def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list) ->
             prov = jobjson.provenance_dict(job.provenance)
             writer.write_metadata("saypaint", {"schema_version": str(job.schema_version),
                                                "provenance": json.dumps(prov, sort_keys=True)})
+            for name in sorted(metadata):
+                writer.write_metadata(name, dict(metadata[name]))
         finally:
             writer.close()
         return path.read_bytes()

@@ -167,9 +167,13 @@ def parse_assignments(items: typing.Iterable[str]) -> dict[str, str]:
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:
-    """A config as JSON-ready data (tuples become lists)."""
+    """A config as JSON-ready data (tuples become lists), without the options that say only where
+    the work runs (``option(..., where=True)``): they never change a result, so the same job
+    compiled serially or on workers records the same."""
     out = {}
     for f in dataclasses.fields(cfg):
+        if f.metadata.get("where"):
+            continue
         v = getattr(cfg, f.name)
         out[f.name] = list(v) if isinstance(v, tuple) else v
     return out

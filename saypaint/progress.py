@@ -9,3 +9,19 @@ def progress_bar(iterable: Iterable, total: int | None = None, desc: str = "", e
         return iterable
     from tqdm.auto import tqdm
     return tqdm(iterable, total=total, desc=desc, leave=False, dynamic_ncols=True)
+
+
+class _Silent:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def progress_counter(total: int, desc: str = "", enabled: bool = False):
+    """A bar counted up by hand (``update``, ``close``), for work that finishes out of order."""
+    if not enabled:
+        return _Silent()
+    from tqdm.auto import tqdm
+    return tqdm(total=total, desc=desc, leave=False, dynamic_ncols=True)

@@ -6,7 +6,7 @@ from conftest import random_job
 
 from saypaint import jobjson
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, Plan, Stroke
+from saypaint.ir import Canvas, Job, LinkMesh, Plan, Stroke
 
 
 def test_json_round_trip_is_exact():
@@ -41,6 +41,8 @@ def test_arrays_are_read_only_and_dataclasses_frozen():
     (lambda: Canvas(width_m=1, height_m=1, raster_width=0), "canvas.raster_width"),
     (lambda: Canvas(width_m=1, height_m=1, pose=np.ones((4, 4))), "canvas.pose"),
     (lambda: Plan(order=[0, 1], reverse=[True]), "plan.reverse"),
+    (lambda: LinkMesh("base", b"<?xml", (0, 0, 0), (0, 0, 0)), "joint_trajectory.meshes[base]"),
+    (lambda: LinkMesh("base", b"glTF", (0, 0, np.inf), (0, 0, 0)), "joint_trajectory.meshes[base].xyz"),
 ])
 def test_validation_names_the_field(build, field):
     with pytest.raises(SaypaintError) as err:

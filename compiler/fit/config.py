@@ -50,6 +50,14 @@ class VectorizeConfig:
     fit_resolution: int = option(128, "gaussian: width in pixels the regions are fitted at")
     compactness: float = option(10.0, "gaussian: SLIC compactness (higher: squarer regions)")
     skip_background: bool = option(True, "gaussian: paint no stroke for regions of the canvas colour")
+    tile_px: int = option(0, "bezier: fit a target larger than this many pixels as tiles of about this size, "
+                             "each on its own, and stitch them (0: one fit)")
+    tile_halo_px: int = option(0, "bezier: pixels around each tile it fits too (0: half a stroke's length and the "
+                                  "widest width)")
+    executor: Literal["serial", "local", "ray"] = option("serial", "where tiles are fitted: here, in local worker "
+                                                                   "processes, or as Ray tasks", where=True)
+    workers: int = option(0, "local processes or Ray CPUs for the tiles (0: one per core)", where=True)
+    ray_address: str = option("", "a Ray cluster to join for the tiles (empty: start one here)", where=True)
 
     def __post_init__(self):
         check_range("strokes", self.strokes, 1, 100_000)
@@ -63,6 +71,13 @@ class VectorizeConfig:
         check_range("regions", self.regions, 1, 10_000)
         check_range("points", self.points, 2, 1024)
         check_range("fit_resolution", self.fit_resolution, 8, 4096)
+        if self.tile_px:
+            check_range("tile_px", self.tile_px, 16, 100_000)
+        check_range("tile_halo_px", self.tile_halo_px, 0, 10_000)
+        check_range("workers", self.workers, 0, 1024)
+        if self.ray_address and self.executor != "ray":
+            raise SaypaintError("a Ray address is given but the executor is not ray",
+                                "add --executor ray (or --set vectorize.executor=ray)")
         check_palette_option(self.palette)
         if self.min_points > self.max_points or self.min_points < 2:
             raise SaypaintError(f"min_points ({self.min_points}) must be ≥ 2 and ≤ max_points ({self.max_points})",

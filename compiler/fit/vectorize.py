@@ -13,16 +13,18 @@ import numpy as np
 import torch
 from PIL import Image
 
+from saypaint.compiler.fit import tiles
 from saypaint.compiler.fit.config import VectorizeConfig
 from saypaint.compiler.fit.gaussian import GaussianSettings
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
 from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
-from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
+from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes, render_params
 from saypaint.compiler.fit.regions import fit_gaussian_regions, gaussian_strokes
 from saypaint.compiler.render import diffvg as diffvg_adapter
 from saypaint.compiler.render import spray
 from saypaint.compiler.render.strokes import render
 from saypaint.errors import SaypaintError
+from saypaint.executors import ExecutorConfig
 from saypaint.ir import Job, Palette
 from saypaint.palettes import load_palette
 from saypaint.passes import PassContext
@@ -123,8 +125,11 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
                            opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
                            smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight)
-    gen = torch.Generator().manual_seed(ctx.step_seed())
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
+    h, w = target.shape[:2]
+    if cfg.tile_px and max(h, w) > cfg.tile_px:
+        return vectorize_tiled(job, cfg, ctx, settings, renderer, palette, width_px, (min_width_m, max_width_m))
+    gen = torch.Generator().manual_seed(ctx.step_seed())
     params = initial_strokes(cfg, target, background, width_px, gen)
     if cfg.width_per_point:
         params.widths = params.point_widths().clone()
@@ -138,5 +143,40 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     ctx.log(f"fitted {params.count} strokes in {iterations} iterations{tied}: MSE {start_mse:.5f} → {mse:.5f}")
     # The fit works in single precision: a width at its bound may come out a few nm past it.
     strokes = tuple(dataclasses.replace(st, widths=np.clip(st.widths, min_width_m, max_width_m))
+                    for st in to_ir_strokes(params, canvas, palette))
+    return job.replace(strokes=strokes, palette=palette, plan=None, trajectory=None, joint_trajectory=None)
+
+
+SEAM_BAND_PX = 4
+"""The band either side of a tile border whose error the log compares with the rest."""
+
+
+def vectorize_tiled(job: Job, cfg: VectorizeConfig, ctx: PassContext, settings: FitSettings, renderer,
+                    palette: Palette | None, width_px: float, widths_m: tuple[float, float]) -> Job:
+    """The Bézier fit as tiles (``fit.tiles``), stitched; the log compares the error along the
+    tiles' borders with the rest."""
+    if cfg.width_per_point:
+        raise SaypaintError("width_per_point is not fitted in tiles",
+                            "set vectorize.tile_px=0 or vectorize.width_per_point=false")
+    canvas = job.canvas
+    target = np.asarray(job.target, dtype=np.float32) / 255.0
+    h, w = target.shape[:2]
+    length_px = default_length_px(h, w)
+    halo = cfg.tile_halo_px or tiles.default_halo_px(length_px, settings.max_width_px)
+    executor = ExecutorConfig(cfg.executor, cfg.workers, cfg.ray_address or None,
+                              1.0 if cfg.executor == "ray" and ctx.device == "cuda" else 0.0)
+    params, grid = tiles.fit_tiled(target, tuple(canvas.background), cfg.strokes, ctx.step_seed(), settings,
+                                   init=cfg.init, segments=cfg.segments, width_px=width_px, length_px=length_px,
+                                   profile=cfg.profile, renderer=renderer, tile_px=cfg.tile_px, halo_px=halo,
+                                   opaque_start=not cfg.learn_opacity and cfg.init == "random", device=ctx.device,
+                                   executor=executor)
+    background = torch.tensor(canvas.background, dtype=torch.float32)
+    with torch.no_grad():
+        img = render_params(params, h, w, background, settings, renderer).numpy()
+    band, rest = tiles.seam_figures(img, target, grid, SEAM_BAND_PX)
+    ctx.log(f"fitted {params.count} strokes as {len(grid)} tiles (halo {halo} px) in {settings.iterations} "
+            f"iterations: MSE {float(((img - target) ** 2).mean()):.5f}; within {SEAM_BAND_PX} px of a tile border "
+            f"{band:.5f}, elsewhere {rest:.5f}")
+    strokes = tuple(dataclasses.replace(st, widths=np.clip(st.widths, *widths_m))
                     for st in to_ir_strokes(params, canvas, palette))
     return job.replace(strokes=strokes, palette=palette, plan=None, trajectory=None, joint_trajectory=None)

@@ -56,7 +56,7 @@ class OrderConfig:
     exact_states: int = option(1000, "then an exhaustive search for fewer can changes, kept if it settles within "
                                "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely)")
     workers: int = option(0, "processes for the can-change search's two directions (0: two when the CPU has two "
-                          "cores; 1: one after the other); the order does not depend on it")
+                          "cores; 1: one after the other); the order does not depend on it", where=True)
     improve: bool = option(True, "run the local improvement moves after the starting order")
     max_run: int = option(3, "longest run of strokes an or-opt move relocates")
     sweeps: int = option(1, "most improvement sweeps (after the first, only around what the last one moved)")

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from saypaint.compiler.render import spray
 
@@ -286,9 +287,11 @@ def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opa
     With ``visibility=True`` also returns, per stroke, Σ_p w_p and Σ_p w_p² (N,) where w_p is its
     alpha times the transmittance of everything painted after it: its visible area in pixels, and
     the curvature of the image in its colour (the image is linear in each colour with weights w_p).
+    ``background`` is one colour, or an (height, width, 3) picture the strokes are painted over.
     """
     dtype, device = points.dtype, points.device
-    bg = torch.as_tensor(background, dtype=dtype, device=device).reshape(3)
+    bg = torch.as_tensor(background, dtype=dtype, device=device)
+    bg = bg.reshape(3) if bg.numel() == 3 else bg.reshape(height, width, 3)
     n = points.shape[0]
     blank = bg.expand(height, width, 3).clone()
     nothing = torch.zeros(n, dtype=dtype, device=device)
@@ -312,6 +315,9 @@ def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opa
     weight = alpha * torch.exp(after).to(dtype)
     contrib = weight[:, :, None] * colors[row_stroke][:, None, :]
     painted = torch.zeros(n_tiles, tt, 3, dtype=dtype, device=device).index_add(0, row_tile, contrib)
+    if bg.dim() == 3:                                      # a picture: cut into the same tiles
+        padded = F.pad(bg.permute(2, 0, 1), (0, ntx * tile - width, 0, nty * tile - height)).permute(1, 2, 0)
+        bg = padded.reshape(nty, tile, ntx, tile, 3).permute(0, 2, 1, 3, 4).reshape(n_tiles, tt, 3)
     out = painted + torch.exp(total).to(dtype)[:, :, None] * bg
     img = out.reshape(nty, ntx, tile, tile, 3).permute(0, 2, 1, 3, 4).reshape(nty * tile, ntx * tile, 3)
     img = img[:height, :width]

@@ -134,3 +134,39 @@ def test_where_the_solved_path_collides_the_next_placement_is_taken(monkeypatch)
     assert any("placement choice 1: the arm collides" in m for m in messages)
     assert any("(choice 2 of" in m for m in messages)
     assert not np.allclose(moved.canvas.pose, first)
+
+
+def test_a_user_urdf_carries_its_own_meshes_into_the_job_file(tmp_path):
+    """Visual meshes found beside the URDF are converted and carried in the job; a reference that
+    climbs out of the robot's folder is refused and named; the meshes survive a job file rewrite."""
+    import re
+    import shutil
+
+    from saypaint.mcapio import read_job, read_job_file, write_job
+    text = (robots_dir() / "ur_description" / "urdf" / "ur5_robot.urdf").read_text()
+    visual = robots_dir() / "ur_description" / "meshes" / "ur5" / "visual"
+    robot_dir = tmp_path / "my_arm"
+    (robot_dir / "urdf").mkdir(parents=True)
+    shutil.copytree(visual, robot_dir / "meshes")
+    text = re.sub(r"package://example-robot-data/robots/ur_description/meshes/ur5/visual/(\w+)\.dae",
+                  lambda m: f"package://my_arm/meshes/{m.group(1)}.dae", text)
+    (tmp_path / "secret.dae").write_bytes((visual / "base.dae").read_bytes())
+    text = text.replace("package://my_arm/meshes/base.dae", "../../secret.dae", 1)    # outside my_arm/
+    urdf = robot_dir / "urdf" / "my_arm.urdf"
+    urdf.write_text(text)
+    from saypaint.passes import get_step, run_step
+    result = run_step(get_step("arm"), timed(tiny_job("line")), {"robot": str(urdf), "canvas_centre": (0.4, 0.0, 0.25)})
+    jt = result.job.joint_trajectory
+    links = {m.link for m in jt.meshes}
+    assert {"shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_3_link"} <= links
+    assert "base_link" not in links
+    assert any("left out" in m and "base_link" in m for _, m in result.job.provenance.passes[-1].messages)
+    out = tmp_path / "job.mcap"
+    write_job(result.job, out)
+    (update,) = [m for _, m in read_job_file(out).topics["/robot/meshes"]]
+    drawn = {e["frame_id"]: e for e in update["entities"]}
+    assert set(drawn) == links
+    assert all(model["data"] for e in drawn.values() for model in e["models"])
+    again = tmp_path / "again.mcap"
+    write_job(read_job(out), again)
+    assert read_job_file(again).topics["/robot/meshes"] == read_job_file(out).topics["/robot/meshes"]

@@ -89,16 +89,19 @@ class CollisionModel:
 
     def near(self, q_samples: np.ndarray, margin: float) -> np.ndarray:
         """Per sample, whether any checked pair's convex hulls come within ``margin`` (m) of each
-        other: never misses a pair that close, and costs what a collision check does."""
+        other: never misses a pair that close, and costs what a collision check does (once per
+        distinct pose)."""
         pin = self.pin
+        poses, inverse = distinct(q_samples)
         for request in self.hull_data.collisionRequests:
             request.security_margin = margin
         try:
-            return np.array([pin.computeCollisions(self.model, self.data, self.hull, self.hull_data, q, True)
-                             for q in np.asarray(q_samples, dtype=float)], dtype=bool)
+            flags = np.array([pin.computeCollisions(self.model, self.data, self.hull, self.hull_data, q, True)
+                              for q in poses], dtype=bool)
         finally:
             for request in self.hull_data.collisionRequests:
                 request.security_margin = 0.0
+        return flags[inverse]
 
     def clearance_push(self, q: np.ndarray, margin: float) -> tuple[float, np.ndarray | None]:
         """The smallest clearance between checked hulls at ``q`` (m), and the joint direction that
@@ -133,10 +136,15 @@ class CollisionModel:
         return jac[:3] - skew @ jac[3:]
 
     def contacts(self, q_samples: np.ndarray, first_only: bool = False) -> list[Contact]:
-        """Every colliding pair at every sample (``first_only``: stop at the first)."""
+        """Every colliding pair at every sample (``first_only``: stop at the first), each distinct
+        pose checked once."""
         pin = self.pin
-        out = []
-        for k, q in enumerate(np.asarray(q_samples, dtype=float)):
+        poses, inverse = distinct(q_samples)
+        counts = np.bincount(inverse, minlength=len(poses))
+        samples = np.split(np.argsort(inverse, kind="stable"), np.cumsum(counts)[:-1])
+        found: list[tuple[int, Contact]] = []
+        for u in np.argsort([group[0] for group in samples], kind="stable"):    # in the order the path meets them
+            q = poses[u]
             if not pin.computeCollisions(self.model, self.data, self.hull, self.hull_data, q, False):
                 continue
             pin.updateGeometryPlacements(self.model, self.data, self.mesh, self.mesh_data, q)
@@ -145,11 +153,21 @@ class CollisionModel:
                     continue
                 if not pin.computeCollision(self.mesh, self.mesh_data, i):
                     continue
-                depth = -float(pin.computeDistance(self.hull, self.hull_data, i).min_distance)
-                out.append(Contact(k, _link(self.names[pair.first]), _link(self.names[pair.second]), max(depth, 0.0)))
+                depth = max(-float(pin.computeDistance(self.hull, self.hull_data, i).min_distance), 0.0)
+                first, second = _link(self.names[pair.first]), _link(self.names[pair.second])
                 if first_only:
-                    return out
-        return out
+                    return [Contact(int(samples[u][0]), first, second, depth)]
+                found += [(int(k), Contact(int(k), first, second, depth)) for k in samples[u]]
+        return [c for _, c in sorted(found, key=lambda kc: kc[0])]
+
+
+def distinct(q_samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct poses of a joint path (a dwell repeats one), and each sample's index among them."""
+    q = np.asarray(q_samples, dtype=float).reshape(len(q_samples), -1) if len(q_samples) else np.zeros((0, 1))
+    if not len(q):
+        return q, np.zeros(0, dtype=int)
+    poses, inverse = np.unique(q, axis=0, return_inverse=True)
+    return poses, inverse.reshape(-1)
 
 
 def torque_excess(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

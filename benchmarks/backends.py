@@ -9,9 +9,9 @@ have a solution which the IK solves (``ik_success``; a sample the path IK misses
 one when any of ``DENSE_RESTARTS`` fresh starts solves it, and ``no_solution`` counts those none
 does), IK poses per second (every sample, warm-started, with the fallbacks; samples where the
 nozzle stands still reuse the previous pose), and collision-check samples per second; and the arm
-back end's wall time with the share its collision and torque checks take.
-The top-level ``ik_poses_per_s`` is the UR5's. Export is writing every
-back end's programs for the solved job (arm JSON/CSV/URScript, G-code, cable); sim is the
+back end's wall time with the share its checks take (the clearance check on the solved path, the
+collision check and inverse dynamics on the final one). The top-level ``ik_poses_per_s`` is the
+UR5's. Export is writing every back end's programs for the solved job (arm JSON/CSV/URScript, G-code, cable); sim is the
 deposition replay. The job file is what ``compile`` writes for it (the solved and simulated job,
 every channel and the programs): written, read back as ``read_job`` reads it (the job alone, for a
 pass or ``inspect``), and read with every message decoded (``read_job_file``); medians of
@@ -145,7 +145,9 @@ def robot_figures(job, name: str) -> dict:
     arm_s = time.perf_counter() - t0
     jt = solved.joint_trajectory
     t0 = time.perf_counter()
-    safety_problems(robot, solved.canvas.pose, jt.t, jt.q, jt.qd, jt.qdd)
+    collisions = CollisionModel(robot, solved.canvas.pose)
+    collisions.near(sol.q, cfg.clearance_m)                      # the clearance check before any steering
+    safety_problems(robot, solved.canvas.pose, jt.t, jt.q, jt.qd, jt.qdd, collisions)
     safety_s = time.perf_counter() - t0
     return {**figures, "arm_s": arm_s, "safety_share": safety_s / max(arm_s - safety_s, 1e-9)}
 

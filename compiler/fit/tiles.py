@@ -75,7 +75,7 @@ def fit_tile(target: np.ndarray, background, tile: Tile, keep_in: tuple, count: 
              device: str) -> dict:
     """One tile's fit (single-threaded, deterministic kernels): its kept strokes as arrays in the
     whole target's pixels: those centred in one of the ``keep_in`` boxes (y0, y1, x0, x1).
-    ``background`` is a colour or the tile's crop of a picture."""
+    ``target`` is the tile's crop of the target; ``background`` a colour or its crop of a picture."""
     from saypaint.reproducible import deterministic
 
     from .initial import image_strokes, random_strokes
@@ -84,7 +84,7 @@ def fit_tile(target: np.ndarray, background, tile: Tile, keep_in: tuple, count: 
     torch.set_num_threads(1)
     try:
         y0, y1, x0, x1 = tile.crop
-        crop = torch.as_tensor(np.ascontiguousarray(target[y0:y1, x0:x1]), device=device)
+        crop = torch.as_tensor(np.ascontiguousarray(target), device=device)
         bg = torch.as_tensor(np.asarray(background, dtype=np.float32), device=device)
         gen = torch.Generator().manual_seed(seed)
         h, w = crop.shape[:2]
@@ -127,20 +127,22 @@ def fit_tiled(target: np.ndarray, background: tuple, count: int, seed: int, sett
     parts: list = []
     below = None
     for colour in (0, 1):
-        chosen = [i for i, t in enumerate(tiles) if (t.row + t.col) % 2 == colour]
+        chosen = sorted((i for i, t in enumerate(tiles) if (t.row + t.col) % 2 == colour),
+                        key=lambda i: -shares[i] * area(tiles[i].crop))      # longest first: workers end together
         if not chosen:
             continue
 
-        tasks = [(target, under(below, tiles[i], background), tiles[i], kept_boxes(tiles, i), shares[i],
-                  tile_seed(seed, tiles[i]), settings, init, segments, width_px, length_px, profile, renderer,
-                  opaque_start, device) for i in chosen]
-        results: list = [None] * len(tasks)
+        tasks = [(crop_of(target, tiles[i]), under(below, tiles[i], background), tiles[i], kept_boxes(tiles, i),
+                  shares[i], tile_seed(seed, tiles[i]), settings, init, segments, width_px, length_px, profile,
+                  renderer, opaque_start, device) for i in chosen]
+        results: dict = {}
         for k, result in run_tasks(fit_tile, tasks, executor):
             if isinstance(result, Exception):
                 raise result
-            results[k] = result
-        parts += [r for r in results if len(r["points"])]
-        below = picture(stitch(parts), h, w, background, settings, renderer)
+            results[chosen[k]] = result
+        parts += [results[i] for i in sorted(results) if len(results[i]["points"])]     # stitched in grid order
+        if colour == 0:
+            below = picture(stitch(parts), h, w, background, settings, renderer)
     return stitch(parts), tiles
 
 
@@ -153,12 +155,18 @@ def kept_boxes(tiles: list[Tile], i: int) -> tuple:
     return (own.core, *(t.core for t in tiles if (t.row + t.col) % 2 == 0))
 
 
+def area(box: tuple[int, int, int, int]) -> int:
+    return (box[1] - box[0]) * (box[3] - box[2])
+
+
+def crop_of(picture: np.ndarray, t: Tile) -> np.ndarray:
+    y0, y1, x0, x1 = t.crop
+    return np.ascontiguousarray(picture[y0:y1, x0:x1])
+
+
 def under(below: np.ndarray | None, t: Tile, background):
     """What a tile paints over: the background colour, or its crop of the first round's picture."""
-    if below is None:
-        return background
-    y0, y1, x0, x1 = t.crop
-    return below[y0:y1, x0:x1]
+    return background if below is None else crop_of(below, t)
 
 
 def stitch(parts: list[dict]) -> StrokeParams:

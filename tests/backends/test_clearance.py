@@ -103,3 +103,30 @@ def test_a_stroke_that_changes_branch_while_spraying_is_solved_again_on_one():
     np.testing.assert_allclose(sol.q[painting, 0], xs[painting] - 2.5)    # the one branch that covers it
     assert np.abs(np.diff(sol.q[painting, 0])).max() < BRANCH_JUMP_RAD
     np.testing.assert_allclose(sol.q[:, 0], xs - 2.5)                 # and carried over the travel either side
+
+
+def test_a_change_of_posture_is_checked_along_the_sweep_between_its_samples():
+    from saypaint.backends.arm import poses_passed
+    q = np.array([[0.0, 0.0], [0.0, 0.0], [0.1, 0.0], [1.1, -0.5], [1.1, -0.5]])
+    poses = poses_passed(q)
+    assert len(poses) == 3 + 19                      # three distinct poses and 19 between the last two
+    between = poses[3:]
+    assert np.all(np.abs(np.diff(between, axis=0)).max(axis=1) <= 0.05 + 1e-12)
+    along = (between[:, 0] - 0.1) / 1.0                  # on the straight joint-space line from q[2] to q[3]
+    np.testing.assert_allclose(between[:, 1], -0.5 * along)
+    assert 0 < along.min() and along.max() < 1
+
+
+def test_a_user_urdfs_mesh_may_not_point_outside_its_folder(tmp_path):
+    from saypaint.robot_meshes import mesh_path
+    (tmp_path / "arm" / "urdf").mkdir(parents=True)
+    (tmp_path / "arm" / "meshes").mkdir()
+    (tmp_path / "arm" / "meshes" / "link.stl").write_text("solid x\nendsolid x\n")
+    (tmp_path / "elsewhere.stl").write_text("solid y\nendsolid y\n")
+    (tmp_path / "arm" / "urdf" / "notes.txt").write_text("not a mesh")
+    urdf = tmp_path / "arm" / "urdf" / "arm.urdf"
+    assert mesh_path("package://arm/meshes/link.stl", urdf) == (tmp_path / "arm" / "meshes" / "link.stl").resolve()
+    assert mesh_path("../meshes/link.stl", urdf) == (tmp_path / "arm" / "meshes" / "link.stl").resolve()
+    for hostile in ("../../elsewhere.stl", f"file://{tmp_path / 'elsewhere.stl'}", "package://arm/../elsewhere.stl",
+                    "notes.txt", "/etc/hostname", "package://nope/meshes/link.stl"):
+        assert mesh_path(hostile, urdf) is None, hostile

@@ -1,0 +1,174 @@
+"""Wall-sized jobs and many jobs: the mural, the tiled fit on Ray, a batch on Ray, order+time per stroke.
+
+(a) **mural**: ``saypaint compile`` of skimage's astronaut stretched to a 1024×512 picture on a
+3 m × 1.5 m canvas at 8 192 strokes, fitted as 256 px tiles on local workers, ending with the
+cable robot and the sim (the arm's stations are not built: ``stations`` is null), with each pass's
+wall time and the peak memory of the process that compiled it. (b) the same kind of tiled fit
+(``vectorize`` alone) on Ray with 1 worker and with 2: the speed-up on a started cluster whose
+workers have imported torch, and with the start (``ray.init`` and the imports) counted. (c) ``saypaint batch`` of 8
+jobs of the SVG example (seeds 1–8, the default back ends) serially and on Ray with 2 workers.
+(d) ``order`` then ``time`` on synthetic jobs of 1k–32k strokes at the mural's density (random
+three-point strokes 4–12 cm long, 10–30 mm wide, in the 24 cans, on a canvas that grows with the
+count): wall time per stroke. ``--quick`` runs a 512×256 mural at 2 048 strokes, a smaller tiled
+fit, and (d) up to 4k strokes.
+
+    python benchmarks/scale.py [--quick] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from skimage import data
+
+import saypaint
+from saypaint.ir import Canvas, Job, Stroke
+from saypaint.mcapio import read_job
+from saypaint.palettes import load_palette
+
+ROOT = Path(__file__).resolve().parents[1]
+STROKES_PER_M2 = 8192 / (3.0 * 1.5)
+
+
+def mural_picture(width: int, height: int, path: Path) -> None:
+    Image.fromarray(data.astronaut()).resize((width, height), Image.Resampling.LANCZOS).save(path)
+
+
+def run_mural(folder: Path, width: int, strokes: int, tile_px: int) -> dict:
+    """Compile the mural in a child process; its passes' wall times and its peak memory."""
+    picture = folder / "mural.png"
+    mural_picture(width, width // 2, picture)
+    out = folder / "mural.mcap"
+    cmd = [sys.executable, "-m", "saypaint.cli", "compile", str(picture), "-o", str(out), "-q", "--backend",
+           "cable,sim", "--executor", "local", "--workers", "2", "--set", "image.width_m=3", "--set",
+           f"image.raster={width}", "--set", f"vectorize.strokes={strokes}", "--set", f"vectorize.tile_px={tile_px}"]
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True)
+    total = time.perf_counter() - start
+    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    job = read_job(out)
+    return {"strokes": len(job.strokes), "stations": None, "total_s": total,
+            "peak_rss_gib": peak_kib / 2 ** 20, "canvas_m": [job.canvas.width_m, job.canvas.height_m],
+            "passes_s": {r.name: r.wall_s for r in job.provenance.passes},
+            "duration_s": job.trajectory.duration_s}
+
+
+def _warm_worker() -> int:
+    """A Ray worker with torch and the fitting code imported (what a worker pays once)."""
+    import os
+    import time as clock
+
+    import saypaint.compiler.fit.tiles  # noqa: F401
+    clock.sleep(0.5)                    # long enough that every worker gets one
+    return os.getpid()
+
+
+def tiled_fit_seconds(size: int, strokes: int, iterations: int, tile_px: int, workers: int) -> tuple[float, float]:
+    """The tiled fit on a Ray cluster of ``workers`` CPUs: seconds on the started cluster whose
+    workers have imported torch, and seconds including starting it (ray.init and the imports)."""
+    import ray
+    img = np.asarray(Image.fromarray(data.astronaut()).resize((size, size), Image.Resampling.LANCZOS))
+    job = saypaint.run_pass("motion", Job(canvas=Canvas(width_m=1.0, height_m=1.0, raster_width=size,
+                                                        raster_height=size), target=img))
+    start = time.perf_counter()
+    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
+    try:
+        ray.get([ray.remote(num_cpus=1)(_warm_worker).remote() for _ in range(workers)])
+        warm = time.perf_counter()
+        saypaint.run_pass("vectorize", job, strokes=strokes, iterations=iterations, tile_px=tile_px,
+                          executor="ray", workers=workers, seed=0)
+        end = time.perf_counter()
+    finally:
+        ray.shutdown()
+    return end - warm, end - start
+
+
+def batch_seconds(folder: Path, executor: str) -> float:
+    svg = folder / "girl_on_grass.svg"
+    svg.write_bytes((ROOT / "examples" / "girl_on_grass.svg").read_bytes())
+    manifest = folder / "jobs.txt"
+    manifest.write_text("".join(f"girl_on_grass.svg --seed {k}\n" for k in range(1, 9)))
+    cmd = [sys.executable, "-m", "saypaint.cli", "batch", str(manifest), "-o", str(folder / f"out-{executor}"),
+           "--executor", executor, "--workers", "2", "-q"]
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True)
+    return time.perf_counter() - start
+
+
+def synthetic_job(n: int, seed: int = 0) -> Job:
+    """``n`` random short strokes in the 24 cans at the mural's density, palette assigned."""
+    rng = np.random.default_rng(seed)
+    area = n / STROKES_PER_M2
+    height = float(np.sqrt(area / 2))
+    width = 2 * height
+    palette = load_palette("default-24")
+    strokes = []
+    for _ in range(n):
+        start = rng.uniform([0.05, 0.05], [width - 0.05, height - 0.05])
+        heading = rng.uniform(0, 2 * np.pi)
+        length = rng.uniform(0.04, 0.12)
+        bend = rng.uniform(-0.6, 0.6)
+        dirs = [heading, heading + bend]
+        pts = [start]
+        for d in dirs:
+            pts.append(np.clip(pts[-1] + 0.5 * length * np.array([np.cos(d), np.sin(d)]), 0, [width, height]))
+        paint = int(rng.integers(len(palette.paints)))
+        strokes.append(Stroke(points=np.array(pts), widths=np.full(3, rng.uniform(0.010, 0.030)), kind="polyline",
+                              color=palette.paints[paint].rgb, paint=paint))
+    px = int(round(width * 427))
+    canvas = Canvas(width_m=width, height_m=height, raster_width=px, raster_height=max(1, int(round(height * 427))))
+    return saypaint.run_pass("motion", Job(canvas=canvas, strokes=tuple(strokes), palette=palette))
+
+
+def order_time_per_stroke(n: int) -> float:
+    job = synthetic_job(n)
+    start = time.perf_counter()
+    saypaint.run_pass("time", saypaint.run_pass("order", job))
+    return (time.perf_counter() - start) / n
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--skip", default="", help="comma-separated parts to leave out: mural,tiles,batch,order")
+    args = ap.parse_args()
+    skip = set(filter(None, args.skip.split(",")))
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        if "mural" not in skip:
+            out["mural"] = run_mural(folder, 512 if args.quick else 1024, 2048 if args.quick else 8192,
+                                     128 if args.quick else 256)
+        if "tiles" not in skip:
+            size, strokes, iterations = (256, 256, 20) if args.quick else (512, 1024, 40)
+            (one, one_cold), (two, two_cold) = (tiled_fit_seconds(size, strokes, iterations, 128, w) for w in (1, 2))
+            out["tiled_fit_s"] = {"1": one, "2": two, "1_with_start": one_cold, "2_with_start": two_cold}
+            out["tiled_fit_speedup_2_workers"] = one / two
+            out["tiled_fit_speedup_2_workers_with_start"] = one_cold / two_cold
+        if "batch" not in skip:
+            out["batch"] = {"serial_s": batch_seconds(folder, "serial"), "ray_s": batch_seconds(folder, "ray")}
+        if "order" not in skip:
+            counts = (1000, 4000) if args.quick else (1000, 4000, 16000, 32000)
+            out["order_time_s_per_stroke"] = {str(n): order_time_per_stroke(n) for n in counts}
+    if args.json:
+        print(json.dumps(out))
+        return
+    for key, value in out.items():
+        print(f"{key}: {json.dumps(value)}")
+    if "mural" in out:
+        print(re.sub(r"\s+", " ", f"mural: {out['mural']['strokes']} strokes in {out['mural']['total_s']:.0f} s, "
+                                  f"peak {out['mural']['peak_rss_gib']:.2f} GiB"))
+
+
+if __name__ == "__main__":
+    main()

@@ -3,9 +3,11 @@
 The canvas is placed in the robot's base frame as a wall facing the robot (by default where the
 placement search finds every stroke reachable with the most joint-limit margin and no collision,
 trying the next placement if the solved path collides between its probes; or at a given centre),
-each sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the previous
-one, and the joint motion is checked against the URDF's velocity limits and an acceleration limit;
-where they are exceeded the trajectory is slowed there — a smooth local time warp, ramping in and
+each sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the
+previous one (strokes that change posture while spraying solved again whole, ik_path.py; samples
+that come near the wall or another link steered away through the null space, clearance.py), and
+the joint motion is checked against the URDF's velocity limits and an acceleration limit; where
+they are exceeded the trajectory is slowed there — a smooth local time warp, ramping in and
 out over ``WARP_RAMP_S`` — until they hold (which lays more paint on those stretches; the log says
 how much of the job was slowed and by how much). Standing still, such as a can change, is never
 stretched. Outputs: the joint trajectory as JSON with ROS JointTrajectory
@@ -223,10 +225,10 @@ def solved_already(job: Job, cfg: ArmConfig) -> bool:
 
 
 def poses_passed(q: np.ndarray, step_rad: float = 0.05) -> np.ndarray:
-    """Every distinct solved pose, and the poses between two samples where the posture changes
-    (a joint moving more than BRANCH_JUMP_RAD): the arm sweeps through those in joint space when
-    the change is slowed to the limits, so they must be clear too."""
-    poses = [np.unique(q, axis=0)]
+    """Every solved pose, and the poses between two samples where the posture changes (a joint
+    moving more than BRANCH_JUMP_RAD): the arm sweeps through those in joint space when the change
+    is slowed to the limits, so they must be clear too."""
+    poses = [np.asarray(q, dtype=float)]
     for k in np.flatnonzero(np.abs(np.diff(q, axis=0)).max(axis=1) > BRANCH_JUMP_RAD) if len(q) > 1 else ():
         steps = int(np.ceil(np.abs(q[k + 1] - q[k]).max() / step_rad))
         poses.append(q[k] + np.linspace(0.0, 1.0, steps + 1)[1:-1, None] * (q[k + 1] - q[k]))

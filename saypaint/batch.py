@@ -98,13 +98,9 @@ def read_manifest(manifest: Path, outdir: Path) -> list[BatchJob]:
 def compile_job(job: BatchJob) -> dict:
     """Compile one job (in whichever process the executor gives it); its summary row."""
     from .compiling import compile_file
-    from .mcapio import read_job_file
     start = time.perf_counter()
     result = compile_file(job.input, job.output, job.options, metadata={BATCH_KEY: {"key": job.key}})
-    row = job_row(result.job)
-    row["wall_s"] = round(time.perf_counter() - start, 3)
-    read_job_file(job.output, messages=False)                # what was written reads back whole
-    return row
+    return {**job_row(result.job), "wall_s": round(time.perf_counter() - start, 3)}
 
 
 def job_row(job) -> dict:

@@ -109,8 +109,9 @@ def test_a_change_of_posture_is_checked_along_the_sweep_between_its_samples():
     from saypaint.backends.arm import poses_passed
     q = np.array([[0.0, 0.0], [0.0, 0.0], [0.1, 0.0], [1.1, -0.5], [1.1, -0.5]])
     poses = poses_passed(q)
-    assert len(poses) == 3 + 19                      # three distinct poses and 19 between the last two
-    between = poses[3:]
+    assert len(poses) == 5 + 19                      # the five samples and 19 poses between the jump's two
+    np.testing.assert_array_equal(poses[:5], q)
+    between = poses[5:]
     assert np.all(np.abs(np.diff(between, axis=0)).max(axis=1) <= 0.05 + 1e-12)
     along = (between[:, 0] - 0.1) / 1.0                  # on the straight joint-space line from q[2] to q[3]
     np.testing.assert_allclose(between[:, 1], -0.5 * along)

@@ -5,12 +5,13 @@
 cable robot and the sim (the arm's stations are not built: ``stations`` is null), with each pass's
 wall time and the peak memory of the process that compiled it. (b) the same kind of tiled fit
 (``vectorize`` alone) on Ray with 1 worker and with 2: the speed-up on a started cluster whose
-workers have imported torch, and with the start (``ray.init`` and the imports) counted. (c) ``saypaint batch`` of 8
-jobs of the SVG example (seeds 1–8, the default back ends) serially and on Ray with 2 workers.
-(d) ``order`` then ``time`` on synthetic jobs of 1k–32k strokes at the mural's density (random
-three-point strokes 4–12 cm long, 10–30 mm wide, in the 24 cans, on a canvas that grows with the
-count): wall time per stroke. ``--quick`` runs a 512×256 mural at 2 048 strokes, a smaller tiled
-fit, and (d) up to 4k strokes.
+workers have imported torch, and with the start (``ray.init`` and the imports) counted.
+(c) ``saypaint batch`` of 8 jobs of the SVG example (seeds 1–8, the default back ends) serially and
+on Ray with 2 workers. (d) ``order`` then ``time`` on synthetic jobs of 1k–32k strokes at the
+mural's density (random three-point strokes 4–12 cm long, 10–30 mm wide, in the 24 cans, on a
+canvas that grows with the count; the order pass's stroke limit raised to the count): wall time
+per stroke. ``--quick`` runs a 512×256 mural at 2 048 strokes, a smaller tiled fit, and (d) up to
+4k strokes.
 
     python benchmarks/scale.py [--quick] [--json]
 """
@@ -132,7 +133,7 @@ def synthetic_job(n: int, seed: int = 0) -> Job:
 def order_time_per_stroke(n: int) -> float:
     job = synthetic_job(n)
     start = time.perf_counter()
-    saypaint.run_pass("time", saypaint.run_pass("order", job))
+    saypaint.run_pass("time", saypaint.run_pass("order", job, max_strokes=max(n, 10_000)))
     return (time.perf_counter() - start) / n
 
 

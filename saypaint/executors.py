@@ -1,4 +1,4 @@
-"""Where independent tasks run: in this process, in forked local workers, or as Ray tasks.
+"""Where independent tasks run: in this process, in spawned local worker processes, or as Ray tasks.
 
 Every executor takes a module-level function and its arguments, and yields ``(index, result)``
 as tasks finish, so a caller can show progress and still put results back in input order. A task

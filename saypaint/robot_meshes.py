@@ -10,7 +10,8 @@ A robot saypaint ships, whose URDF the job carries unchanged, is drawn from exam
 files when the job file is written. A user's URDF has its meshes converted by the arm back end
 (``link_meshes``) and carried in the job itself, so its file needs no mesh files beside it; they
 are looked up only where such a URDF's meshes live (``mesh_path``), never from a path in a job
-file. A mesh file that cannot be found or read is left out and named in the entity's metadata.
+file. A mesh file that cannot be found or read is left out and named: in the entity's metadata
+for a shipped robot, in the arm's log for a user's URDF.
 """
 from __future__ import annotations
 

@@ -35,6 +35,7 @@ from .ik_path import BRANCH_JUMP_RAD, PathIK, PathSolution
 from .placement import ranked_placements, wall_pose
 from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
 from .robots import DEFAULT_NOZZLE_OFFSET_M, NAMED, NOZZLE_OFFSET_M, check_robot_spec, load_robot
+from .station_programs import manifest, program_stem, sliced, station_popup, visit_spans
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
 UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
@@ -198,8 +199,10 @@ def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndar
     # both did, so paint never flows on the way out of a stroke into its travel move.
     after = np.minimum(idx + 1, len(traj.t) - 1)
     spray = traj.spray[idx] & (traj.spray[after] | on_sample)
+    base = None if traj.base_offset is None else \
+        np.column_stack([np.interp(src, traj.t, traj.base_offset[:, i]) for i in range(2)])
     new = replace(traj, t=t_new + traj.t[0], position=pos, spray=spray, paint=traj.paint[idx],
-                  stroke=traj.stroke[idx])
+                  stroke=traj.stroke[idx], base_offset=base)
     return new, qn
 
 
@@ -211,6 +214,29 @@ def arm_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
              "joint_trajectory.csv": joint_trajectory_csv(jt, traj, text)}
     if jt.robot.lower().startswith("ur"):
         files["program.script"] = urscript(jt, traj, job.palette, cfg.spray_output, "saypaint_job", text)
+    if job.stations is not None and traj.base_offset is not None:
+        files.update(visit_programs(job, cfg))
+    return files
+
+
+def visit_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
+    """Per station visit, its joint trajectory (JSON, and URScript on a UR arm opening with the
+    station's popup), and the manifest ``stations.json``."""
+    spans = visit_spans(job.trajectory)
+    if len(spans) != len(job.plan.visits):
+        raise AssertionError(f"{len(spans)} stretches between base moves for {len(job.plan.visits)} visits; a bug")
+    files, names = {}, []
+    for v, (a, b) in enumerate(spans):
+        part = sliced(job, a, b)
+        jt, traj = part.joint_trajectory, part.trajectory
+        text = joint_text(jt, traj)
+        stem = program_stem(v, int(job.plan.visits[v]))
+        files[f"{stem}.json"] = joint_trajectory_json(jt, traj, text)
+        if jt.robot.lower().startswith("ur"):
+            files[f"{stem}.script"] = urscript(jt, traj, job.palette, cfg.spray_output, f"saypaint_visit_{v + 1}",
+                                               text, station_popup(job, v))
+        names.append(sorted(f for f in files if f.startswith(stem)))
+    files["stations.json"] = manifest(job, names)
     return files
 
 
@@ -267,6 +293,20 @@ def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmCon
     raise AssertionError("unreachable")
 
 
+def from_the_base(job: Job, traj: Trajectory) -> tuple[Job, Trajectory]:
+    """What the arm sees from its base. With stations, the nozzle path less the base's offset at
+    each sample, on a canvas the size of one station's window: the arm is placed and solved for
+    that, and the canvas's pose found is its pose with the base at offset zero (at offset o the
+    canvas stands at that pose moved by −o along its own x and y)."""
+    if job.stations is None or traj.base_offset is None:
+        return job, traj
+    w, h = job.stations.window_m
+    window = replace(job.canvas, width_m=w, height_m=h)
+    local = replace(traj, position=traj.position - np.column_stack([traj.base_offset, np.zeros(len(traj.t))]),
+                    base_offset=None)
+    return job.replace(canvas=window, stations=None, trajectory=local, plan=None), local
+
+
 def user_meshes(robot, cfg: ArmConfig, ctx: PassContext) -> tuple:
     """A user URDF's visual meshes, for the job to carry (a shipped robot's are drawn from
     example-robot-data when the job file is written)."""
@@ -287,9 +327,11 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     robot = load_robot(cfg.robot, cfg.tool_frame, cfg.keep_joints)
     traj = job.trajectory
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(cfg, robot)))
-    canvas, sol, targets = place_and_solve(job, traj, robot, ik, cfg, ctx)
+    seen, local = from_the_base(job, traj)
+    placed, sol, targets = place_and_solve(seen, local, robot, ik, cfg, ctx)
+    canvas = replace(job.canvas, pose=placed.pose)
     collisions = CollisionModel(robot, canvas.pose)
-    steered = open_clearance(ik, collisions, sol.q, targets, nozzle_targets(traj, canvas.pose)[1],
+    steered = open_clearance(ik, collisions, sol.q, targets, nozzle_targets(local, canvas.pose)[1],
                              cfg.reach_tolerance_m, np.broadcast_to(sol.axis_tolerance, len(targets)),
                              cfg.clearance_m, traj.rate_hz)
     if steered.near:

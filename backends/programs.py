@@ -122,15 +122,18 @@ def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText 
 
 
 def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str,
-             text: JointText | None = None) -> bytes:
+             text: JointText | None = None, opening: str | None = None) -> bytes:
     """URScript: movej to the start, then servoj at the control rate, set_digital_out for the valve
     (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
-    for any other time the arm stands still."""
+    for any other time the arm stands still; ``opening``: a blocking popup before the start move
+    (a station visit's: move the base first)."""
     dt = 1.0 / traj.rate_hz
     name = identifier(name)
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
-             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)",
-             "  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)"]
+             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)"]
+    if opening is not None:
+        lines.append(f'  popup("{urscript_string(opening, 200)}", title="saypaint", blocking=True)')
+    lines.append("  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)")
     events = [(t, 0, f"  set_digital_out({output}, {'True' if on else 'False'})") for t, on in valve_commands(traj)]
     for t, p in paint_loads(traj):
         events.append((t, -1, f'  popup("Load spray can {p}: {urscript_string(can_label(palette, p))}", '

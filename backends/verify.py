@@ -32,8 +32,9 @@ import numpy as np
 from saypaint.errors import SaypaintError
 from saypaint.ir import Job
 
-from .program_text import csv_field
+from .program_text import csv_field, urscript_string
 from .programs import moving_samples, paint_loads, valve_commands
+from .station_programs import visit_job
 from .urscript_grammar import ScriptError, parse
 
 TOLERANCE = 0.05          # 5 % over a velocity or acceleration bound (finite differences at 125 Hz)
@@ -217,14 +218,22 @@ def _event_poses(times: list[float], pose_t: np.ndarray) -> list[int]:
     return [int(np.searchsorted(pose_t, t - 1e-9, side="left")) for t in times]
 
 
-def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int) -> list[str]:
-    """A URScript program against the job: its own clock, valve, cans and start move."""
+def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int,
+                 opening: str | None = None) -> list[str]:
+    """A URScript program against the job: its own clock, valve, cans and start move; with
+    ``opening`` (a station visit's program), that popup first, before the start move."""
     jt, traj = job.joint_trajectory, job.trajectory
     keep = moving_samples(jt.q, traj.spray, traj.paint)
     pose_t = jt.t[keep]
     dt = 1.0 / traj.rate_hz
     out: list[str] = []
     statements = prog.script
+    if opening is not None:
+        first = next((s for s in statements if s.kind in ("popup", "movej", "servoj")), None)
+        if first is None or first.kind != "popup" or first.args[0] != urscript_string(opening, 200):
+            out.append(f"{name}: does not open with the popup that sends the base to its station ({opening!r})")
+        else:
+            statements = [s for s in statements if s is not first]
     moves = [s for s in statements if s.kind == "movej"]
     if len(moves) != 1 or statements.index(moves[0]) > 2:
         out.append(f"{name}: expected one movej to the start before the first pose, found {len(moves)}")
@@ -319,8 +328,15 @@ def check_program(job: Job, limits: Limits | None, path: Path, output: int) -> l
         return [f"{path.name}: the job has no joint trajectory to check it against"]
     if limits is None:
         return []                   # the joints themselves are already reported
+    visit = visit_job(job, path.name)
+    if job.stations is not None and visit is None and path.name.startswith("visit-"):
+        return [f"{path.name}: names no visit of this job's stations (see stations.json)"]
+    opening = None
+    if visit is not None:
+        job, opening = visit
+        jt = job.joint_trajectory
     if prog.script is not None:
-        return check_script(job, limits, prog, path.name, output)
+        return check_script(job, limits, prog, path.name, output, opening)
     expected = [csv_field(n) for n in jt.joint_names] if path.suffix.lower() == ".csv" else list(jt.joint_names)
     if prog.names != expected:
         return [f"{path.name}: joints {prog.names} differ from the job's {expected}"]

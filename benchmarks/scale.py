@@ -1,16 +1,16 @@
 """Wall-sized jobs and many jobs: the mural, the tiled fit on Ray, a batch on Ray, order+time per stroke.
 
 (a) **mural**: ``saypaint compile`` of skimage's astronaut stretched to a 1024×512 picture on a
-3 m × 1.5 m canvas at 8 192 strokes, fitted as 256 px tiles on local workers, ending with the
-cable robot and the sim (the arm's stations are not built: ``stations`` is null), with each pass's
-wall time and the peak memory of the process that compiled it. (b) the same kind of tiled fit
+3 m × 1.5 m canvas at 8 192 strokes, fitted as 256 px tiles on local workers, painted by the UR5
+from stations (``stations.poses=auto``), by the cable robot (which takes the whole wall) and the
+sim, with each pass's wall time and the peak memory of the process that compiled it. (b) the same kind of tiled fit
 (``vectorize`` alone) on Ray with 1 worker and with 2: the speed-up on a started cluster whose
 workers have imported torch, and with the start (``ray.init`` and the imports) counted.
 (c) ``saypaint batch`` of 8 jobs of the SVG example (seeds 1–8, the default back ends) serially and
 on Ray with 2 workers. (d) ``order`` then ``time`` on synthetic jobs of 1k–32k strokes at the
 mural's density (random three-point strokes 4–12 cm long, 10–30 mm wide, in the 24 cans, on a
 canvas that grows with the count; the order pass's stroke limit raised to the count): wall time
-per stroke. ``--quick`` runs a 512×256 mural at 2 048 strokes, a smaller tiled fit, and (d) up to
+per stroke and peak memory, each count in a process of its own. ``--quick`` runs a 512×256 mural at 2 048 strokes, a smaller tiled fit, and (d) up to
 4k strokes.
 
     python benchmarks/scale.py [--quick] [--json]
@@ -50,14 +50,22 @@ def run_mural(folder: Path, width: int, strokes: int, tile_px: int) -> dict:
     mural_picture(width, width // 2, picture)
     out = folder / "mural.mcap"
     cmd = [sys.executable, "-m", "saypaint.cli", "compile", str(picture), "-o", str(out), "-q", "--backend",
-           "cable,sim", "--executor", "local", "--workers", "2", "--set", "image.width_m=3", "--set",
-           f"image.raster={width}", "--set", f"vectorize.strokes={strokes}", "--set", f"vectorize.tile_px={tile_px}"]
+           "arm,cable,sim", "--executor", "local", "--workers", "2", "--set", "image.width_m=3", "--set",
+           f"image.raster={width}", "--set", f"vectorize.strokes={strokes}", "--set", f"vectorize.tile_px={tile_px}",
+           "--set", "stations.poses=auto"]
     start = time.perf_counter()
     subprocess.run(cmd, check=True)
     total = time.perf_counter() - start
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss     # the compile's, before the checks
     job = read_job(out)
-    return {"strokes": len(job.strokes), "stations": None, "total_s": total,
+    programs = folder / "mural-programs"
+    subprocess.run([sys.executable, "-m", "saypaint.cli", "export", str(out), "--backend", "arm", "-o",
+                    str(programs)], check=True, capture_output=True)
+    visits = sorted(str(p) for p in programs.glob("visit-*.script"))
+    verified = subprocess.run([sys.executable, "-m", "saypaint.cli", "verify", str(out), *visits],
+                              capture_output=True, text=True)
+    return {"strokes": len(job.strokes), "stations": len(job.stations.offsets), "visits": len(job.plan.visits),
+            "verified": verified.returncode == 0, "visit_programs": len(visits), "total_s": total,
             "peak_rss_gib": peak_kib / 2 ** 20, "canvas_m": [job.canvas.width_m, job.canvas.height_m],
             "passes_s": {r.name: r.wall_s for r in job.provenance.passes},
             "duration_s": job.trajectory.duration_s}
@@ -130,11 +138,21 @@ def synthetic_job(n: int, seed: int = 0) -> Job:
     return saypaint.run_pass("motion", Job(canvas=canvas, strokes=tuple(strokes), palette=palette))
 
 
-def order_time_per_stroke(n: int) -> float:
+def order_time_once(n: int) -> dict:
+    """``order`` then ``time`` on a synthetic job of n strokes, in this process."""
     job = synthetic_job(n)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     start = time.perf_counter()
     saypaint.run_pass("time", saypaint.run_pass("order", job, max_strokes=max(n, 10_000)))
-    return (time.perf_counter() - start) / n
+    seconds = time.perf_counter() - start
+    peak = max(before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    return {"s_per_stroke": seconds / n, "peak_rss_gib": peak / 2 ** 20}
+
+
+def order_time_per_stroke(n: int) -> dict:
+    """``order_time_once`` in a child process, so each count's peak memory is its own."""
+    out = subprocess.run([sys.executable, __file__, "--order-one", str(n)], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -142,7 +160,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--skip", default="", help="comma-separated parts to leave out: mural,tiles,batch,order")
+    ap.add_argument("--order-one", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.order_one:
+        print(json.dumps(order_time_once(args.order_one)))
+        return
     skip = set(filter(None, args.skip.split(",")))
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -159,8 +181,10 @@ def main() -> None:
         if "batch" not in skip:
             out["batch"] = {"serial_s": batch_seconds(folder, "serial"), "ray_s": batch_seconds(folder, "ray")}
         if "order" not in skip:
-            counts = (1000, 4000) if args.quick else (1000, 4000, 16000, 32000)
-            out["order_time_s_per_stroke"] = {str(n): order_time_per_stroke(n) for n in counts}
+            counts = (1000, 4000) if args.quick else (1000, 4000, 8000, 16000, 32000)
+            runs = {str(n): order_time_per_stroke(n) for n in counts}
+            out["order_time_s_per_stroke"] = {n: r["s_per_stroke"] for n, r in runs.items()}
+            out["order_time_peak_rss_gib"] = {n: r["peak_rss_gib"] for n, r in runs.items()}
     if args.json:
         print(json.dumps(out))
         return

@@ -70,6 +70,10 @@ STEPS: dict[str, StepEntry] = {
         "pass", f"{_C}.palette.assign:palette_pass", f"{_C}.palette.assign:PaletteConfig",
         requires=("strokes",), provides=("palette", "paints"),
         summary="Give every stroke a spray can: fixed cans, cans selected from a catalogue, or designed colours."),
+    "stations": StepEntry(
+        "pass", f"{_C}.stations.plan:stations_pass", f"{_C}.stations.plan:StationsConfig",
+        requires=("strokes", "motion"), provides=("stations",),
+        summary="Base poses that put every stroke wholly inside one station's reach (none by default)."),
     "order": StepEntry(
         "pass", f"{_C}.order.plan:order_pass", f"{_C}.order.plan:OrderConfig",
         requires=("strokes", "motion"), provides=("plan",),

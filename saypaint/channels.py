@@ -10,7 +10,8 @@ in 3-D, the robot animating in Foxglove and the nozzle.
 * ``/robot/transforms`` — ``foxglove.FrameTransforms``: every URDF link's pose from ``world``, from
   Pinocchio forward kinematics of the joint trajectory, on the robot's execution clock (at most
   25 Hz, fewer for long jobs), so the URDF (attachment ``robot.urdf`` and ``/robot_description``)
-  animates in Foxglove's 3-D panel.
+  animates in Foxglove's 3-D panel. With stations, ``world`` is where the base stands at offset
+  zero, and the whole arm moves with its base between stations.
 * ``/robot/joint_states`` — ``foxglove.JointStates``, same clock.
 * ``/nozzle/path`` — the whole nozzle path on the canvas (paint colour where spraying, grey travel).
 * ``/nozzle/state`` — a sphere at the nozzle over time, in the loaded paint's colour while spraying.
@@ -84,6 +85,15 @@ def animation_indices(t: np.ndarray) -> np.ndarray:
     return np.unique(np.clip(np.searchsorted(t, times), 0, len(t) - 1))
 
 
+def base_positions(job: Job, samples: np.ndarray) -> np.ndarray:
+    """(F, 3): where the base stands in ``world`` at those joint-trajectory samples: its offset
+    along the canvas's x and y, turned into the base frame at offset zero (zeros without stations)."""
+    tr = job.trajectory
+    if job.stations is None or tr is None or tr.base_offset is None or len(tr.t) != len(job.joint_trajectory.t):
+        return np.zeros((len(samples), 3))
+    return tr.base_offset[samples] @ job.canvas.pose[:3, :2].T
+
+
 def robot_topics(job: Job):
     jt = job.joint_trajectory
     if jt is None or not jt.urdf:
@@ -104,6 +114,7 @@ def robot_topics(job: Job):
             q_full[at] = jt.q[k, j]
         pin.framesForwardKinematics(model, data, q_full)
         poses[f] = [data.oMf[i].homogeneous for i in links]
+    poses[:, :, :3, 3] += base_positions(job, frames)[:, None, :]
     # Every link of every frame converted at once; the messages are built from plain floats.
     rotations = foxglove.rotations_to_quaternions(poses[:, :, :3, :3]).tolist()
     translations = poses[:, :, :3, 3].tolist()

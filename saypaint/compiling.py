@@ -39,6 +39,7 @@ def compile_file(path: Path, out: Path, opts: CompileOptions, show_progress: boo
         apply_machine_profile,
         apply_palette_option,
         apply_shared_option,
+        apply_station_robot,
         pipeline_for,
         run_pipeline,
         split_options,
@@ -53,6 +54,7 @@ def compile_file(path: Path, out: Path, opts: CompileOptions, show_progress: boo
         if value is not None:
             apply_shared_option(key, value, steps, options)
     apply_machine_profile(steps, options)
+    apply_station_robot(steps, options)
     result = run_pipeline(path, steps, options, seed=0 if opts.seed is None else opts.seed, device=opts.device,
                           check=opts.check, show_progress=show_progress, on_step=on_step)
     write_outputs(result, out, metadata=metadata)

@@ -225,11 +225,15 @@ class Plan:
     whether it is painted from its last point to its first. ``precedence`` holds the edges i → j
     (stroke i before stroke j) that every order keeping the picture respects, transitively reduced:
     the constraints the order was chosen under, which later steps and figures reuse (``None``: not
-    known, as in a plan written by hand or by an older saypaint)."""
+    known, as in a plan written by hand or by an older saypaint). With stations, ``visit[i]`` is the
+    visit the i-th stroke painted belongs to (non-decreasing) and ``visits[v]`` the station visit v
+    paints from; a station may be visited more than once where precedences cross between them."""
 
     order: np.ndarray
     reverse: np.ndarray
     precedence: np.ndarray | None = None
+    visit: np.ndarray | None = None
+    visits: np.ndarray | None = None
 
     def __post_init__(self):
         order = frozen_array("plan.order", self.order, np.int64, (None,))
@@ -241,6 +245,62 @@ class Plan:
             if len(edges) and (edges.min() < 0 or edges.max() >= len(order)):
                 raise _invalid("plan.precedence", f"names a stroke outside 0–{len(order) - 1}")
             object.__setattr__(self, "precedence", edges)
+        if (self.visit is None) != (self.visits is None):
+            raise _invalid("plan.visit", "and plan.visits come together (both or neither)")
+        if self.visit is not None:
+            visit = frozen_array("plan.visit", self.visit, np.int64, (len(order),))
+            visits = frozen_array("plan.visits", self.visits, np.int64, (None,))
+            if len(visit) and (visit.min() < 0 or visit.max() >= len(visits) or np.any(np.diff(visit) < 0)):
+                raise _invalid("plan.visit", f"must be non-decreasing visit numbers in 0–{len(visits) - 1}")
+            if len(visits) and visits.min() < 0:
+                raise _invalid("plan.visits", "names a negative station")
+            object.__setattr__(self, "visit", visit)
+            object.__setattr__(self, "visits", visits)
+
+
+@dataclass(frozen=True)
+class Stations:
+    """Base poses an arm paints a canvas larger than its reach from. Station k stands with its base
+    moved by ``offsets[k]`` (m, along the canvas's x and y) from where it paints the window
+    [0, W] × [0, H] of the canvas (``window_m``); from there it paints the window moved by the same
+    offset. ``layout`` says how they were chosen (rail: a row along the canvas's x; grid: rows and
+    columns in the canvas plane, as a mobile base with a lift, or on a floor canvas; explicit).
+    A move between stations takes ``settle_s`` plus the distance at ``speed_m_s``. A stroke may be
+    painted from a station when its box, grown by ``margin_m`` for run-ups and travel, lies inside
+    that station's window."""
+
+    offsets: np.ndarray
+    window_m: tuple[float, float]
+    layout: str = "rail"
+    speed_m_s: float = 0.1
+    settle_s: float = 10.0
+    margin_m: float = 0.06
+
+    def __post_init__(self):
+        offsets = frozen_array("stations.offsets", np.reshape(self.offsets, (-1, 2)), np.float64, (None, 2))
+        if len(offsets) == 0:
+            raise _invalid("stations.offsets", "is empty")
+        object.__setattr__(self, "offsets", offsets)
+        w = frozen_array("stations.window_m", self.window_m, np.float64, (2,))
+        if np.any(w <= 0):
+            raise _invalid("stations.window_m", f"must be two positive lengths, got {w.tolist()}")
+        object.__setattr__(self, "window_m", (float(w[0]), float(w[1])))
+        if self.layout not in ("rail", "grid", "explicit"):
+            raise _invalid("stations.layout", f"must be rail, grid or explicit, got {self.layout!r}")
+        object.__setattr__(self, "speed_m_s", _positive("stations.speed_m_s", self.speed_m_s))
+        settle = float(self.settle_s)
+        if not np.isfinite(settle) or settle < 0:
+            raise _invalid("stations.settle_s", f"must be a non-negative number of seconds, got {self.settle_s!r}")
+        object.__setattr__(self, "settle_s", settle)
+        margin = float(self.margin_m)
+        if not np.isfinite(margin) or margin < 0:
+            raise _invalid("stations.margin_m", f"must be a non-negative length, got {self.margin_m!r}")
+        object.__setattr__(self, "margin_m", margin)
+
+    def move_s(self, a: int, b: int) -> float:
+        """Seconds to move the base from station a to station b."""
+        return 0.0 if a == b else self.settle_s + float(np.linalg.norm(self.offsets[b] - self.offsets[a])) / \
+            self.speed_m_s
 
 
 def _triple(where: str, value: Any) -> tuple[float, float, float]:
@@ -332,7 +392,9 @@ class Trajectory:
     ``path_grid_m`` the spacing of the centreline points the strokes were timed on (the duration's
     lower bound cuts them the same way); ``cusp_turns`` whether the nozzle turned at strokes' cusps
     with the valve shut (else it stopped there, spraying); ``bend_tolerance`` how far (a share of
-    the width) bends too tight for the paint speed were rounded.
+    the width) bends too tight for the paint speed were rounded. ``base_offset`` (with stations) is
+    where the arm's base stands at each sample, as its offset along the canvas's x and y
+    (``Stations``): it changes only while the base moves between stations, with the valve shut.
     """
 
     t: np.ndarray
@@ -346,6 +408,7 @@ class Trajectory:
     path_grid_m: float = 0.004
     cusp_turns: bool = False
     bend_tolerance: float = 0.0
+    base_offset: np.ndarray | None = None
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -372,6 +435,9 @@ class Trajectory:
         if not 0 <= bend <= 1:
             raise _invalid("trajectory.bend_tolerance", f"must be in [0, 1], got {self.bend_tolerance!r}")
         object.__setattr__(self, "bend_tolerance", bend)
+        if self.base_offset is not None:
+            object.__setattr__(self, "base_offset",
+                               frozen_array("trajectory.base_offset", self.base_offset, np.float64, (n, 2)))
 
     @property
     def duration_s(self) -> float:
@@ -472,6 +538,8 @@ class Job:
     prompt: str | None = None
     provenance: Provenance = field(default_factory=Provenance)
     schema_version: int = SCHEMA_VERSION
+    stations: Stations | None = None
+    """Where an arm's base stands to paint a canvas beyond its reach (None: one base pose)."""
 
     def __post_init__(self):
         if self.schema_version != SCHEMA_VERSION:
@@ -497,6 +565,13 @@ class Job:
                 raise _invalid("plan.order", f"is not a permutation of the job's {n} strokes")
             if self.plan.precedence is not None and not respects(self.plan.order, self.plan.precedence):
                 raise _invalid("plan.order", "breaks the plan's own precedences")
+            if self.plan.visits is not None:
+                if self.stations is None:
+                    raise _invalid("plan.visits", "name stations but the job has none")
+                if len(self.plan.visits) and self.plan.visits.max() >= len(self.stations.offsets):
+                    raise _invalid("plan.visits", f"name a station outside 0–{len(self.stations.offsets) - 1}")
+        if self.trajectory is not None and self.trajectory.base_offset is not None and self.stations is None:
+            raise _invalid("trajectory.base_offset", "moves the base but the job has no stations")
 
     def facets(self) -> frozenset[str]:
         """Names of what this job holds; passes declare the facets they require and provide."""
@@ -505,7 +580,7 @@ class Job:
             have.add("strokes")
             if all(s.paint is not None for s in self.strokes):
                 have.add("paints")
-        for name in ("palette", "motion", "plan", "trajectory", "joint_trajectory", "target", "prompt"):
+        for name in ("palette", "motion", "plan", "trajectory", "joint_trajectory", "target", "prompt", "stations"):
             if getattr(self, name) is not None:
                 have.add(name)
         return frozenset(have)

@@ -28,6 +28,7 @@ from .ir import (
     PassRecord,
     Plan,
     Provenance,
+    Stations,
     Stroke,
     Trajectory,
 )
@@ -48,8 +49,16 @@ def _motion(m: Motion) -> dict:
 
 
 def _plan(p: Plan) -> dict:
-    return {"order": p.order.tolist(), "reverse": p.reverse.tolist(),
-            "precedence": None if p.precedence is None else p.precedence.tolist()}
+    out = {"order": p.order.tolist(), "reverse": p.reverse.tolist(),
+           "precedence": None if p.precedence is None else p.precedence.tolist()}
+    if p.visit is not None:
+        out["visit"], out["visits"] = p.visit.tolist(), p.visits.tolist()
+    return out
+
+
+def _stations(s: Stations) -> dict:
+    return {"offsets": s.offsets.tolist(), "window_m": list(s.window_m), "layout": s.layout,
+            "speed_m_s": s.speed_m_s, "settle_s": s.settle_s, "margin_m": s.margin_m}
 
 
 def provenance_dict(p: Provenance, timings: bool = True) -> dict:
@@ -63,8 +72,36 @@ def provenance_dict(p: Provenance, timings: bool = True) -> dict:
     }
 
 
-def job_to_dict(job: Job, timings: bool = True) -> dict:
-    """The job as JSON-ready data; ``timings=False`` zeroes wall-clock figures (for comparisons)."""
+PACKED_DTYPES = {"<f8": np.float64, "<i8": np.int64, "|b1": np.bool_}
+"""The dtypes a per-sample array may be packed as."""
+
+
+def _packed(a: np.ndarray) -> dict:
+    """A per-sample array as its little-endian bytes in base64: exact, and a fraction of the text
+    and memory of a list of numbers (a wall-sized job has millions of samples)."""
+    a = np.ascontiguousarray(a, dtype=np.dtype(a.dtype).newbyteorder("<"))
+    return {"dtype": a.dtype.str, "shape": list(a.shape), "base64": base64.b64encode(a.tobytes()).decode("ascii")}
+
+
+def _array(value):
+    """A list of numbers as written by ``job_to_dict``, or an array written by ``_packed``."""
+    if not isinstance(value, dict):
+        return value
+    dtype = PACKED_DTYPES.get(value.get("dtype"))
+    shape = value.get("shape")
+    if dtype is None or not isinstance(shape, list) or not all(isinstance(v, int) and v >= 0 for v in shape):
+        raise ValueError(f"packed array with dtype {value.get('dtype')!r} and shape {shape!r}")
+    raw = base64.b64decode(value["base64"], validate=True)
+    if len(raw) != int(np.prod(shape)) * np.dtype(dtype).itemsize:
+        raise ValueError(f"packed array has {len(raw)} bytes for shape {shape}")
+    return np.frombuffer(raw, dtype=np.dtype(dtype).newbyteorder("<")).reshape(shape).astype(dtype)
+
+
+def job_to_dict(job: Job, timings: bool = True, packed: bool = False) -> dict:
+    """The job as JSON-ready data; ``timings=False`` zeroes wall-clock figures (for comparisons);
+    ``packed``: the per-sample arrays (trajectory, joint trajectory) as base64 bytes, as the job
+    file stores them, instead of lists."""
+    arr = _packed if packed else (lambda a: a.tolist())
     c = job.canvas
     out: dict[str, Any] = {
         "schema_version": job.schema_version,
@@ -75,6 +112,7 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
         "palette": _palette(job.palette) if job.palette else None,
         "motion": _motion(job.motion) if job.motion else None,
         "plan": _plan(job.plan) if job.plan else None,
+        "stations": _stations(job.stations) if job.stations else None,
         "trajectory": None,
         "joint_trajectory": None,
         "target": None,
@@ -83,15 +121,17 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
     }
     if job.trajectory is not None:
         t = job.trajectory
-        out["trajectory"] = {"t": t.t.tolist(), "position": t.position.tolist(), "spray": t.spray.tolist(),
-                             "paint": t.paint.tolist(), "rate_hz": t.rate_hz, "stroke": t.stroke.tolist(),
+        out["trajectory"] = {"t": arr(t.t), "position": arr(t.position), "spray": arr(t.spray),
+                             "paint": arr(t.paint), "rate_hz": t.rate_hz, "stroke": arr(t.stroke),
                              "valve_on_lead_s": t.valve_on_lead_s, "valve_off_lead_s": t.valve_off_lead_s,
                              "path_grid_m": t.path_grid_m, "cusp_turns": t.cusp_turns,
                              "bend_tolerance": t.bend_tolerance}
+        if t.base_offset is not None:
+            out["trajectory"]["base_offset"] = arr(t.base_offset)
     if job.joint_trajectory is not None:
         j = job.joint_trajectory
-        out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": j.t.tolist(),
-                                   "q": j.q.tolist(), "qd": j.qd.tolist(), "qdd": j.qdd.tolist(),
+        out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": arr(j.t),
+                                   "q": arr(j.q), "qd": arr(j.qd), "qdd": arr(j.qdd),
                                    "urdf": j.urdf}
         if j.meshes:
             out["joint_trajectory"]["meshes"] = [
@@ -104,7 +144,7 @@ def job_to_dict(job: Job, timings: bool = True) -> dict:
 
 
 def dumps(job: Job, timings: bool = True) -> bytes:
-    return json.dumps(job_to_dict(job, timings), sort_keys=True, separators=(",", ":"),
+    return json.dumps(job_to_dict(job, timings, packed=True), sort_keys=True, separators=(",", ":"),
                       allow_nan=False, ensure_ascii=False).encode("utf-8")
 
 
@@ -136,25 +176,37 @@ def job_from_dict(d: dict) -> Job:
             p = d["plan"]
             edges = p.get("precedence")
             plan = Plan(order=p["order"], reverse=p["reverse"],
-                        precedence=None if edges is None else np.array(edges, dtype=np.int64).reshape(-1, 2))
+                        precedence=None if edges is None else np.array(edges, dtype=np.int64).reshape(-1, 2),
+                        visit=p.get("visit"), visits=p.get("visits"))
+        stations = None
+        if d.get("stations"):
+            s = d["stations"]
+            stations = Stations(offsets=np.array(s["offsets"], dtype=np.float64).reshape(-1, 2),
+                                window_m=tuple(s["window_m"]), layout=s["layout"], speed_m_s=s["speed_m_s"],
+                                settle_s=s["settle_s"], margin_m=s["margin_m"])
         motion = Motion(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["motion"].items()}) \
             if d.get("motion") else None
         traj = None
         if d.get("trajectory"):
             t = d["trajectory"]
-            traj = Trajectory(t=t["t"], position=np.array(t["position"], dtype=np.float64).reshape(-1, 3),
-                              spray=t["spray"], paint=t["paint"], rate_hz=t["rate_hz"], stroke=t["stroke"],
+            traj = Trajectory(t=_array(t["t"]),
+                              position=np.array(_array(t["position"]), dtype=np.float64).reshape(-1, 3),
+                              spray=_array(t["spray"]), paint=_array(t["paint"]), rate_hz=t["rate_hz"],
+                              stroke=_array(t["stroke"]),
                               valve_on_lead_s=t["valve_on_lead_s"], valve_off_lead_s=t["valve_off_lead_s"],
                               path_grid_m=t["path_grid_m"], cusp_turns=t.get("cusp_turns", False),
-                              bend_tolerance=t.get("bend_tolerance", 0.0))
+                              bend_tolerance=t.get("bend_tolerance", 0.0),
+                              base_offset=None if t.get("base_offset") is None else
+                              np.array(_array(t["base_offset"]), dtype=np.float64).reshape(-1, 2))
         jt = None
         if d.get("joint_trajectory"):
             j = d["joint_trajectory"]
             n = len(j["joint_names"])
-            jt = JointTrajectory(robot=j["robot"], joint_names=tuple(j["joint_names"]), t=j["t"],
-                                 q=np.array(j["q"], dtype=np.float64).reshape(-1, n),
-                                 qd=np.array(j["qd"], dtype=np.float64).reshape(-1, n),
-                                 qdd=np.array(j["qdd"], dtype=np.float64).reshape(-1, n), urdf=j.get("urdf", ""),
+            jt = JointTrajectory(robot=j["robot"], joint_names=tuple(j["joint_names"]), t=_array(j["t"]),
+                                 q=np.array(_array(j["q"]), dtype=np.float64).reshape(-1, n),
+                                 qd=np.array(_array(j["qd"]), dtype=np.float64).reshape(-1, n),
+                                 qdd=np.array(_array(j["qdd"]), dtype=np.float64).reshape(-1, n),
+                                 urdf=j.get("urdf", ""),
                                  meshes=tuple(LinkMesh(str(m["link"]), base64.b64decode(m["glb_base64"], validate=True),
                                                        tuple(m["xyz"]), tuple(m["rpy"]))
                                               for m in j.get("meshes", ())))
@@ -167,7 +219,7 @@ def job_from_dict(d: dict) -> Job:
             versions=dict(pv["versions"]))
         return Job(canvas=canvas, strokes=strokes, palette=palette, motion=motion, plan=plan, trajectory=traj,
                    joint_trajectory=jt, target=_target(d["target"]) if d.get("target") else None,
-                   prompt=d.get("prompt"), provenance=prov, schema_version=d["schema_version"])
+                   prompt=d.get("prompt"), provenance=prov, schema_version=d["schema_version"], stations=stations)
     except SaypaintError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError) as exc:

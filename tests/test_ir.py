@@ -77,6 +77,24 @@ def test_loading_validates_like_construction():
         jobjson.job_from_dict(doc)
 
 
+def test_per_sample_arrays_are_stored_packed_exactly_and_checked_on_loading():
+    import json
+    job = random_job()
+    data = jobjson.dumps(job)
+    doc = json.loads(data)
+    assert set(doc["trajectory"]["position"]) == {"dtype", "shape", "base64"}
+    back = jobjson.loads(data)
+    assert np.array_equal(back.trajectory.position, job.trajectory.position)
+    assert np.array_equal(back.joint_trajectory.qdd, job.joint_trajectory.qdd)
+    assert jobjson.job_from_dict(jobjson.job_to_dict(job)).trajectory.t.tolist() == job.trajectory.t.tolist()
+    for field, value, words in [("shape", [999, 3], "bytes for shape"), ("dtype", "<f2", "packed array with dtype"),
+                                ("base64", "not base64!", "invalid job document")]:
+        bad = json.loads(data)
+        bad["trajectory"]["position"][field] = value
+        with pytest.raises(SaypaintError, match=words):
+            jobjson.loads(json.dumps(bad).encode())
+
+
 def test_polyline_to_bezier_is_exact_and_canvas_pixels_flip_y():
     s = Stroke(points=np.array([[0.0, 0.0], [0.3, 0.6], [0.9, 0.6]]), widths=np.array([1.0, 2.0, 3.0]),
                color=(0, 0, 0), kind="polyline")

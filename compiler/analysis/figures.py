@@ -8,5 +8,9 @@ from saypaint.ir import Job
 def plan_figures(job: Job) -> dict:
     if job.plan is None or not job.strokes:
         return {}
-    return {"travel_length_m": float(travel_lengths(job.strokes, job.plan).sum()),
-            "paint_changes": paint_changes(job.strokes, job.plan.order)}
+    out = {"travel_length_m": float(travel_lengths(job.strokes, job.plan).sum()),
+           "paint_changes": paint_changes(job.strokes, job.plan.order)}
+    if job.stations is not None and job.plan.visits is not None:
+        out["stations"] = len(job.stations.offsets)
+        out["station_visits"] = len(job.plan.visits)
+    return out

@@ -61,6 +61,11 @@ class DrawConfig(ClipOptions):
     restarts: int = option(1, "random restarts R")
     restart_iterations: int = option(30, "steps every restart runs before the best are kept")
     keep: int = option(1, "restarts kept and continued")
+    executor: Literal["serial", "local", "ray"] = option("serial", "where the restarts' first steps run: here, in "
+                                                         "local worker processes or as Ray tasks (same result)",
+                                                         where=True)
+    workers: int = option(0, "local processes or Ray CPUs for the restarts (0: one per core)", where=True)
+    ray_address: str = option("", "a Ray cluster to join for the restarts (empty: start one here)", where=True)
     palette: str = option("default-24", "cans the colours are tied to (name or file), or 'free'")
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section")
     report_every: int = option(10, "steps between progress-bar similarity updates (each one syncs)")
@@ -72,6 +77,10 @@ class DrawConfig(ClipOptions):
         check_range("augmentations", self.augmentations, 1, 64)
         check_range("restarts", self.restarts, 1, 64)
         check_range("keep", self.keep, 1, self.restarts)
+        check_range("workers", self.workers, 0, 1024)
+        if self.ray_address and self.executor != "ray":
+            raise SaypaintError("a Ray address is given but the executor is not ray",
+                                "add --executor ray (or --set draw.executor=ray)")
         check_range("report_every", self.report_every, 1, 1_000_000)
         if self.max_width_m < self.min_width_m:
             raise SaypaintError("max_width_m is below min_width_m", "set max_width_m ≥ min_width_m")

@@ -47,15 +47,17 @@ class Augment:
     """RandomPerspective(distortion 0.5) then RandomResizedCrop(size, scale 0.7–0.9, ratio 3/4–4/3)
     per copy, as torchvision defines them, written with grid_sample and slicing so gradients flow
     (torchvision's perspective kernel fills its border in place, which autograd cannot follow).
-    Random numbers come from torch's global generator, seeded by the pass."""
+    Random numbers come from ``generator``, or torch's global generator (seeded by the pass)."""
 
-    def __init__(self, size: int, copies: int, distortion: float = 0.5, scale=(0.7, 0.9), ratio=(3 / 4, 4 / 3)):
+    def __init__(self, size: int, copies: int, distortion: float = 0.5, scale=(0.7, 0.9), ratio=(3 / 4, 4 / 3),
+                 generator: torch.Generator | None = None):
         self.size, self.copies, self.distortion, self.scale, self.ratio = size, copies, distortion, scale, ratio
+        self.generator = generator
 
     def _perspective(self, x: torch.Tensor) -> torch.Tensor:
         _, h, w = x.shape
         dx, dy = self.distortion * w / 2, self.distortion * h / 2
-        r = torch.rand(8).tolist()
+        r = torch.rand(8, generator=self.generator).tolist()
         start = [(0, 0), (w - 1, 0), (w - 1, h - 1), (0, h - 1)]
         end = [(r[0] * dx, r[1] * dy), (w - 1 - r[2] * dx, r[3] * dy), (w - 1 - r[4] * dx, h - 1 - r[5] * dy),
                (r[6] * dx, h - 1 - r[7] * dy)]
@@ -80,13 +82,15 @@ class Augment:
         _, h, w = x.shape
         area = h * w
         for _ in range(10):
-            target = area * (self.scale[0] + (self.scale[1] - self.scale[0]) * float(torch.rand(1)))
-            log_r = math.log(self.ratio[0]) + (math.log(self.ratio[1]) - math.log(self.ratio[0])) * float(torch.rand(1))
+            u = float(torch.rand(1, generator=self.generator))
+            v = float(torch.rand(1, generator=self.generator))
+            target = area * (self.scale[0] + (self.scale[1] - self.scale[0]) * u)
+            log_r = math.log(self.ratio[0]) + (math.log(self.ratio[1]) - math.log(self.ratio[0])) * v
             aspect = math.exp(log_r)
             cw, ch = int(round(math.sqrt(target * aspect))), int(round(math.sqrt(target / aspect)))
             if 0 < cw <= w and 0 < ch <= h:
-                top = int(torch.randint(0, h - ch + 1, (1,)))
-                left = int(torch.randint(0, w - cw + 1, (1,)))
+                top = int(torch.randint(0, h - ch + 1, (1,), generator=self.generator))
+                left = int(torch.randint(0, w - cw + 1, (1,), generator=self.generator))
                 break
         else:
             ch, cw, top, left = h, w, 0, 0
@@ -126,6 +130,8 @@ class Run:
     logits: torch.Tensor | None
     opt: torch.optim.Adam
     score: float = -math.inf
+    augment: Augment | None = None
+    """The run's own augmentations (a restart's); None: the pass's shared ones."""
 
 
 def start_run(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background, gen, device) -> Run:
@@ -158,11 +164,76 @@ def draw_step(run: Run, it: int, total: int, cfg: DrawConfig, settings: FitSetti
         hard = it >= total - max(1, total // 5)
         run.params.colors = palette_colors(run.logits, cans, settings, it, hard)
     img = render_params(run.params, h, w, background, settings)
-    score = similarity(clip, img, text, neg, cfg.negative_weight, augment)
+    score = similarity(clip, img, text, neg, cfg.negative_weight, run.augment or augment)
     (-score).backward()
     run.opt.step()
     project(run.params, settings, h, w)
     return score.detach()
+
+
+def restart_task(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background, text, neg, seeds: tuple[int, int],
+                 steps: int, device: str) -> dict:
+    """One restart's first ``steps`` steps, single-threaded with deterministic kernels so that it
+    gives the same bits in this process, a local worker or a Ray task: its strokes, colour logits,
+    optimiser state, similarity and augmentation generator's state. Pure, for any executor."""
+    from saypaint.reproducible import deterministic
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        clip = cfg.clip(device)
+        init, augmenting = (torch.Generator().manual_seed(s) for s in seeds)
+        run = start_run(cfg, job, settings, cans, background, init, device)
+        run.augment = Augment(clip.image_size, cfg.augmentations, generator=augmenting)
+        h, w = job.canvas.raster_height, job.canvas.raster_width
+        with deterministic(device):
+            for it in range(steps):
+                run.score = draw_step(run, it, cfg.iterations, cfg, settings, clip, text, neg, cans, background,
+                                      None, h, w)
+    finally:
+        torch.set_num_threads(threads)
+    p = run.params
+    return {"params": [t.detach().cpu() for t in p.tensors()], "n_segments": p.n_segments.cpu(),
+            "logits": None if run.logits is None else run.logits.detach().cpu(), "opt": run.opt.state_dict(),
+            "score": float(run.score), "augment": augmenting.get_state()}
+
+
+def resumed(state: dict, settings: FitSettings, cans, image_size: int, copies: int, device: str) -> Run:
+    """A restart's run rebuilt from ``restart_task``'s result, to go on where it stopped."""
+    points, widths, colors, opacity = (t.to(device) for t in state["params"])
+    params = StrokeParams(points, widths, colors, opacity, state["n_segments"].to(device))
+    logits = None if state["logits"] is None else state["logits"].to(device)
+    for t in (params.points, params.widths) + ((params.colors,) if logits is None else ()):
+        t.requires_grad_(True)
+    if logits is not None:
+        logits.requires_grad_(True)
+    opt = make_optimizer(params, settings, logits)
+    opt.load_state_dict(state["opt"])
+    augmenting = torch.Generator()
+    augmenting.set_state(state["augment"])
+    return Run(params, logits, opt, state["score"], Augment(image_size, copies, generator=augmenting))
+
+
+def restarted(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background, text, neg, first: int,
+              ctx: PassContext) -> list[Run]:
+    """Every restart's first steps as independent tasks (each seeded from the pass and its number,
+    so the executor never changes the result); the ``keep`` best, ready to go on."""
+    from saypaint.executors import ExecutorConfig, run_tasks
+    executor = ExecutorConfig(cfg.executor, cfg.workers, cfg.ray_address or None,
+                              1.0 if cfg.executor == "ray" and ctx.device == "cuda" else 0.0)
+    tasks = [(cfg, job, settings, cans, background, text, neg,
+              (ctx.step_seed(f"init {r}"), ctx.step_seed(f"augment {r}")), first, ctx.device)
+             for r in range(cfg.restarts)]
+    states: list = [None] * len(tasks)
+    for i, result in ctx.progress(run_tasks(restart_task, tasks, executor), total=len(tasks), desc="restarts"):
+        if isinstance(result, Exception):
+            raise result
+        states[i] = result
+    scores = np.array([s["score"] for s in states])
+    kept = np.argsort(-scores, kind="stable")[:cfg.keep]
+    best = np.round(np.sort(scores)[::-1], 4).tolist()
+    ctx.log(f"{cfg.restarts} restarts after {first} steps: similarities {best}; kept {cfg.keep}")
+    image_size = cfg.clip(ctx.device).image_size
+    return [resumed(states[i], settings, cans, image_size, cfg.augmentations, ctx.device) for i in kept]
 
 
 def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
@@ -192,20 +263,16 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
                            opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=device)
     augment = Augment(clip.image_size, cfg.augmentations)
-    gen = torch.Generator().manual_seed(ctx.step_seed("init"))
-    runs = [start_run(cfg, job, settings, cans, background, gen, device) for _ in range(cfg.restarts)]
     first = min(cfg.restart_iterations, cfg.iterations) if cfg.restarts > 1 else 0
+    if cfg.restarts > 1:      # every restart runs a few dozen steps, as a task of its own; keep the best
+        runs = restarted(cfg, job, settings, cans, background, text, neg, first, ctx)
+    else:
+        runs = [start_run(cfg, job, settings, cans, background, torch.Generator().manual_seed(ctx.step_seed("init")),
+                          device)]
+
     def advance(run: Run, it: int) -> None:
         run.score = draw_step(run, it, cfg.iterations, cfg, settings, clip, text, neg, cans, background, augment, h, w)
 
-    for it in range(first):  # every restart runs a few dozen steps; keep the best
-        for run in runs:
-            advance(run, it)
-    if cfg.restarts > 1:
-        scores = torch.stack([r.score for r in runs]).cpu().numpy()
-        runs = [runs[i] for i in np.argsort(-scores, kind="stable")[:cfg.keep]]
-        best = np.round(np.sort(scores)[::-1], 4).tolist()
-        ctx.log(f"{cfg.restarts} restarts after {first} steps: similarities {best}; kept {cfg.keep}")
     bar = ctx.progress(range(first, cfg.iterations), total=cfg.iterations - first, desc="draw")
     for it in bar:
         for run in runs:

@@ -210,6 +210,8 @@ def backwards(edges: np.ndarray, paints: np.ndarray) -> tuple[list[np.ndarray], 
 
 
 PARALLEL_MIN_STROKES = 256   # smaller jobs search both directions in this process (a fork costs more)
+EXACT_MAX_CELLS = 1 << 27    # the exhaustive search's level tables (states × paints × strokes, ~13 bytes a
+                             # cell) above this are not tried: they would pass ~1.6 GiB, and never settle there
 
 
 def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray, width: int,
@@ -222,7 +224,8 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     the job has PARALLEL_MIN_STROKES strokes, keeping the fewer batches (forwards on a tie);
     then, with ``exact_states`` > 0, an exhaustive search for fewer batches
     (``fewest_batches_exact``) that keeps the result when it settles within that many states a
-    level. The batches do not depend on ``workers``."""
+    level (skipped where its tables would pass EXACT_MAX_CELLS). The batches do not depend on
+    ``workers``."""
     if len(paints) == 0:
         return []
     ahead_task, behind_task = direction_tasks(succ, edges, paints, width, rounds_per_batch)
@@ -230,7 +233,7 @@ def paint_sequence(succ: list[np.ndarray], edges: np.ndarray, paints: np.ndarray
     parallel = len(paints) >= PARALLEL_MIN_STROKES and (workers or available_cores()) > 1
     ahead, behind = side_by_side(_searched_sequence, ahead_task, behind_task, parallel)
     batches = min(g.replay(ahead), g.replay(behind[::-1]), key=len)
-    if exact_states > 0:
+    if exact_states > 0 and exact_states * g.n_paints * len(paints) <= EXACT_MAX_CELLS:
         _, _, fewer = _exhaustive(g, len(batches), exact_states)
         if fewer is not None:
             batches = g.replay(fewer)

@@ -54,7 +54,8 @@ class OrderConfig:
     sequence_rounds: float = option(1.0, "rounds of local search that shorten the beam's paint sequence, per "
                                     "run of one can in it (0: none)")
     exact_states: int = option(1000, "then an exhaustive search for fewer can changes, kept if it settles within "
-                               "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely)")
+                               "this many states a level (0: none; 256-stroke jobs often do, 1024 rarely; not tried "
+                               "where its level tables would pass 1.6 GiB)")
     workers: int = option(0, "processes for the can-change search's two directions (0: two when the CPU has two "
                           "cores; 1: one after the other); the order does not depend on it", where=True)
     improve: bool = option(True, "run the local improvement moves after the starting order")
@@ -418,12 +419,9 @@ def respects(order: np.ndarray, prec: Precedence) -> bool:
     return respects_edges(order, prec.edges)
 
 
-def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
-    """Painting order and directions minimising travel and can changes, keeping the picture identical."""
-    if len(job.strokes) > cfg.max_strokes:
-        raise SaypaintError(f"the job has {len(job.strokes)} strokes, more than the {cfg.max_strokes} 'order' takes",
-                            "fit fewer strokes, or raise the limit with --set order.max_strokes=N")
-    full = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
+def ordered(job: Job, full: Precedence, cfg: OrderConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """The order and directions for ``job``'s strokes under the precedences ``full``, the
+    precedences transitively reduced, and what the search did, for the log."""
     prec = full.reduced()
     costs = Costs(job, cfg)
     starts = {}
@@ -442,18 +440,66 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     if cfg.travel_model == "time" and len(order):
         order, reverse, before_s, after_s = timed_polish(job, order, reverse, costs.paint, job.motion)
         timed = f"; travel by the motion model {before_s:.1f} s → {after_s:.1f} s (reordered inside runs)"
-    if not respects(order, full):
-        raise AssertionError("the order breaks a precedence; this is a bug")
-    plan = Plan(order=order, reverse=reverse, precedence=prec.edges)
-    fit = Plan(order=np.arange(len(job.strokes)), reverse=np.zeros(len(job.strokes), dtype=bool))
-    ctx.log(f"{len(full.edges)} precedences ({len(prec.edges)} after transitive reduction) among "
-            f"{len(job.strokes)} strokes; travel "
-            f"{travel_lengths(job.strokes, fit).sum():.3f} m → {travel_lengths(job.strokes, plan).sum():.3f} m, "
-            f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, order)}; "
-            f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), "
-            + ", ".join(f"{c:.1f} s ({name})" for name, c in start_costs.items())
+    said = (", ".join(f"{c:.1f} s ({name})" for name, c in start_costs.items())
             + ("" if nearest is not None else f", greedy given up above {to_beat:.1f} s")
             + f", {improved:.1f} s ({'improved' if cfg.improve else 'not improved'}){timed}")
+    return order, reverse, prec.edges, said
+
+
+def restricted(full: Precedence, strokes: np.ndarray) -> Precedence:
+    """The precedences among ``strokes`` (sorted), renumbered 0.. in that order."""
+    rank = np.full(full.n, -1, dtype=np.int64)
+    rank[strokes] = np.arange(len(strokes))
+    e = rank[full.edges] if len(full.edges) else np.zeros((0, 2), dtype=np.int64)
+    return Precedence(len(strokes), e[(e >= 0).all(axis=1)])
+
+
+def ordered_by_visits(job: Job, full: Precedence, cfg: OrderConfig) -> tuple[Plan, str]:
+    """With stations: the visits (``order.visits``), then each visit's strokes ordered as a job of
+    their own; the visits' order keeps every precedence between them."""
+    from saypaint.compiler.order.visits import moves_s, plan_visits
+    from saypaint.compiler.stations.windows import inside, stroke_extents
+    st = job.stations
+    lo, hi = stroke_extents(job.strokes, st.margin_m)
+    visit_of, visits = plan_visits(inside(lo, hi, st.offsets, st.window_m), full.lists(1), st, full.edges)
+    order, reverse, visit, said = [], [], [], []
+    for v in range(len(visits)):
+        mine = np.flatnonzero(visit_of == v)
+        part = job.replace(strokes=tuple(job.strokes[i] for i in mine), plan=None, stations=None,
+                           trajectory=None, joint_trajectory=None, target=None)
+        o, r, _, text = ordered(part, restricted(full, mine), cfg)
+        order.append(mine[o])
+        reverse.append(r)
+        visit.append(np.full(len(o), v))
+        said.append(f"visit {v + 1} (station {int(visits[v]) + 1}, {len(mine)} strokes): {text}")
+    plan = Plan(order=np.concatenate(order), reverse=np.concatenate(reverse), precedence=full.reduced().edges,
+                visit=np.concatenate(visit), visits=visits)
+    head = (f"{len(visits)} visits to {len(st.offsets)} stations, base moves {moves_s(st, visits):.1f} s; "
+            if len(visits) else "")
+    return plan, head + "; ".join(said)
+
+
+def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
+    """Painting order and directions minimising travel and can changes, keeping the picture identical."""
+    if len(job.strokes) > cfg.max_strokes:
+        raise SaypaintError(f"the job has {len(job.strokes)} strokes, more than the {cfg.max_strokes} 'order' takes",
+                            "fit fewer strokes, or raise the limit with --set order.max_strokes=N")
+    full = precedence(job, cfg.profile, ctx.device, cfg.overlap_tolerance)
+    if job.stations is not None and len(job.strokes):
+        plan, said = ordered_by_visits(job, full, cfg)
+    else:
+        order, reverse, reduced, said = ordered(job, full, cfg)
+        plan = Plan(order=order, reverse=reverse, precedence=reduced)
+    if not respects(plan.order, full):
+        raise AssertionError("the order breaks a precedence; this is a bug")
+    costs = Costs(job, cfg)
+    n = len(job.strokes)
+    fit = Plan(order=np.arange(n), reverse=np.zeros(n, dtype=bool))
+    ctx.log(f"{len(full.edges)} precedences ({len(plan.precedence)} after transitive reduction) among "
+            f"{n} strokes; travel "
+            f"{travel_lengths(job.strokes, fit).sum():.3f} m → {travel_lengths(job.strokes, plan).sum():.3f} m, "
+            f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, plan.order)}; "
+            f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), {said}")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
 
 

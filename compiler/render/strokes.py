@@ -385,14 +385,29 @@ def visible_areas(strokes, canvas, order: Sequence[int] | None = None, profile: 
     return out
 
 
+FOOTPRINT_CHUNK = 512   # strokes whose footprints are worked out at once (the pieces × tile pixels tables)
+
+
 @torch.no_grad()
-def footprints(strokes, canvas, profile: str = "spray", device: str = "cpu", tile: int = 8):
+def footprints(strokes, canvas, profile: str = "spray", device: str = "cpu", tile: int = 8,
+               chunk: int = FOOTPRINT_CHUNK):
     """Each stroke's alpha on the tile pixels it can touch at the canvas raster: (tile, stroke,
-    alpha (R, tile²)) rows as numpy arrays, sorted tile-major then by stroke index."""
-    st = pack_strokes(strokes, canvas, device=device)
-    rows = alpha_rows(st.points, st.widths, st.opacity, st.n_segments, canvas.raster_height, canvas.raster_width,
-                      profile=profile, tile=tile)
-    if rows is None:
+    alpha (R, tile²)) rows as numpy arrays, sorted tile-major then by stroke index. Worked out
+    ``chunk`` strokes at a time, so that memory grows with the rows kept, not with every piece's
+    distance table at once; a stroke's rows do not depend on the others."""
+    st = pack_strokes(strokes, canvas, device=device)     # one padding for all: rows as if worked out at once
+    tiles, stroke_ids, alphas = [], [], []
+    for lo in range(0, len(strokes), chunk):
+        part = slice(lo, lo + chunk)
+        rows = alpha_rows(st.points[part], st.widths[part], st.opacity[part], st.n_segments[part],
+                          canvas.raster_height, canvas.raster_width, profile=profile, tile=tile)
+        if rows is not None:
+            tiles.append(rows.tile.cpu().numpy())
+            stroke_ids.append(rows.stroke.cpu().numpy() + lo)
+            alphas.append(rows.alpha.float().cpu().numpy())
+    if not tiles:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty, np.zeros((0, tile * tile), dtype=np.float32)
-    return rows.tile.cpu().numpy(), rows.stroke.cpu().numpy(), rows.alpha.float().cpu().numpy()
+    tile_id, stroke_id = np.concatenate(tiles), np.concatenate(stroke_ids)
+    by = np.lexsort((stroke_id, tile_id))
+    return tile_id[by], stroke_id[by], np.concatenate(alphas)[by]

@@ -71,10 +71,30 @@ class TimeConfig:
 @dataclass
 class Segment:
     """A stretch of the trajectory: its duration and a sampler t ↦ (positions (N, 3), loaded paint,
-    spray on?, stroke under the nozzle or −1), t from the segment's start."""
+    spray on?, stroke under the nozzle or −1), t from the segment's start; ``base``: where the
+    arm's base moves from and to over it (stations), None where it stands."""
 
     duration: float
     sample: object
+    base: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def smooth_step(u: np.ndarray) -> np.ndarray:
+    """0 → 1 with zero velocity and acceleration at both ends (a minimum-jerk profile)."""
+    u = np.clip(u, 0.0, 1.0)
+    return u ** 3 * (10 - 15 * u + 6 * u ** 2)
+
+
+def base_move(spot: np.ndarray, start: np.ndarray, end: np.ndarray, duration: float, paint: int) -> Segment:
+    """The base moving between stations, valve shut, the arm holding still: the nozzle moves with
+    the base, by the base's offset, over the canvas."""
+    shift = np.r_[end - start, 0.0]
+
+    def sample(t):
+        n = len(t)
+        along = smooth_step(np.asarray(t) / duration)
+        return spot[None] + along[:, None] * shift[None], np.full(n, paint), np.zeros(n, dtype=bool), np.full(n, -1)
+    return Segment(duration, sample, (np.asarray(start, dtype=float), np.asarray(end, dtype=float)))
 
 
 def still(position: np.ndarray, duration: float, paint: int, stroke: int) -> Segment:
@@ -176,10 +196,11 @@ def stroke_cans(strokes) -> np.ndarray:
 
 
 def can_runs(plan, paints: np.ndarray) -> list[list[tuple[int, bool]]]:
-    """The plan split into runs of consecutive strokes with one paint."""
+    """The plan split into runs of consecutive strokes with one paint (and, with stations, one visit)."""
     runs: list[list[tuple[int, bool]]] = []
-    for i, rev in zip(plan.order.tolist(), plan.reverse.tolist()):
-        if not runs or paints[runs[-1][-1][0]] != paints[i]:
+    visit = plan.visit if plan.visit is not None else np.zeros(len(plan.order), dtype=np.int64)
+    for k, (i, rev) in enumerate(zip(plan.order.tolist(), plan.reverse.tolist())):
+        if not runs or paints[runs[-1][-1][0]] != paints[i] or visit[k] != visit[k - 1]:
             runs.append([])
         runs[-1].append((i, rev))
     return runs
@@ -196,13 +217,17 @@ def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
     return (last.position, np.zeros(3)) if isinstance(last, Dwell) else (last.end, last.end_velocity)
 
 
-def travel_plan(strokes: list[tuple[int, list]], motion: Motion) -> list[list[Move]]:
+def travel_plan(strokes: list[tuple[int, list]], motion: Motion,
+                shifts: dict[int, np.ndarray] | None = None) -> list[list[Move]]:
     """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
     first stroke and after each can change — and, last, the move to rest after the final stroke.
     A can change stops at the safe standoff either where braking flat out after the last stroke
-    ends or where the run-up to the next one starts, whichever makes the two moves quicker. All
-    moves found in one vectorised search."""
+    ends or where the run-up to the next one starts, whichever makes the two moves quicker. Before
+    stroke k in ``shifts`` the base moves by that offset while the nozzle rests, so the way on
+    starts that much further along (the rest spot chosen the same way). All moves found in one
+    vectorised search."""
     amax = np.array(motion.travel_acceleration)
+    shifts = shifts or {}
     legs = []        # (p0, v0, p1, v1, safe, gap, choice) — gap: before stroke k, or len for the end
     for k, (paint, items) in enumerate(strokes):
         p1, v1 = entry_state(items)
@@ -210,13 +235,15 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion) -> list[list[Mo
             safe = p1[2] + motion.retract_m
             rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
             legs.append((rest, np.zeros(3), p1, v1, safe, k, 0))
-        elif paint != strokes[k - 1][0]:
+        elif paint != strokes[k - 1][0] or k in shifts:
             p0, v0 = exit_state(strokes[k - 1][1])
             safe = max(p0[2], p1[2]) + motion.retract_m
+            shift = np.r_[shifts.get(k, np.zeros(2)), 0.0]
             for choice, xy in enumerate((stopping_point(p0[:2], v0[:2], amax[:2]),
-                                         stopping_point(p1[:2], -v1[:2], amax[:2]))):
+                                         stopping_point(p1[:2], -v1[:2], amax[:2]) - shift[:2])):
                 rest = np.r_[xy, safe]
-                legs += [(p0, v0, rest, np.zeros(3), safe, k, choice), (rest, np.zeros(3), p1, v1, safe, k, choice)]
+                legs += [(p0, v0, rest, np.zeros(3), safe, k, choice),
+                         (rest + shift, np.zeros(3), p1, v1, safe, k, choice)]
         else:
             p0, v0 = exit_state(strokes[k - 1][1])
             turn = items[0].stroke == strokes[k - 1][1][-1].stroke     # a cusp's turn: no need to lift
@@ -242,32 +269,45 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     runs = can_runs(job.plan, paints)
     prepare(motion.max_velocity, motion.max_acceleration)
     work = [([(i, job.strokes[i], rev) for i, rev in run], motion, cfg) for run in runs]
-    solved = ctx.progress(ordered_map(time_run, work, cfg.workers, PARALLEL_MIN_RUNS), total=len(runs), desc="time")
+    solved = list(ctx.progress(ordered_map(time_run, work, cfg.workers, PARALLEL_MIN_RUNS), total=len(runs),
+                               desc="time"))
+    visit_of = dict(zip(job.plan.order.tolist(), (job.plan.visit if job.plan.visit is not None
+                                                  else np.zeros(len(job.plan.order), dtype=np.int64)).tolist()))
     strokes = [(int(paints[run[0][0]]), items) for run, timed in zip(runs, solved) for items in timed]
+    visits = [visit_of[run[0][0]] for run, timed in zip(runs, solved) for _ in timed]
     if cfg.cusps == "turn":                       # each piece between cusps is painted like a stroke
+        visits = [v for (_, items), v in zip(strokes, visits) for _ in items]
         strokes = [(paint, [item]) for paint, items in strokes for item in items]
-    moves = travel_plan(strokes, motion)
+    base = base_offsets(job, visits)
+    shifts = {k: base[k] - base[k - 1] for k in range(1, len(strokes)) if visits[k] != visits[k - 1]}
+    moves = travel_plan(strokes, motion, shifts)
     segments: list[Segment] = []
     for k, (paint, items) in enumerate(strokes):
         before = moves[k]
         if k == 0:
             # Wait at rest where the run-up starts, spray off, long enough for the valve to open in time.
             segments.append(still(before[0](np.zeros(1))[0], max(cfg.valve_on_lead_s, 1.0 / cfg.rate_hz), paint, -1))
-        elif len(before) == 2:   # a can change: come to rest, wait (the can swapped halfway), go
+        elif len(before) == 2:   # a can change or a base move: come to rest, wait (the can swapped halfway), go
             old = strokes[k - 1][0]
             segments.append(move_segment(before[0], old))
-            spot = before[1](np.zeros(1))[0]
-            half = motion.can_change_s / 2
-            segments += [still(spot, half, old, -1), still(spot, half, paint, -1)]
+            spot = before[1](np.zeros(1))[0] - np.r_[shifts.get(k, np.zeros(2)), 0.0]
+            if paint != old:
+                half = motion.can_change_s / 2
+                segments += [still(spot, half, old, -1), still(spot, half, paint, -1)]
+            if k in shifts:
+                a, b = job.plan.visits[visits[k - 1]], job.plan.visits[visits[k]]
+                segments.append(base_move(spot, base[k - 1], base[k], job.stations.move_s(int(a), int(b)), paint))
         segments.append(move_segment(before[-1], paint))
         for item in items:
             segments.append(still(item.position, item.duration, paint, item.stroke) if isinstance(item, Dwell)
                             else piece_segment(item, paint))
     segments.append(move_segment(moves[-1][0], strokes[-1][0]))
-    traj = sample_segments(segments, cfg)
+    traj = sample_segments(segments, cfg, base[0] if job.stations is not None else None)
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
     share = speed_fidelity(job.strokes, motion, traj)
-    ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {len(runs) - 1} can changes) at "
+    changes = sum(strokes[k][0] != strokes[k - 1][0] for k in range(1, len(strokes)))
+    moved = f", {len(shifts)} base moves" if shifts else ""
+    ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {changes} can changes{moved}) at "
             f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples; {share * 100:.1f} % of the painted length within "
             f"±{SPEED_TOLERANCE * 100:.0f} % of its commanded speed")
     thick = [i for i, s in enumerate(job.strokes)
@@ -313,11 +353,20 @@ def speed_fidelity(strokes, motion: Motion, traj: Trajectory) -> float:
     return float(step[same][ok].sum() / step[same].sum())
 
 
-def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:
-    """Sample every segment on one global clock at the control rate (strictly increasing times)."""
+def base_offsets(job: Job, visits: list[int]) -> list[np.ndarray]:
+    """Per stroke, where the base stands (its station's offset; zeros without stations)."""
+    if job.stations is None:
+        return [np.zeros(2)] * len(visits)
+    return [job.stations.offsets[job.plan.visits[v]] for v in visits]
+
+
+def sample_segments(segments: list[Segment], cfg: TimeConfig, base: np.ndarray | None = None) -> Trajectory:
+    """Sample every segment on one global clock at the control rate (strictly increasing times);
+    with ``base`` (the first station's offset), where the base stands at each sample too."""
     dt = 1.0 / cfg.rate_hz
-    ts, pos, spray, paint, stroke = [], [], [], [], []
+    ts, pos, spray, paint, stroke, offsets = [], [], [], [], [], []
     t0 = 0.0
+    here = None if base is None else np.asarray(base, dtype=float)
     for seg in segments:
         n0 = int(math.ceil(t0 / dt - 1e-9))
         n1 = int(math.ceil((t0 + seg.duration) / dt - 1e-9))
@@ -329,6 +378,14 @@ def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:
             spray.append(sp)
             paint.append(pt)
             stroke.append(st)
+            if here is not None:
+                if seg.base is None:
+                    offsets.append(np.repeat(here[None], len(t), 0))
+                else:
+                    along = smooth_step((t - t0) / seg.duration)
+                    offsets.append(seg.base[0][None] + along[:, None] * (seg.base[1] - seg.base[0])[None])
+        if here is not None and seg.base is not None:
+            here = seg.base[1]
         t0 += seg.duration
     last = segments[-1]
     end_p, end_paint, _, _ = last.sample(np.array([last.duration]))
@@ -337,7 +394,10 @@ def sample_segments(segments: list[Segment], cfg: TimeConfig) -> Trajectory:
     spray.append(np.array([False]))
     paint.append(end_paint)
     stroke.append(np.array([-1]))
+    if here is not None:
+        offsets.append(here[None])
     return Trajectory(t=np.concatenate(ts), position=np.concatenate(pos), spray=np.concatenate(spray),
                       paint=np.concatenate(paint), rate_hz=cfg.rate_hz, stroke=np.concatenate(stroke),
                       valve_on_lead_s=cfg.valve_on_lead_s, valve_off_lead_s=cfg.valve_off_lead_s,
-                      path_grid_m=cfg.grid_m, cusp_turns=cfg.cusps == "turn", bend_tolerance=cfg.bend_tolerance)
+                      path_grid_m=cfg.grid_m, cusp_turns=cfg.cusps == "turn", bend_tolerance=cfg.bend_tolerance,
+                      base_offset=np.concatenate(offsets) if here is not None else None)

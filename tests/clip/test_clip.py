@@ -171,6 +171,21 @@ def test_draw_raises_the_similarity_it_optimises(tiny, tmp_path, examples):
     assert "3 restarts" in msgs and "background:" in msgs
 
 
+def test_draw_restarts_are_the_same_wherever_they_run(tiny, examples):
+    from saypaint import jobjson
+    cfg, pt, _, _ = tiny
+    job = saypaint.run_pass("motion", saypaint.load_input(examples / "prompt.txt", raster=48))
+    common = dict(clip_model=str(cfg), clip_checkpoint=str(pt), strokes=8, iterations=6, restarts=3,
+                  restart_iterations=3, keep=2)
+    jobs = {ex: saypaint.run_pass("draw", job, executor=ex, workers=2, **common) for ex in ("serial", "local", "ray")}
+    texts = {ex: jobjson.dumps(j, timings=False) for ex, j in jobs.items()}
+    assert texts["serial"] == texts["local"] == texts["ray"]
+    assert '"executor"' not in texts["serial"].decode()          # where it ran is not part of the job
+    msgs = " ".join(m for _, m in jobs["serial"].provenance.passes[-1].messages)
+    scores = json.loads(msgs.split("similarities ")[1].split(";")[0])   # the three restarts', best first
+    assert len(scores) == 3 and scores == sorted(scores, reverse=True) and scores[0] > scores[-1]
+
+
 def test_compile_a_prompt_with_retrieval(tiny, pictures, tmp_path, cli, examples):
     cfg, pt, _, _ = tiny
     out = tmp_path / "p.mcap"

@@ -314,3 +314,17 @@ def test_the_local_search_moves_batches_beyond_the_near_places(monkeypatch):
     monkeypatch.setattr(paint_sequences, "moved", moved)
     shorten(rep, start, rounds=20, seed=0)
     assert max(spans) > 2 * paint_sequences.MOVE_REACH_MIN
+
+
+def test_the_exhaustive_search_is_not_tried_where_its_tables_would_not_fit(monkeypatch):
+    from saypaint.compiler.order import batches
+    colour, edges, succ = random_dag(5, 60, 4, 0.05)
+    assert len(np.unique(colour)) == 4
+    tried = []
+    real = batches._exhaustive
+    monkeypatch.setattr(batches, "_exhaustive", lambda *a: tried.append(a[2]) or real(*a))
+    paint_sequence(succ, edges, colour, 8, 0.0, exact_states=100, workers=1)
+    assert tried == [100]
+    monkeypatch.setattr(batches, "EXACT_MAX_CELLS", 100 * 4 * 60 - 1)    # states × paints × strokes, one over
+    paint_sequence(succ, edges, colour, 8, 0.0, exact_states=100, workers=1)
+    assert tried == [100]

@@ -122,3 +122,19 @@ def test_no_order_the_precedences_allow_changes_a_pixel_by_more_than_the_toleran
         order = _topological(n, prec.edges, priority)
         assert respects(order, prec)
         assert _change(job, order) <= TOLERANCE + 1e-6
+
+
+def test_footprints_worked_out_in_chunks_are_the_rows_of_one_pass():
+    import torch
+    from conftest import random_painted_job
+
+    from saypaint.compiler.render.strokes import alpha_rows, footprints, pack_strokes
+    job = random_painted_job(4, 60)
+    tiles, strokes, alpha = footprints(job.strokes, job.canvas, chunk=7)
+    whole = footprints(job.strokes, job.canvas, chunk=10 ** 6)
+    assert np.array_equal(tiles, whole[0]) and np.array_equal(strokes, whole[1])
+    assert np.all(np.diff(tiles) >= 0)                               # still tile-major, then by stroke
+    st = pack_strokes(job.strokes, job.canvas, dtype=torch.float64)  # both agree with double precision
+    exact = alpha_rows(st.points, st.widths, st.opacity, st.n_segments, job.canvas.raster_height,
+                       job.canvas.raster_width, profile="spray").alpha.numpy()
+    assert np.abs(alpha - exact).max() < 5e-3 and np.abs(whole[2] - exact).max() < 5e-3

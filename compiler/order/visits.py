@@ -1,0 +1,131 @@
+"""Which station visit paints each stroke, keeping every precedence.
+
+Stations are visited back and forth along their sequence (a rail left to right, a grid's snake):
+0, 1, …, S−1, S−2, …, 0, 1, … . Taking the strokes in the fit's order (every precedence runs from a
+lower index to a higher), each goes to the earliest visit, no earlier than its predecessors' visits,
+whose station reaches it. That is the earliest any order keeping the precedences can paint it, by
+induction over the strokes, so the last visit used is the fewest this sweep allows: a station is
+visited again only where precedences cross between stations both ways. Visits left empty drop
+out, and two visits of one station that then meet merge. Both directions of the sweep are tried and
+the one whose base moves take less time is kept.
+
+On a grid, strokes whose precedences wander far make a sweep return many times. So visits are
+also chosen greedily (``greedy_visits``): from where the base stands, each next visit goes to the
+station that paints the most strokes — every stroke it reaches whose predecessors are done,
+again and again while that frees more — the nearer station on a tie. Of the sweeps and the greedy
+choice, the plan with the fewest visits wins, then the one with the shorter base moves.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from saypaint.errors import SaypaintError
+from saypaint.ir import Stations
+
+
+def sweep(n: int, length: int, backwards: bool) -> np.ndarray:
+    """The first ``length`` stations of the back-and-forth sweep over n stations."""
+    there = np.arange(n) if not backwards else np.arange(n)[::-1]
+    cycle = np.r_[there, there[-2:0:-1]] if n > 1 else there
+    return np.resize(cycle, length)
+
+
+def earliest_visits(cover: np.ndarray, preds: list[np.ndarray], sequence: np.ndarray) -> np.ndarray:
+    """Per stroke, the earliest visit (an index into ``sequence``) no earlier than its
+    predecessors' whose station reaches it (``cover`` (n, S): stroke i fits station k)."""
+    n = len(cover)
+    visit = np.zeros(n, dtype=np.int64)
+    # The next visit of each station at or after each place in the sequence.
+    nxt = np.full((len(sequence) + 1, cover.shape[1]), len(sequence), dtype=np.int64)
+    for v in range(len(sequence) - 1, -1, -1):
+        nxt[v] = nxt[v + 1]
+        nxt[v, sequence[v]] = v
+    for i in range(n):
+        v0 = int(visit[preds[i]].max(initial=0))
+        visit[i] = nxt[v0, cover[i]].min()
+    return visit
+
+
+def compact(visit: np.ndarray, sequence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Visits renumbered over those used, with consecutive visits of one station merged: (visit
+    per stroke, station per visit)."""
+    used = np.unique(visit)
+    stations = sequence[used]
+    keep = np.r_[True, stations[1:] != stations[:-1]]
+    number = np.cumsum(keep) - 1
+    return number[np.searchsorted(used, visit)], stations[keep]
+
+
+def moves_s(stations: Stations, visits: np.ndarray) -> float:
+    return float(sum(stations.move_s(int(a), int(b)) for a, b in zip(visits[:-1], visits[1:])))
+
+
+def greedy_visits(cover: np.ndarray, edges: np.ndarray, stations: Stations) -> tuple[np.ndarray, np.ndarray]:
+    """(visit per stroke, station per visit): each visit to the station that paints the most
+    strokes from where the base stands (every stroke it reaches whose predecessors are done, until
+    none is left), the nearer on a tie; all stations' closures worked out at once."""
+    import scipy.sparse as sp
+    n, s = cover.shape
+    adj = sp.csr_matrix((np.ones(len(edges), dtype=np.int32), (edges[:, 0], edges[:, 1])), shape=(n, n)) \
+        if len(edges) else sp.csr_matrix((n, n), dtype=np.int32)
+    indeg = np.asarray(adj.sum(axis=0)).ravel().astype(np.int64)
+    met = np.zeros(n, dtype=np.int64)
+    done = np.zeros(n, dtype=bool)
+    visit = np.full(n, -1, dtype=np.int64)
+    visits: list[int] = []
+    reach = cover.T                                     # (S, n)
+    while not done.all():
+        got = np.zeros((s, n), dtype=bool)
+        seen = np.broadcast_to(met, (s, n)).copy()
+        while True:
+            new = reach & ~got & ~done & (seen == indeg)
+            if not new.any():
+                break
+            got |= new
+            seen += (sp.csr_matrix(new.astype(np.int32)) @ adj).toarray()
+        counts = got.sum(axis=1)
+        here = visits[-1] if visits else None
+        moves = np.array([0.0 if here is None else stations.move_s(here, k) for k in range(s)])
+        if here is not None:
+            counts[here] = -1                           # a visit to where it stands would be the last one's
+        best = int(np.lexsort((moves, -counts))[0])
+        if counts[best] <= 0:
+            raise AssertionError("no station can paint a stroke whose predecessors are done; a bug")
+        visit[got[best]] = len(visits)
+        done |= got[best]
+        met += np.asarray(adj[np.flatnonzero(got[best])].sum(axis=0)).ravel().astype(np.int64)
+        visits.append(best)
+    return visit, np.array(visits, dtype=np.int64)
+
+
+def plan_visits(cover: np.ndarray, preds: list[np.ndarray], stations: Stations,
+                edges: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(visit per stroke, station per visit): of the two sweep directions and (given the
+    precedences' ``edges``) the greedy choice, the fewest visits, then the shorter moves."""
+    s = cover.shape[1]
+    if not cover.any(axis=1).all():
+        raise SaypaintError(f"stroke {int(np.flatnonzero(~cover.any(axis=1))[0])} lies inside no station's window",
+                            "run the stations pass again on this job")
+    best = None
+    for backwards in (False, True):
+        # Each stroke finds its station within one cycle of the sweep after its predecessors'.
+        sequence = sweep(s, 2 * s * (longest_chain(preds) + 1), backwards)
+        visit, visits = compact(earliest_visits(cover, preds, sequence), sequence)
+        cost = (len(visits), moves_s(stations, visits))
+        if best is None or cost < best[0]:
+            best = (cost, visit, visits)
+    if edges is not None and s > 1:
+        visit, visits = greedy_visits(cover, edges, stations)
+        cost = (len(visits), moves_s(stations, visits))
+        if cost < best[0]:
+            best = (cost, visit, visits)
+    return best[1], best[2]
+
+
+def longest_chain(preds: list[np.ndarray]) -> int:
+    """Strokes on the longest path of precedences (each can cost at most one cycle of the sweep)."""
+    depth = np.zeros(len(preds), dtype=np.int64)
+    for i, p in enumerate(preds):
+        if len(p):
+            depth[i] = depth[p].max() + 1
+    return int(depth.max(initial=0)) + 1

@@ -1,0 +1,235 @@
+"""Stations: a canvas wider than the arm's reach painted from several base poses — the cover, the
+visits and their order, the base moves in the trajectory, the arm solved per station, one program
+per visit with a manifest, verified, and the base moving in the job file."""
+import itertools
+import json
+
+import numpy as np
+import pytest
+from conftest import THREE_CANS
+
+import saypaint
+from saypaint.compiler.order.visits import compact, earliest_visits, sweep
+from saypaint.compiler.stations.windows import cover_1d, grid_offsets, inside, stroke_extents
+from saypaint.errors import SaypaintError
+from saypaint.ir import Canvas, Job, Stroke
+from saypaint.passes import registry, run_step
+
+WINDOW = (0.6, 0.5)       # what a UR5 places comfortably (about the 0.6 m canvas it paints from one pose)
+
+
+def wall_job(n: int = 90, width: float = 1.3, height: float = 0.35, seed: int = 3) -> Job:
+    """Short strokes in three cans over a wall wider than one window."""
+    rng = np.random.default_rng(seed)
+    strokes = []
+    for _ in range(n):
+        p0 = rng.uniform([0.05, 0.05], [width - 0.05, height - 0.05])
+        heading = rng.uniform(0, 2 * np.pi)
+        p1 = np.clip(p0 + rng.uniform(0.03, 0.07) * np.array([np.cos(heading), np.sin(heading)]), 0, [width, height])
+        paint = int(rng.integers(3))
+        strokes.append(Stroke(points=np.array([p0, (p0 + p1) / 2, p1]), widths=np.full(3, 0.012), kind="polyline",
+                              color=THREE_CANS.paints[paint].rgb, paint=paint))
+    canvas = Canvas(width_m=width, height_m=height, raster_width=int(width * 200), raster_height=int(height * 200))
+    job = Job(canvas=canvas, strokes=tuple(strokes), palette=THREE_CANS)
+    return saypaint.run_pass("motion", job, can_change_s=2.0)
+
+
+@pytest.fixture(scope="module")
+def painted():
+    """The wall job through stations (a rail, the window given), order, time and the UR5."""
+    job = saypaint.run_pass("stations", wall_job(), poses="rail", window_m=WINDOW, settle_s=3.0)
+    job = saypaint.run_pass("time", saypaint.run_pass("order", job))
+    arm = run_step(registry()["arm"], job, {}, seed=0, device="cpu")
+    return job, arm.job, arm.files
+
+
+def test_the_fewest_windows_along_a_line_hold_every_interval():
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        lo = rng.uniform(0, 3, 12)
+        hi = lo + rng.uniform(0, 0.4, 12)
+        starts = cover_1d(lo, hi, 0.5)
+        held = (lo[:, None] >= np.array(starts)[None] - 1e-12) & (hi[:, None] <= np.array(starts)[None] + 0.5 + 1e-12)
+        assert held.any(axis=1).all()
+        # No cover with fewer windows exists: try every start at an interval's start (enough, by sliding).
+        fewer = len(starts) - 1
+        if fewer:
+            for combo in itertools.combinations(sorted(set(lo.tolist())), fewer):
+                c = np.array(combo)
+                assert not ((lo[:, None] >= c[None] - 1e-12) & (hi[:, None] <= c[None] + 0.5 + 1e-12)).any(axis=1).all()
+
+
+def test_a_grid_covers_every_stroke_and_its_stations_snake_between_neighbours():
+    job = wall_job(200, width=1.4, height=1.0)
+    lo, hi = stroke_extents(job.strokes, 0.06)
+    offsets = grid_offsets(lo, hi, WINDOW)
+    assert inside(lo, hi, offsets, WINDOW).any(axis=1).all()
+    steps = np.linalg.norm(np.diff(offsets, axis=0), axis=1)
+    assert steps.max() <= np.hypot(*WINDOW) + 1e-9                  # one station after another: neighbours
+    assert len(np.unique(offsets[:, 1])) >= 2                       # rows as well as columns
+
+
+def test_the_stations_pass_puts_every_stroke_wholly_inside_a_station():
+    job = saypaint.run_pass("stations", wall_job(), poses="rail", window_m=WINDOW)
+    st = job.stations
+    assert st.layout == "rail" and len(st.offsets) == 3             # 1.3 m wide in 0.6 m windows, strokes uncut
+    lo, hi = stroke_extents(job.strokes, st.margin_m)
+    assert inside(lo, hi, st.offsets, st.window_m).any(axis=1).all()
+    assert saypaint.run_pass("stations", wall_job()).stations is None          # off unless asked for
+
+
+def test_impossible_stations_are_refused_with_the_fix():
+    with pytest.raises(SaypaintError, match="larger than the 0.10 × 0.10 m window"):
+        saypaint.run_pass("stations", wall_job(), poses="rail", window_m=(0.1, 0.1))
+    with pytest.raises(SaypaintError, match="use stations.poses=grid"):
+        saypaint.run_pass("stations", wall_job(height=0.9), poses="rail", window_m=WINDOW)
+    with pytest.raises(SaypaintError, match="inside no station's window"):
+        saypaint.run_pass("stations", wall_job(), poses="0,0;0.2,0", window_m=WINDOW)
+    with pytest.raises(SaypaintError, match="option 'poses'"):
+        saypaint.run_pass("stations", wall_job(), poses="0,0;left")
+
+
+def test_visits_return_to_a_station_only_where_precedences_cross():
+    # Strokes 0 and 2 only station 0 reaches, 1 only station 1; 0 → 1 → 2 must keep their order.
+    cover = np.array([[True, False], [False, True], [True, False], [True, True]])
+    preds = [np.array([], dtype=int), np.array([0]), np.array([1]), np.array([], dtype=int)]
+    seq = sweep(2, 8, False)
+    visit, stations = compact(earliest_visits(cover, preds, seq), seq)
+    assert stations.tolist() == [0, 1, 0] and visit.tolist() == [0, 1, 2, 0]
+    visit, stations = compact(earliest_visits(cover, [np.array([], dtype=int)] * 4, seq), seq)
+    assert stations.tolist() == [0, 1] and visit.tolist() == [0, 1, 0, 0]
+
+
+def test_greedy_visits_paint_every_stroke_once_after_its_predecessors():
+    from saypaint.compiler.order.visits import greedy_visits
+    from saypaint.ir import Stations
+    rng = np.random.default_rng(2)
+    n, s = 80, 4
+    cover = rng.uniform(size=(n, s)) < 0.4
+    cover[np.arange(n), rng.integers(0, s, n)] = True
+    edges = np.array([(i, j) for i in range(n) for j in range(i + 1, min(n, i + 6)) if rng.uniform() < 0.3])
+    stations = Stations(offsets=np.c_[np.arange(s) * 0.5, np.zeros(s)], window_m=(0.6, 0.5))
+    visit, visits = greedy_visits(cover, edges, stations)
+    assert (visit >= 0).all() and np.all(visit[edges[:, 0]] <= visit[edges[:, 1]])
+    assert cover[np.arange(n), visits[visit]].all() and np.all(visits[1:] != visits[:-1])
+    crossing = np.array([[True, False], [False, True], [True, False], [True, True]])
+    two = Stations(offsets=[[0.0, 0.0], [0.5, 0.0]], window_m=(0.6, 0.5))
+    visit, visits = greedy_visits(crossing, np.array([[0, 1], [1, 2]]), two)
+    assert visits.tolist() == [0, 1, 0] and visit.tolist() == [0, 1, 2, 0]
+
+
+def test_the_plan_paints_station_by_station_keeping_every_precedence(painted):
+    job, _, _ = painted
+    plan, st = job.plan, job.stations
+    assert np.all(np.diff(plan.visit) >= 0) and len(plan.visits) >= len(st.offsets)
+    assert np.all(plan.visits[1:] != plan.visits[:-1])
+    lo, hi = stroke_extents(job.strokes, st.margin_m)
+    cover = inside(lo, hi, st.offsets, st.window_m)
+    assert cover[plan.order, plan.visits[plan.visit]].all()            # each stroke from a station reaching it
+    assert saypaint.ir.respects(plan.order, plan.precedence)
+    assert sorted(plan.order.tolist()) == list(range(len(job.strokes)))   # every stroke, once
+
+
+def test_the_base_moves_only_between_visits_with_the_valve_shut(painted):
+    job, _, _ = painted
+    tr, st = job.trajectory, job.stations
+    moving = np.any(np.diff(tr.base_offset, axis=0) != 0, axis=1)
+    assert not (tr.spray[1:] & moving).any() and not (tr.spray[:-1] & moving).any()
+    stood = np.unique(tr.base_offset[np.r_[~moving, True]], axis=0)
+    assert {tuple(o) for o in stood} == {tuple(st.offsets[v]) for v in job.plan.visits}
+    # The nozzle, seen from the base, never jumps: it rests while the base carries it along.
+    local = tr.position[:, :2] - tr.base_offset
+    assert np.abs(np.diff(local, axis=0)).max() < 0.6 / tr.rate_hz * 1.5
+    starts = np.flatnonzero(np.diff(np.r_[0, moving.astype(int)]) == 1)
+    ends = np.flatnonzero(np.diff(np.r_[moving.astype(int), 0]) == -1) + 1
+    for a, b, v in zip(starts, ends, range(1, len(job.plan.visits))):
+        want = st.move_s(int(job.plan.visits[v - 1]), int(job.plan.visits[v]))
+        assert abs((tr.t[b] - tr.t[a]) - want) <= 1.5 / tr.rate_hz
+    # Every stroke of a visit lies inside that station's window, seen from the base.
+    w = np.asarray(st.window_m)
+    on = tr.spray
+    assert (local[on] >= -1e-9).all() and (local[on] <= w + 1e-9).all()
+
+
+def test_each_visit_has_its_program_and_all_of_them_verify(painted, tmp_path, cli):
+    from saypaint.mcapio import write_job
+    job, solved, files = painted
+    visits = len(job.plan.visits)
+    scripts = sorted(f for f in files if f.startswith("visit-") and f.endswith(".script"))
+    assert len(scripts) == visits and len([f for f in files if f.startswith("visit-") and f.endswith(".json")]) == visits
+    manifest = json.loads(files["stations.json"])
+    assert [v["station"] for v in manifest["visits"]] == (job.plan.visits + 1).tolist()
+    assert all(v["base_move_after_s"] >= 3.0 for v in manifest["visits"][:-1])
+    first = files[scripts[1]].decode().splitlines()
+    assert first[3].startswith('  popup("Station ') and first[4].startswith("  movej(")
+    write_job(solved, tmp_path / "job.mcap")
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    programs = [tmp_path / f for f in files if f.startswith("visit-")]
+    r = cli("verify", tmp_path / "job.mcap", *programs)
+    assert r.exit_code == 0, r.stdout + r.stderr
+    # A visit's program run at another visit, or without its popup, fails.
+    swapped = tmp_path / scripts[0].replace("visit-01", "visit-02")
+    swapped.write_bytes(files[scripts[0]])
+    silent = tmp_path / scripts[1]
+    silent.write_text("\n".join(line for line in first if "Station " not in line) + "\n")
+    r = cli("verify", tmp_path / "job.mcap", swapped, silent)
+    assert r.exit_code == 1
+    assert "names no visit" in r.stdout or "not the job's first pose" in r.stdout or "poses where" in r.stdout
+    assert "does not open with the popup" in r.stdout
+
+
+def test_the_arm_moves_with_its_base_in_the_job_file(painted):
+    from saypaint.channels import base_positions, robot_topics
+    _, solved, _ = painted
+    tr = solved.trajectory
+    ends = [0, len(tr.t) - 1]
+    shift = base_positions(solved, np.array(ends))
+    want = (tr.base_offset[-1] - tr.base_offset[0]) @ solved.canvas.pose[:3, :2].T
+    assert np.allclose(shift[1] - shift[0], want) and np.linalg.norm(want) > 0.3
+    topic = robot_topics(solved)[0]
+    assert topic.name == "/robot/transforms" and len(topic.messages) > 10
+
+
+def test_the_job_file_keeps_stations_visits_and_the_base(painted):
+    from saypaint import jobjson
+    _, solved, _ = painted
+    back = jobjson.loads(jobjson.dumps(solved))
+    assert np.array_equal(back.stations.offsets, solved.stations.offsets)
+    assert np.array_equal(back.plan.visits, solved.plan.visits) and np.array_equal(back.plan.visit, solved.plan.visit)
+    assert np.array_equal(back.trajectory.base_offset, solved.trajectory.base_offset)
+    assert jobjson.dumps(back) == jobjson.dumps(solved)
+
+
+def test_a_measured_window_is_what_the_placement_reaches():
+    from saypaint.backends.arm import ArmConfig
+    from saypaint.backends.reach_window import places, reach_window
+    from saypaint.compiler.time.motion import MotionConfig
+    motion = MotionConfig().motion()
+    w, h = reach_window(ArmConfig(), motion, 0.5)
+    assert h == 0.5 and 0.6 < w < 1.6
+    from saypaint.backends.ik import IKSettings, NozzleIK
+    from saypaint.backends.robots import load_robot
+    robot = load_robot("ur5")
+    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=0.1))
+    assert places(w, h, robot, ik, ArmConfig(), motion)
+    assert not places(2.5, h, robot, ik, ArmConfig(), motion)
+
+
+def test_compile_paints_a_wide_svg_from_stations_and_inspect_counts_them(cli, tmp_path):
+    svg = tmp_path / "wide.svg"
+    lines = "".join(f'<path d="M {10 + 40 * i} {20 + 15 * (i % 3)} l 12 6" stroke="{c}" stroke-width="3" fill="none"/>'
+                    for i, c in zip(range(12), ["red", "blue", "black"] * 4))
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="480" height="80" viewBox="0 0 480 80">{lines}</svg>')
+    out = tmp_path / "wide.mcap"
+    r = cli("compile", svg, "-o", out, "--set", "svg.width_m=1.4", "--set", "stations.poses=rail", "--set",
+            "stations.window_m=0.6,0.4", "--backend", "arm", "-q")
+    assert r.exit_code == 0, r.stderr
+    r = cli("inspect", out, "--json")
+    figures = json.loads(r.stdout)
+    assert figures["stations"] == 3 and figures["station_visits"] >= 3 and "stations" in figures["facets"]
+    r = cli("verify", out)
+    assert r.exit_code == 0, r.stdout
+    r = cli("compile", svg, "-o", tmp_path / "bad.mcap", "--set", "stations.poses=left")
+    assert r.exit_code == 2 and "option 'poses'" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "bad.mcap").exists()

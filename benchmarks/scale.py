@@ -10,8 +10,8 @@ workers have imported torch, and with the start (``ray.init`` and the imports) c
 on Ray with 2 workers. (d) ``order`` then ``time`` on synthetic jobs of 1k–32k strokes at the
 mural's density (random three-point strokes 4–12 cm long, 10–30 mm wide, in the 24 cans, on a
 canvas that grows with the count; the order pass's stroke limit raised to the count): wall time
-per stroke and peak memory, each count in a process of its own. ``--quick`` runs a 512×256 mural at 2 048 strokes, a smaller tiled fit, and (d) up to
-4k strokes.
+per stroke and peak memory, each count in a process of its own. ``--quick`` runs a 512×256 mural
+at 2 048 strokes, a smaller tiled fit, and (d) up to 4k strokes.
 
     python benchmarks/scale.py [--quick] [--json]
 """

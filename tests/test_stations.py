@@ -156,7 +156,8 @@ def test_each_visit_has_its_program_and_all_of_them_verify(painted, tmp_path, cl
     job, solved, files = painted
     visits = len(job.plan.visits)
     scripts = sorted(f for f in files if f.startswith("visit-") and f.endswith(".script"))
-    assert len(scripts) == visits and len([f for f in files if f.startswith("visit-") and f.endswith(".json")]) == visits
+    assert len(scripts) == visits
+    assert len([f for f in files if f.startswith("visit-") and f.endswith(".json")]) == visits
     manifest = json.loads(files["stations.json"])
     assert [v["station"] for v in manifest["visits"]] == (job.plan.visits + 1).tolist()
     assert all(v["base_move_after_s"] >= 3.0 for v in manifest["visits"][:-1])
@@ -220,7 +221,8 @@ def test_compile_paints_a_wide_svg_from_stations_and_inspect_counts_them(cli, tm
     svg = tmp_path / "wide.svg"
     lines = "".join(f'<path d="M {10 + 40 * i} {20 + 15 * (i % 3)} l 12 6" stroke="{c}" stroke-width="3" fill="none"/>'
                     for i, c in zip(range(12), ["red", "blue", "black"] * 4))
-    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="480" height="80" viewBox="0 0 480 80">{lines}</svg>')
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="480" height="80" viewBox="0 0 480 80">'
+                   f'{lines}</svg>')
     out = tmp_path / "wide.mcap"
     r = cli("compile", svg, "-o", out, "--set", "svg.width_m=1.4", "--set", "stations.poses=rail", "--set",
             "stations.window_m=0.6,0.4", "--backend", "arm", "-q")

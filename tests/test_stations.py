@@ -118,6 +118,18 @@ def test_greedy_visits_paint_every_stroke_once_after_its_predecessors():
     assert visits.tolist() == [0, 1, 0] and visit.tolist() == [0, 1, 2, 0]
 
 
+def test_a_visit_whose_strokes_fit_other_visits_is_merged_away():
+    from saypaint.compiler.order.visits import merge_visits
+    cover = np.array([[True, False], [True, True], [True, False]])
+    preds = [np.array([], dtype=int), np.array([0]), np.array([1])]
+    succs = [np.array([1]), np.array([2]), np.array([], dtype=int)]
+    visit, visits = merge_visits(np.array([0, 1, 2]), np.array([0, 1, 0]), cover, preds, succs)
+    assert visits.tolist() == [0] and visit.tolist() == [0, 0, 0]
+    cover[1] = [False, True]                                         # now only station 1 reaches stroke 1
+    visit, visits = merge_visits(np.array([0, 1, 2]), np.array([0, 1, 0]), cover, preds, succs)
+    assert visits.tolist() == [0, 1, 0] and visit.tolist() == [0, 1, 2]
+
+
 def test_the_plan_paints_station_by_station_keeping_every_precedence(painted):
     job, _, _ = painted
     plan, st = job.plan, job.stations

@@ -13,7 +13,9 @@ On a grid, strokes whose precedences wander far make a sweep return many times. 
 also chosen greedily (``greedy_visits``): from where the base stands, each next visit goes to the
 station that paints the most strokes — every stroke it reaches whose predecessors are done,
 again and again while that frees more — the nearer station on a tie. Of the sweeps and the greedy
-choice, the plan with the fewest visits wins, then the one with the shorter base moves.
+choice, the plan with the fewest visits wins, then the one with the shorter base moves. Last, a
+visit goes wherever each of its strokes fits into another visit of a station reaching it, between
+its predecessors' visits and its successors' (``merge_visits``, smallest visits first).
 """
 from __future__ import annotations
 
@@ -98,6 +100,51 @@ def greedy_visits(cover: np.ndarray, edges: np.ndarray, stations: Stations) -> t
     return visit, np.array(visits, dtype=np.int64)
 
 
+def _moved(visit: np.ndarray, visits: np.ndarray, cover: np.ndarray, preds, succs, v: int,
+           earlier: bool) -> np.ndarray | None:
+    """``visit`` with every stroke of visit v moved into other visits that paint strokes, all
+    earlier (each to the first after its predecessors' whose station reaches it; strokes in the
+    fit's order) or all later (each to the last before its successors'; in reverse), or None
+    where one finds none."""
+    trial = visit.copy()
+    mine = np.flatnonzero(visit == v)
+    reaches = cover[:, visits] & (np.bincount(visit, minlength=len(visits)) > 0)[None, :]
+    reaches[:, v] = False
+    for i in (mine if earlier else mine[::-1]):
+        if earlier:
+            lo = int(trial[preds[i]].max(initial=0))
+            fits = np.flatnonzero(reaches[i, lo:v])
+            if not len(fits):
+                return None
+            trial[i] = lo + fits[0]
+        else:
+            hi = int(trial[succs[i]].min(initial=len(visits) - 1))
+            fits = np.flatnonzero(reaches[i, v + 1:hi + 1])
+            if not len(fits):
+                return None
+            trial[i] = v + 1 + fits[-1]
+    return trial
+
+
+def merge_visits(visit: np.ndarray, visits: np.ndarray, cover: np.ndarray, preds, succs):
+    """Visits emptied into others while that keeps every precedence and each stroke within a
+    station's reach, smallest first, until none can go (each success empties one visit for good,
+    so it ends); then renumbered (``compact``)."""
+    while True:
+        sizes = np.bincount(visit, minlength=len(visits))
+        for v in np.argsort(sizes, kind="stable"):
+            if sizes[v] == 0:
+                continue
+            trial = _moved(visit, visits, cover, preds, succs, int(v), True)
+            if trial is None:
+                trial = _moved(visit, visits, cover, preds, succs, int(v), False)
+            if trial is not None:
+                visit = trial
+                break
+        else:
+            return compact(visit, visits)
+
+
 def plan_visits(cover: np.ndarray, preds: list[np.ndarray], stations: Stations,
                 edges: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(visit per stroke, station per visit): of the two sweep directions and (given the
@@ -119,7 +166,11 @@ def plan_visits(cover: np.ndarray, preds: list[np.ndarray], stations: Stations,
         cost = (len(visits), moves_s(stations, visits))
         if cost < best[0]:
             best = (cost, visit, visits)
-    return best[1], best[2]
+    succs = [[] for _ in preds]
+    for i, p in enumerate(preds):
+        for j in p:
+            succs[j].append(i)
+    return merge_visits(best[1], best[2], cover, preds, [np.array(x, dtype=np.int64) for x in succs])
 
 
 def longest_chain(preds: list[np.ndarray]) -> int:

@@ -73,8 +73,9 @@ def measured_window(cfg: StationsConfig, job: Job, height_m: float | None) -> tu
 
 def stations_pass(job: Job, cfg: StationsConfig, ctx: PassContext) -> Job:
     """Base poses that put every stroke wholly inside one station's reach (none by default)."""
+    later = {"plan": None, "trajectory": None, "joint_trajectory": None}    # planned for other stations
     if cfg.poses == "none" or not job.strokes:
-        return job.replace(stations=None)
+        return job.replace(stations=None, **(later if job.stations is not None else {}))
     lo, hi = stroke_extents(job.strokes, cfg.margin_m)
     span = hi.max(axis=0) - lo.min(axis=0)
     given = explicit_offsets(cfg.poses)
@@ -112,4 +113,4 @@ def stations_pass(job: Job, cfg: StationsConfig, ctx: PassContext) -> Job:
                         settle_s=cfg.settle_s, margin_m=cfg.margin_m)
     ctx.log(f"{len(offsets)} stations ({layout}) for a {window[0]:.2f} × {window[1]:.2f} m window; each stroke fits "
             f"{cover.sum(axis=1).min()}–{cover.sum(axis=1).max()} of them")
-    return job.replace(stations=stations)
+    return job.replace(stations=stations, **later)

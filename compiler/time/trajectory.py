@@ -302,7 +302,7 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             segments.append(still(item.position, item.duration, paint, item.stroke) if isinstance(item, Dwell)
                             else piece_segment(item, paint))
     segments.append(move_segment(moves[-1][0], strokes[-1][0]))
-    traj = sample_segments(segments, cfg, base[0] if job.stations is not None else None)
+    traj = sample_segments(segments, cfg, base[0] if job.plan.visits is not None else None)
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
     share = speed_fidelity(job.strokes, motion, traj)
     changes = sum(strokes[k][0] != strokes[k - 1][0] for k in range(1, len(strokes)))
@@ -355,7 +355,7 @@ def speed_fidelity(strokes, motion: Motion, traj: Trajectory) -> float:
 
 def base_offsets(job: Job, visits: list[int]) -> list[np.ndarray]:
     """Per stroke, where the base stands (its station's offset; zeros without stations)."""
-    if job.stations is None:
+    if job.stations is None or job.plan.visits is None:
         return [np.zeros(2)] * len(visits)
     return [job.stations.offsets[job.plan.visits[v]] for v in visits]
 

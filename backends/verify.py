@@ -16,7 +16,9 @@ Checks on a program: it parses (URScript against the grammar of what the back en
 statement); every number is finite; it covers the whole job, pose for pose; its own motion —
 rebuilt from the program alone (servoj targets and periods, sleeps, valve outputs, popups) — keeps
 the same joint limits and follows the job's joint trajectory and timing; its valve opens and
-closes and its cans are loaded where the job's spray plan says.
+closes and its cans are loaded where the job's spray plan says. A station visit's program
+(``visit-VV-station-SS``) is checked against its visit's stretch of the job, and must open with the
+popup that sends the base to that station.
 """
 from __future__ import annotations
 

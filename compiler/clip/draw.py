@@ -214,7 +214,7 @@ def resumed(state: dict, settings: FitSettings, cans, image_size: int, copies: i
 
 
 def restarted(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background, text, neg, first: int,
-              ctx: PassContext) -> list[Run]:
+              image_size: int, ctx: PassContext) -> list[Run]:
     """Every restart's first steps as independent tasks (each seeded from the pass and its number,
     so the executor never changes the result); the ``keep`` best, ready to go on."""
     from saypaint.executors import ExecutorConfig, run_tasks
@@ -232,7 +232,6 @@ def restarted(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background
     kept = np.argsort(-scores, kind="stable")[:cfg.keep]
     best = np.round(np.sort(scores)[::-1], 4).tolist()
     ctx.log(f"{cfg.restarts} restarts after {first} steps: similarities {best}; kept {cfg.keep}")
-    image_size = cfg.clip(ctx.device).image_size
     return [resumed(states[i], settings, cans, image_size, cfg.augmentations, ctx.device) for i in kept]
 
 
@@ -265,7 +264,7 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
     augment = Augment(clip.image_size, cfg.augmentations)
     first = min(cfg.restart_iterations, cfg.iterations) if cfg.restarts > 1 else 0
     if cfg.restarts > 1:      # every restart runs a few dozen steps, as a task of its own; keep the best
-        runs = restarted(cfg, job, settings, cans, background, text, neg, first, ctx)
+        runs = restarted(cfg, job, settings, cans, background, text, neg, first, clip.image_size, ctx)
     else:
         runs = [start_run(cfg, job, settings, cans, background, torch.Generator().manual_seed(ctx.step_seed("init")),
                           device)]

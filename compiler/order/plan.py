@@ -461,7 +461,8 @@ def ordered_by_visits(job: Job, full: Precedence, cfg: OrderConfig) -> tuple[Pla
     from saypaint.compiler.stations.windows import inside, stroke_extents
     st = job.stations
     lo, hi = stroke_extents(job.strokes, st.margin_m)
-    visit_of, visits = plan_visits(inside(lo, hi, st.offsets, st.window_m), full.lists(1), st, full.edges)
+    visit_of, visits = plan_visits(inside(lo, hi, st.offsets, st.window_m), full.lists(1), full.lists(0),
+                                   full.edges, st)
     order, reverse, visit, said = [], [], [], []
     for v in range(len(visits)):
         mine = np.flatnonzero(visit_of == v)

@@ -6,8 +6,7 @@ lower index to a higher), each goes to the earliest visit, no earlier than its p
 whose station reaches it. That is the earliest any order keeping the precedences can paint it, by
 induction over the strokes, so the last visit used is the fewest this sweep allows: a station is
 visited again only where precedences cross between stations both ways. Visits left empty drop
-out, and two visits of one station that then meet merge. Both directions of the sweep are tried and
-the one whose base moves take less time is kept.
+out, and two visits of one station that then meet merge. Both directions of the sweep are tried.
 
 On a grid, strokes whose precedences wander far make a sweep return many times. So visits are
 also chosen greedily (``greedy_visits``): from where the base stands, each next visit goes to the
@@ -145,10 +144,10 @@ def merge_visits(visit: np.ndarray, visits: np.ndarray, cover: np.ndarray, preds
             return compact(visit, visits)
 
 
-def plan_visits(cover: np.ndarray, preds: list[np.ndarray], stations: Stations,
-                edges: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(visit per stroke, station per visit): of the two sweep directions and (given the
-    precedences' ``edges``) the greedy choice, the fewest visits, then the shorter moves."""
+def plan_visits(cover: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarray], edges: np.ndarray,
+                stations: Stations) -> tuple[np.ndarray, np.ndarray]:
+    """(visit per stroke, station per visit): of the two sweep directions and the greedy choice,
+    the fewest visits, then the shorter moves; then merged (``merge_visits``)."""
     s = cover.shape[1]
     if not cover.any(axis=1).all():
         raise SaypaintError(f"stroke {int(np.flatnonzero(~cover.any(axis=1))[0])} lies inside no station's window",
@@ -161,16 +160,12 @@ def plan_visits(cover: np.ndarray, preds: list[np.ndarray], stations: Stations,
         cost = (len(visits), moves_s(stations, visits))
         if best is None or cost < best[0]:
             best = (cost, visit, visits)
-    if edges is not None and s > 1:
+    if s > 1:
         visit, visits = greedy_visits(cover, edges, stations)
         cost = (len(visits), moves_s(stations, visits))
         if cost < best[0]:
             best = (cost, visit, visits)
-    succs = [[] for _ in preds]
-    for i, p in enumerate(preds):
-        for j in p:
-            succs[j].append(i)
-    return merge_visits(best[1], best[2], cover, preds, [np.array(x, dtype=np.int64) for x in succs])
+    return merge_visits(best[1], best[2], cover, preds, succs)
 
 
 def longest_chain(preds: list[np.ndarray]) -> int:

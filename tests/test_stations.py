@@ -78,6 +78,12 @@ def test_the_stations_pass_puts_every_stroke_wholly_inside_a_station():
     assert saypaint.run_pass("stations", wall_job()).stations is None          # off unless asked for
 
 
+def test_auto_takes_a_rail_where_one_row_holds_the_strokes_else_a_grid():
+    assert saypaint.run_pass("stations", wall_job(), poses="auto", window_m=WINDOW).stations.layout == "rail"
+    tall = saypaint.run_pass("stations", wall_job(height=0.9), poses="auto", window_m=WINDOW).stations
+    assert tall.layout == "grid" and len(np.unique(tall.offsets[:, 1])) >= 2
+
+
 def test_impossible_stations_are_refused_with_the_fix():
     with pytest.raises(SaypaintError, match="larger than the 0.10 × 0.10 m window"):
         saypaint.run_pass("stations", wall_job(), poses="rail", window_m=(0.1, 0.1))

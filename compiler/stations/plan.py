@@ -4,7 +4,8 @@ Off by default (``poses=none``: one base pose, as the arm back end places it). O
 stroke must lie wholly inside the reach window of some station (``stations.windows``):
 * ``rail``: one row along the canvas's x, the fewest that cover every stroke;
 * ``grid``: rows and columns in the canvas plane (a mobile base with a lift, or a floor canvas);
-* ``auto``: a rail where the canvas's strokes fit one window's height, else a grid;
+* ``auto``: a rail where the canvas's strokes fit one window's height (and its width holds the
+  widest stroke), else a grid;
 * explicit offsets ``x,y;x,y;…`` (m): the base moved by that much along the canvas's x and y.
 The window is the arm's reach from one base pose (``backends.reach_window``, measured for
 ``robot``), or given. The order pass then chooses the visits (a station may be visited again where
@@ -81,14 +82,16 @@ def stations_pass(job: Job, cfg: StationsConfig, ctx: PassContext) -> Job:
     given = explicit_offsets(cfg.poses)
     layout = "explicit" if given is not None else cfg.poses
     window = cfg.window_m if cfg.window_m[0] > 0 else None
+    widest = float((hi - lo)[:, 0].max())
     if layout == "auto":
         if window is None:
-            try:
+            try:                                         # a rail, unless it cannot hold the widest stroke
                 window = measured_window(cfg, job, float(span[1]))
-                layout = "rail"
+                layout = "rail" if window[0] >= widest else "grid"
             except SaypaintError:
-                window = measured_window(cfg, job, None)
                 layout = "grid"
+            if layout == "grid":
+                window = measured_window(cfg, job, None)
         else:
             layout = "rail" if span[1] <= window[1] else "grid"
     elif window is None:

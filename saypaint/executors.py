@@ -37,6 +37,13 @@ class ExecutorConfig:
             raise SaypaintError("--ray-address needs --executor ray", "add --executor ray, or drop --ray-address")
 
 
+def step_executor(cfg, device: str) -> ExecutorConfig:
+    """The executor a step's options name (``executor``, ``workers``, ``ray_address``): Ray tasks
+    ask for a GPU each when the step runs on CUDA."""
+    return ExecutorConfig(cfg.executor, cfg.workers, cfg.ray_address or None,
+                          1.0 if cfg.executor == "ray" and device == "cuda" else 0.0)
+
+
 def _guarded(fn: Callable, args: tuple):
     try:
         return fn(*args)

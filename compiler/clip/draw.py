@@ -217,9 +217,8 @@ def restarted(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background
               image_size: int, ctx: PassContext) -> list[Run]:
     """Every restart's first steps as independent tasks (each seeded from the pass and its number,
     so the executor never changes the result); the ``keep`` best, ready to go on."""
-    from saypaint.executors import ExecutorConfig, run_tasks
-    executor = ExecutorConfig(cfg.executor, cfg.workers, cfg.ray_address or None,
-                              1.0 if cfg.executor == "ray" and ctx.device == "cuda" else 0.0)
+    from saypaint.executors import run_tasks, step_executor
+    executor = step_executor(cfg, ctx.device)
     tasks = [(cfg, job, settings, cans, background, text, neg,
               (ctx.step_seed(f"init {r}"), ctx.step_seed(f"augment {r}")), first, ctx.device)
              for r in range(cfg.restarts)]

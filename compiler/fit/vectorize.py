@@ -24,7 +24,7 @@ from saypaint.compiler.render import diffvg as diffvg_adapter
 from saypaint.compiler.render import spray
 from saypaint.compiler.render.strokes import render
 from saypaint.errors import SaypaintError
-from saypaint.executors import ExecutorConfig
+from saypaint.executors import step_executor
 from saypaint.ir import Job, Palette
 from saypaint.palettes import load_palette
 from saypaint.passes import PassContext
@@ -163,8 +163,7 @@ def vectorize_tiled(job: Job, cfg: VectorizeConfig, ctx: PassContext, settings: 
     h, w = target.shape[:2]
     length_px = default_length_px(h, w)
     halo = cfg.tile_halo_px or tiles.default_halo_px(length_px, settings.max_width_px)
-    executor = ExecutorConfig(cfg.executor, cfg.workers, cfg.ray_address or None,
-                              1.0 if cfg.executor == "ray" and ctx.device == "cuda" else 0.0)
+    executor = step_executor(cfg, ctx.device)
     params, grid = tiles.fit_tiled(target, tuple(canvas.background), cfg.strokes, ctx.step_seed(), settings,
                                    init=cfg.init, segments=cfg.segments, width_px=width_px, length_px=length_px,
                                    profile=cfg.profile, renderer=renderer, tile_px=cfg.tile_px, halo_px=halo,

@@ -3,13 +3,18 @@
 A ros2_control user replays it, or feeds its trajectories to ``joint_trajectory_controller``:
 
 * ``/joint_trajectory`` — ``trajectory_msgs/msg/JointTrajectory``: the whole job, one message;
-* ``/joint_trajectory/can_runs`` — the same motion cut where a can is loaded, one message per run,
-  logged when the run starts and timed from it (the controller gets the next run once the
-  operator has loaded the can);
+* ``/joint_trajectory/can_runs`` — the same motion cut where a can is loaded or the base has
+  moved to another station, one message per run, logged when the run starts and timed from it
+  (the controller gets the next run once the operator has loaded the can or moved the base);
 * ``/joint_states`` — ``sensor_msgs/msg/JointState`` at every control sample;
 * ``/spray`` — ``std_msgs/msg/Bool`` at each valve command (the latency's lead already applied);
 * ``/can`` — ``std_msgs/msg/String``: the can's name each time a different can must be loaded;
-* ``/tf_static`` — ``tf2_msgs/msg/TFMessage``: the canvas frame in the robot's root link;
+* ``/tf_static`` — ``tf2_msgs/msg/TFMessage``: the canvas frame in the robot's root link; with
+  stations, in ``world`` (where the root link stands at offset zero);
+* ``/tf`` — with stations only: the root link in ``world`` when the job starts and at every
+  sample of a base move;
+* ``/station`` — with stations only, ``std_msgs/msg/String``: the station and where the base goes,
+  when each visit's base move starts (the first visit's when the job starts);
 * ``/robot_description`` — ``std_msgs/msg/String``: the URDF.
 
 Log times are the robot's clock in nanoseconds from the job's start. The trajectories' header
@@ -23,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from saypaint.channels import base_positions
 from saypaint.errors import SaypaintError
 from saypaint.foxglove_messages import nanoseconds, rotations_to_quaternions
 from saypaint.ir import Job
@@ -30,11 +36,13 @@ from saypaint.options import option
 from saypaint.passes import PassContext
 
 from .programs import can_label, paint_loads, valve_commands
+from .station_programs import station_popup, visit_spans
 
 BAG = "ros2_bag"
 """The bag's folder among the back end's files (the bag is a folder: metadata.yaml and one .mcap)."""
 
 CANVAS_FRAME = "canvas"
+WORLD_FRAME = "world"
 DISTROS = ("humble", "jazzy", "kilted")
 
 
@@ -61,14 +69,19 @@ def root_link(urdf: str) -> str:
     return next(f.name for f in model.frames if f.type == pin.FrameType.BODY)
 
 
-def run_starts(paint: np.ndarray, n: int) -> np.ndarray:
-    """First sample of each can run: the job's start and every sample where another can is loaded."""
+def run_starts(paint: np.ndarray, n: int, arrivals=()) -> np.ndarray:
+    """First sample of each run: the job's start, every sample where another can is loaded, and
+    the ``arrivals`` (with stations, the first sample after each base move)."""
     loaded = np.flatnonzero(np.asarray(paint) >= 0)
-    if len(loaded) == 0:
-        return np.array([0])
     seq = np.asarray(paint)[loaded]
     change = loaded[1:][seq[1:] != seq[:-1]]
-    return np.unique(np.r_[0, change]).clip(0, max(n - 1, 0))
+    return np.unique(np.r_[0, change, np.asarray(arrivals, dtype=np.int64)]).clip(0, max(n - 1, 0))
+
+
+def base_samples(base_offset: np.ndarray) -> np.ndarray:
+    """The first sample and every sample whose base offset differs from the one before."""
+    moved = np.flatnonzero(np.any(base_offset[1:] != base_offset[:-1], axis=1)) + 1
+    return np.r_[0, moved].astype(np.int64)
 
 
 class _Messages:
@@ -101,11 +114,11 @@ class _Messages:
         return self.JointState(header=self.header(t_ns), name=list(names), position=q, velocity=qd,
                                effort=np.zeros(0))
 
-    def static_transform(self, parent: str, child: str, pose: np.ndarray):
+    def transform(self, parent: str, child: str, pose: np.ndarray, t_ns: int = 0):
         x, y, z, w = rotations_to_quaternions(pose[:3, :3]).tolist()
         tf = self.Transform(translation=self.Vector3(x=float(pose[0, 3]), y=float(pose[1, 3]), z=float(pose[2, 3])),
                             rotation=self.Quaternion(x=x, y=y, z=z, w=w))
-        return self.TF(transforms=[self.Stamped(header=self.header(0, parent), child_frame_id=child, transform=tf)])
+        return self.TF(transforms=[self.Stamped(header=self.header(t_ns, parent), child_frame_id=child, transform=tf)])
 
 
 def _latched_qos():
@@ -122,7 +135,8 @@ def bag_messages(job: Job, msgs: _Messages):
     t_ns = np.array([nanoseconds(t) for t in tr.t.tolist()], dtype=np.int64)
     names, q, qd, qdd = jt.joint_names, jt.q, jt.qd, jt.qdd
     whole = msgs.trajectory(names, t_ns, q, qd, qdd)
-    starts = run_starts(tr.paint, len(t_ns))
+    stations = job.stations is not None and tr.base_offset is not None
+    starts = run_starts(tr.paint, len(t_ns), [a for a, _ in visit_spans(tr)[1:]] if stations else ())
     ends = np.r_[starts[1:] + 1, len(t_ns)]           # a run ends where the next begins (shared sample)
     runs = [(int(t_ns[a]), msgs.trajectory(names, t_ns[a:b], q[a:b], qd[a:b], qdd[a:b]))
             for a, b in zip(starts.tolist(), ends.tolist())]
@@ -130,16 +144,36 @@ def bag_messages(job: Job, msgs: _Messages):
     spray = [(nanoseconds(t), msgs.Bool(data=on)) for t, on in valve_commands(tr)]
     cans = [(nanoseconds(t), msgs.String(data=can_label(job.palette, p))) for t, p in paint_loads(tr)]
     t0 = int(t_ns[0])
-    tf = msgs.static_transform(root_link(jt.urdf), CANVAS_FRAME, job.canvas.pose)
+    root = root_link(jt.urdf)
+    tf = msgs.transform(WORLD_FRAME if stations else root, CANVAS_FRAME, job.canvas.pose)
+    moving = base_topics(job, msgs, t_ns, root) if stations else []
     return [
         ("/robot_description", "std_msgs/msg/String", True, [(t0, msgs.String(data=jt.urdf))]),
         ("/tf_static", "tf2_msgs/msg/TFMessage", True, [(t0, tf)]),
+        *moving,
         ("/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", False, [(t0, whole)]),
         ("/joint_trajectory/can_runs", "trajectory_msgs/msg/JointTrajectory", False, runs),
         ("/joint_states", "sensor_msgs/msg/JointState", False, states),
         ("/spray", "std_msgs/msg/Bool", False, spray),
         ("/can", "std_msgs/msg/String", False, cans),
     ]
+
+
+def base_topics(job: Job, msgs: _Messages, t_ns: np.ndarray, root: str) -> list:
+    """``/tf`` (the root link in ``world`` wherever the base stands or moves) and ``/station`` (each
+    visit's station, announced when the base move to it starts)."""
+    tr = job.trajectory
+    where = base_positions(job, np.arange(len(t_ns)))
+    pose = np.eye(4)
+    frames = []
+    for k in base_samples(tr.base_offset).tolist():
+        pose[:3, 3] = where[k]
+        frames.append((int(t_ns[k]), msgs.transform(WORLD_FRAME, root, pose, int(t_ns[k]))))
+    spans = visit_spans(tr)
+    announced = [0] + [b + 1 for _, b in spans[:-1]]          # a move starts the sample after a visit ends
+    said = [(int(t_ns[min(k, len(t_ns) - 1)]), msgs.String(data=station_popup(job, v)))
+            for v, k in enumerate(announced)]
+    return [("/tf", "tf2_msgs/msg/TFMessage", False, frames), ("/station", "std_msgs/msg/String", False, said)]
 
 
 def write_bag(job: Job, folder: Path, distro: str) -> None:

@@ -210,6 +210,45 @@ def test_the_arm_moves_with_its_base_in_the_job_file(painted):
     assert topic.name == "/robot/transforms" and len(topic.messages) > 10
 
 
+def test_the_ros2_bag_moves_the_base_and_announces_each_station(painted, tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from saypaint.backends.station_programs import visit_spans
+    from saypaint.channels import base_positions
+    _, solved, _ = painted
+    files = run_step(registry()["ros2"], solved, {}, seed=0, device="cpu").files
+    for name, data in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes(data)
+    got: dict = {}
+    with AnyReader([tmp_path / "ros2_bag"], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+    tr = solved.trajectory
+    t_ns = np.round(tr.t * 1e9).astype(np.int64)
+    spans = visit_spans(tr)
+    # /station: one message per visit, when the move to it starts, naming its station.
+    said = got["/station"]
+    assert len(said) == len(solved.plan.visits) == len(spans)
+    for v, (t, msg) in enumerate(said):
+        assert msg.data.startswith(f"Station {int(solved.plan.visits[v]) + 1}, visit {v + 1} ")
+        assert t == (t_ns[0] if v == 0 else t_ns[spans[v - 1][1] + 1])
+    # /tf: the root link in world, where the base stands at that sample; it ends at the last station.
+    frames = got["/tf"]
+    assert all(m.transforms[0].header.frame_id == "world" for _, m in frames)
+    k = np.searchsorted(t_ns, [t for t, _ in frames])
+    where = np.array([[m.transforms[0].transform.translation.x, m.transforms[0].transform.translation.y,
+                       m.transforms[0].transform.translation.z] for _, m in frames])
+    assert np.allclose(where, base_positions(solved, k), atol=1e-9)
+    assert np.allclose(where[-1], base_positions(solved, np.array([len(tr.t) - 1]))[0], atol=1e-9)
+    assert len(frames) > 2 * (len(spans) - 1)                          # every move is sampled, not jumped
+    # The canvas stands in world; the runs are cut where the base has moved.
+    assert got["/tf_static"][0][1].transforms[0].header.frame_id == "world"
+    run_times = {t for t, _ in got["/joint_trajectory/can_runs"]}
+    assert {int(t_ns[a]) for a, _ in spans[1:]} <= run_times
+
+
 def test_the_job_file_keeps_stations_visits_and_the_base(painted):
     from saypaint import jobjson
     _, solved, _ = painted

@@ -23,7 +23,14 @@ PRUNE_EVERY = 5       # rounds between tries at dropping any batch (an emptied b
 
 
 class Replayer:
-    """Batch index of every stroke for many paint sequences of one length at once."""
+    """Batch index of every stroke for many paint sequences of one length at once.
+
+    Sequences that agree with a reference sequence before position ``start`` land every stroke the
+    reference lands before ``start`` in the same batch (its predecessors land earlier still, and
+    the same batches come first), and every other stroke at ``start`` or later. So candidates
+    that change the reference from ``start`` on replay only those later strokes, reading the
+    next-batch table from ``start`` on: the same batches, for less work (pruning's candidates,
+    which differ from ``start`` on by construction)."""
 
     def __init__(self, preds: list[np.ndarray], pid: np.ndarray, n_paints: int):
         n = len(pid)
@@ -39,32 +46,51 @@ class Replayer:
             inner = nodes[counts > 0]
             flat = np.concatenate([preds[s] for s in inner]) if len(inner) else np.zeros(0, dtype=np.int64)
             starts = np.r_[0, np.cumsum(counts[counts > 0])[:-1]].astype(np.int64)
-            self.levels.append((nodes[counts == 0], inner, flat, starts))
+            self.levels.append((nodes[counts == 0], inner, flat, starts, counts[counts > 0]))
 
-    def batches(self, seqs: np.ndarray) -> np.ndarray:
-        """(K, n) batch of each stroke under each sequence (K, L); L where it lands in none. Worked
-        out stroke-major, (n, K), so that gathering a level's predecessors takes whole rows, and the
-        next-batch table is read through flat indices (both far quicker than column gathers)."""
+    def batches(self, seqs: np.ndarray, start: int = 0, reference: np.ndarray | None = None) -> np.ndarray:
+        """(K, n) batch of each stroke under each sequence (K, L); L where it lands in none. With
+        ``start``, every sequence agrees before it with the one whose batches are ``reference``
+        (n,). Worked out stroke-major, (n, K), so that gathering a level's predecessors takes whole
+        rows, and the next-batch table is read through flat indices (both far quicker than column
+        gathers)."""
         k, length = seqs.shape
         dtype = np.int16 if length < 2 ** 15 - 2 else np.int32
-        nxt = np.empty((length + 2, self.n_paints, k), dtype=dtype)   # nxt[q, c, k]: first c-batch ≥ q
-        nxt[length:] = length
+        span = length - start
+        nxt = np.empty((span + 2, self.n_paints, k), dtype=dtype)   # nxt[q - start, c, k]: first c-batch ≥ q
+        nxt[span:] = length
         rows = np.arange(k)
-        for q in range(length - 1, -1, -1):
-            nxt[q] = nxt[q + 1]
-            nxt[q, seqs[:, q], rows] = q
+        for q in range(length - 1, start - 1, -1):
+            nxt[q - start] = nxt[q - start + 1]
+            nxt[q - start, seqs[:, q], rows] = q
         table = nxt.reshape(-1)
         out = np.empty((self.n, k), dtype=dtype)
-        for roots, inner, flat, starts in self.levels:
+        free = None
+        if start:
+            free = reference >= start
+            out[~free] = reference[~free, None]
+        for roots, inner, flat, starts, counts in self.levels:
+            if free is not None:
+                roots = roots[free[roots]]
+                keep = free[inner]
+                if not keep.all():
+                    inner, flat, counts = inner[keep], flat[np.repeat(keep, counts)], counts[keep]
+                    starts = np.r_[0, np.cumsum(counts)[:-1]].astype(np.int64)
             if len(roots):
                 out[roots] = nxt[0][self.pid[roots]]
             if len(inner):
-                after = np.minimum(np.maximum.reduceat(out[flat], starts, axis=0) + 1, length + 1)
-                out[inner] = table[(after.astype(np.int64) * self.n_paints + self.pid[inner][:, None]) * k + rows]
+                after = np.minimum(np.maximum.reduceat(out[flat], starts, axis=0) + 1, length + 1).astype(np.int64)
+                if start:
+                    after = np.maximum(after, start) - start   # no batch of its paint lies before start
+                out[inner] = table[(after * self.n_paints + self.pid[inner][:, None]) * k + rows]
         return out.T
 
     def feasible(self, seqs: np.ndarray) -> np.ndarray:
         return self.batches(seqs).max(axis=1, initial=-1) < seqs.shape[1]
+
+
+PRUNE_GROUPS = 8
+"""Pruning tries the positions in this many groups, stopping at the first group with a batch that can go."""
 
 
 def without(seq: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -84,13 +110,26 @@ def moved(seq: np.ndarray, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 
 def prune(rep: Replayer, seq: np.ndarray) -> np.ndarray:
-    """Drop batches while the sequence stays feasible."""
-    while len(seq) > 1:
-        cands = without(seq, np.arange(len(seq)))
-        ok = np.flatnonzero(rep.feasible(cands))
-        if not len(ok):
+    """Drop batches while the sequence stays feasible: each time the first batch that can go.
+
+    A sequence's subsequences land no stroke earlier, so a batch that could not go stays needed
+    once a later one has gone: after dropping the batch at i, the search goes on from i, trying
+    the positions in groups and stopping at the first group with a batch that can go."""
+    at = 0
+    while len(seq) > 1 and at < len(seq):
+        found = None
+        reference = rep.batches(seq[None])[0]
+        for group in np.array_split(np.arange(at, len(seq)), min(PRUNE_GROUPS, len(seq) - at)):
+            if not len(group):
+                continue
+            cands = without(seq, group)                    # each agrees with seq before its position
+            ok = np.flatnonzero(rep.batches(cands, int(group[0]), reference).max(axis=1, initial=-1) < len(seq) - 1)
+            if len(ok):
+                found = int(group[ok[0]])
+                break
+        if found is None:
             break
-        seq = cands[ok[0]]
+        seq, at = np.delete(seq, found), found
     return seq
 
 

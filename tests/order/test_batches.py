@@ -137,6 +137,50 @@ def test_replayer_matches_a_plain_replay(seed):
 
 
 @pytest.mark.parametrize("seed", range(6))
+def test_replaying_from_where_candidates_change_gives_the_same_batches(seed):
+    from saypaint.compiler.order.sequences import moved, without
+    colour, edges, succ = random_dag(seed, n=80, paints=4, density=0.06)
+    preds = [edges[edges[:, 1] == j, 0] for j in range(80)]
+    rep = Replayer(preds, colour, 4)
+    rng = np.random.default_rng(seed)
+    seq = rng.integers(0, 4, 40)
+    reference = rep.batches(seq[None])[0]
+    src, dst = rng.integers(12, 40, 64), rng.integers(12, 40, 64)
+    cands = moved(seq, src, dst)
+    at = int(np.minimum(src, dst).min())
+    assert np.array_equal(rep.batches(cands, at, reference), rep.batches(cands))
+    at = 17
+    drops = without(seq, np.arange(at, 40))
+    assert np.array_equal(rep.batches(drops, at, reference), rep.batches(drops))
+    assert (rep.batches(drops)[:, reference < at] == reference[reference < at]).all()
+
+
+def plain_prune(rep, seq):
+    """Pruning as first written: every position tried again from the start after each drop."""
+    while len(seq) > 1:
+        from saypaint.compiler.order.sequences import without
+        cands = without(seq, np.arange(len(seq)))
+        ok = np.flatnonzero(rep.feasible(cands))
+        if not len(ok):
+            break
+        seq = cands[ok[0]]
+    return seq
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pruning_from_the_last_drop_on_drops_what_a_full_retry_drops(seed):
+    colour, edges, succ = random_dag(seed, n=60, paints=4, density=0.05)
+    preds = [edges[edges[:, 1] == j, 0] for j in range(60)]
+    rep = Replayer(preds, colour, 4)
+    rng = np.random.default_rng(seed)
+    seq = np.tile(np.arange(4), 12)[rng.permutation(48)]
+    assert rep.feasible(seq[None])[0]
+    want = plain_prune(rep, seq)
+    assert len(want) < len(seq)                                 # something to drop
+    assert prune(rep, seq).tolist() == want.tolist()
+
+
+@pytest.mark.parametrize("seed", range(6))
 def test_local_search_keeps_the_sequence_feasible_and_never_longer(seed):
     colour, edges, succ = random_dag(seed, n=60, paints=5, density=0.08)
     preds = [edges[edges[:, 1] == j, 0] for j in range(60)]

@@ -34,6 +34,7 @@ from skimage import data
 import saypaint
 from saypaint.ir import Canvas, Job, Stroke
 from saypaint.mcapio import read_job
+from saypaint.memory import keep_freed_memory
 from saypaint.palettes import load_palette
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,6 +164,7 @@ def main() -> None:
     ap.add_argument("--order-one", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.order_one:
+        keep_freed_memory()                              # as the CLI does
         print(json.dumps(order_time_once(args.order_one)))
         return
     skip = set(filter(None, args.skip.split(",")))

@@ -17,6 +17,7 @@ import click
 
 from .compiling import write_outputs
 from .errors import SaypaintError
+from .memory import keep_freed_memory
 from .reproducible import deterministic
 
 EXIT_USER_ERROR = 2
@@ -118,6 +119,7 @@ def still_valid_files(before, after, files: dict) -> dict:
 @click.version_option(package_name="saypaint")
 def main():
     """saypaint: compile a sentence, a picture or an SVG into a spray-painting robot job."""
+    keep_freed_memory()
 
 
 @main.command("compile")

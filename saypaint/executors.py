@@ -51,6 +51,13 @@ def _guarded(fn: Callable, args: tuple):
         return exc
 
 
+def _worker_task(fn: Callable, args: tuple):
+    """A task in a worker process: freed memory kept for the next step there too."""
+    from .memory import keep_freed_memory
+    keep_freed_memory()
+    return _guarded(fn, args)
+
+
 def run_tasks(fn: Callable, tasks: Sequence[tuple],
               cfg: ExecutorConfig = ExecutorConfig()) -> Iterator[tuple[int, object]]:
     """``(i, fn(*tasks[i]))`` for every task, in the order they finish (an exception raised by a
@@ -72,7 +79,7 @@ def _local(fn: Callable, tasks: Sequence[tuple], cfg: ExecutorConfig):
     n = min(cfg.workers or available_cores(), len(tasks))
     context = multiprocessing.get_context("spawn")          # a fresh interpreter: no torch threads forked
     with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
-        futures = {pool.submit(_guarded, fn, args): i for i, args in enumerate(tasks)}
+        futures = {pool.submit(_worker_task, fn, args): i for i, args in enumerate(tasks)}
         for future in as_completed(futures):
             yield futures[future], future.result()
 
@@ -95,7 +102,7 @@ def _ray(fn: Callable, tasks: Sequence[tuple], cfg: ExecutorConfig):
             raise SaypaintError(f"cannot start or join Ray{' at ' + cfg.address if cfg.address else ''}: {exc}",
                                 "check --ray-address, or leave it out to start a local cluster") from None
     try:
-        remote = ray.remote(num_cpus=1, num_gpus=cfg.gpus, max_retries=0)(_guarded)
+        remote = ray.remote(num_cpus=1, num_gpus=cfg.gpus, max_retries=0)(_worker_task)
         pending = {remote.remote(fn, args): i for i, args in enumerate(tasks)}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)

@@ -136,6 +136,41 @@ def test_a_visit_whose_strokes_fit_other_visits_is_merged_away():
     assert visits.tolist() == [0, 1, 0] and visit.tolist() == [0, 1, 2]
 
 
+def test_a_visit_loads_a_paint_fewer_where_its_strokes_of_it_fit_other_visits():
+    from saypaint.compiler.order.precedence import neighbour_lists
+    from saypaint.compiler.order.visits import consolidate_paints
+    # Visits: station 0, 1, 0. Stroke 1 (paint 1) alone needs its can in visit 0; it may go to
+    # visit 2, which loads paint 1 anyway; then so may strokes 0 (before its successor 3) and 2,
+    # which empties visit 0. Stroke 4 (paint 0) stays in visit 1: only station 1 reaches it.
+    cover = np.array([[True, False], [True, True], [True, False], [True, False], [False, True]])
+    paints = np.array([0, 1, 0, 1, 0])
+    edges = np.array([[0, 3]])
+    preds, succs = neighbour_lists(edges, 5, 1), neighbour_lists(edges, 5, 0)
+    visits = np.array([0, 1, 0])
+    visit = consolidate_paints(np.array([0, 0, 2, 2, 1]), visits, cover, paints, preds, succs)
+    assert visit.tolist() == [2, 2, 2, 2, 1]
+    # Stroke 0 → 1 → 2 with 2 in visit 0: stroke 1 cannot leave visit 0.
+    chain = np.array([[0, 1], [1, 2]])
+    visit = consolidate_paints(np.array([0, 0, 0, 2, 1]), visits, cover, paints, neighbour_lists(chain, 5, 1),
+                               neighbour_lists(chain, 5, 0))
+    assert visit[1] == 0
+    # At random: every precedence and every reach kept, never more loads.
+    rng = np.random.default_rng(5)
+    n, s = 120, 3
+    cover = rng.uniform(size=(n, s)) < 0.5
+    cover[np.arange(n), rng.integers(0, s, n)] = True
+    paints = rng.integers(0, 6, n)
+    edges = np.array([(i, j) for i in range(n) for j in range(i + 1, min(n, i + 8))
+                      if paints[i] != paints[j] and rng.uniform() < 0.2])
+    preds, succs = neighbour_lists(edges, n, 1), neighbour_lists(edges, n, 0)
+    seq = sweep(s, 60, False)
+    start, visits = compact(earliest_visits(cover, preds, seq), seq)
+    visit = consolidate_paints(start, visits, cover, paints, preds, succs)
+    assert np.all(visit[edges[:, 0]] <= visit[edges[:, 1]]) and cover[np.arange(n), visits[visit]].all()
+    before, after = len(set(zip(start.tolist(), paints.tolist()))), len(set(zip(visit.tolist(), paints.tolist())))
+    assert after < before
+
+
 def test_the_plan_paints_station_by_station_keeping_every_precedence(painted):
     job, _, _ = painted
     plan, st = job.plan, job.stations

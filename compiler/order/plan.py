@@ -462,7 +462,7 @@ def ordered_by_visits(job: Job, full: Precedence, cfg: OrderConfig) -> tuple[Pla
     st = job.stations
     lo, hi = stroke_extents(job.strokes, st.margin_m)
     visit_of, visits = plan_visits(inside(lo, hi, st.offsets, st.window_m), full.lists(1), full.lists(0),
-                                   full.edges, st)
+                                   full.edges, st, stroke_paints(job.strokes))
     order, reverse, visit, said = [], [], [], []
     for v in range(len(visits)):
         mine = np.flatnonzero(visit_of == v)

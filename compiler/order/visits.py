@@ -15,6 +15,11 @@ again and again while that frees more — the nearer station on a tie. Of the sw
 choice, the plan with the fewest visits wins, then the one with the shorter base moves. Last, a
 visit goes wherever each of its strokes fits into another visit of a station reaching it, between
 its predecessors' visits and its successors' (``merge_visits``, smallest visits first).
+
+Each visit loads every paint it uses at least once, so the plan then thins out the paints per
+visit (``consolidate_paints``): a visit's strokes of one paint move, each on its own, into other
+visits that already use that paint and whose station reaches the stroke, between its
+predecessors' visits and its successors', so that visit loads one paint fewer.
 """
 from __future__ import annotations
 
@@ -144,10 +149,52 @@ def merge_visits(visit: np.ndarray, visits: np.ndarray, cover: np.ndarray, preds
             return compact(visit, visits)
 
 
+def consolidate_paints(visit: np.ndarray, visits: np.ndarray, cover: np.ndarray, paints: np.ndarray, preds,
+                       succs) -> np.ndarray:
+    """``visit`` with paints taken out of visits where that keeps every precedence and reach: of
+    each visit's paints, fewest strokes first, all its strokes of one paint moved into other visits
+    already using it, each to the nearest one it may go to (earlier: no earlier than its
+    predecessors'; later: no later than its successors'). A stroke's predecessors and successors
+    have other paints, and whatever links two strokes of one visit runs through strokes of that
+    visit, which stay: so each stroke's bounds stand while the others move. Every success loads
+    one paint fewer in all, so the passes end."""
+    visit = visit.copy()
+    n_paints = int(paints.max(initial=-1)) + 1
+    v_count = len(visits)
+    uses = np.zeros((v_count, n_paints), dtype=np.int64)
+    np.add.at(uses, (visit, paints), 1)
+    reach = cover[:, visits]                                   # (n, V): stroke fits visit's station
+    changed = True
+    while changed:
+        changed = False
+        groups = np.argwhere(uses > 0)
+        for v, c in groups[np.argsort(uses[groups[:, 0], groups[:, 1]], kind="stable")].tolist():
+            if uses[v, c] == 0 or (uses[:, c] > 0).sum() < 2:
+                continue
+            mine = np.flatnonzero((visit == v) & (paints == c))
+            homes = uses[:, c] > 0
+            homes[v] = False
+            target = np.empty(len(mine), dtype=np.int64)
+            for k, i in enumerate(mine.tolist()):
+                lo = int(visit[preds[i]].max(initial=0))
+                hi = int(visit[succs[i]].min(initial=v_count - 1))
+                ok = np.flatnonzero(homes[lo:hi + 1] & reach[i, lo:hi + 1]) + lo
+                if not len(ok):
+                    break
+                target[k] = ok[np.argmin(np.abs(ok - v))]
+            else:
+                visit[mine] = target
+                uses[v, c] = 0
+                np.add.at(uses[:, c], target, 1)
+                changed = True
+    return visit
+
+
 def plan_visits(cover: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarray], edges: np.ndarray,
-                stations: Stations) -> tuple[np.ndarray, np.ndarray]:
+                stations: Stations, paints: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(visit per stroke, station per visit): of the two sweep directions and the greedy choice,
-    the fewest visits, then the shorter moves; then merged (``merge_visits``)."""
+    the fewest visits, then the shorter moves; then merged (``merge_visits``) and, given the
+    strokes' ``paints``, thinned out (``consolidate_paints``) and merged again."""
     s = cover.shape[1]
     if not cover.any(axis=1).all():
         raise SaypaintError(f"stroke {int(np.flatnonzero(~cover.any(axis=1))[0])} lies inside no station's window",
@@ -165,7 +212,11 @@ def plan_visits(cover: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarr
         cost = (len(visits), moves_s(stations, visits))
         if cost < best[0]:
             best = (cost, visit, visits)
-    return merge_visits(best[1], best[2], cover, preds, succs)
+    visit, visits = merge_visits(best[1], best[2], cover, preds, succs)
+    if paints is None:
+        return visit, visits
+    visit = consolidate_paints(visit, visits, cover, paints, preds, succs)
+    return merge_visits(*compact(visit, visits), cover, preds, succs)
 
 
 def longest_chain(preds: list[np.ndarray]) -> int:

@@ -166,15 +166,21 @@ def distinct(q_samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     q = np.asarray(q_samples, dtype=float).reshape(len(q_samples), -1) if len(q_samples) else np.zeros((0, 1))
     if not len(q):
         return q, np.zeros(0, dtype=int)
-    poses, inverse = np.unique(q, axis=0, return_inverse=True)
-    return poses, inverse.reshape(-1)
+    # Repeats come in runs (a dwell, a can change, a base move): sorting one row per run is enough.
+    new = np.r_[True, np.any(q[1:] != q[:-1], axis=1)]
+    poses, inverse = np.unique(q[new], axis=0, return_inverse=True)
+    return poses, inverse.reshape(-1)[np.cumsum(new) - 1]
 
 
 def torque_excess(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per sample and joint, the inverse-dynamics torque, and its ratio to the URDF effort limit."""
     import pinocchio as pin
     model, data = robot.model, robot.model.createData()
-    tau = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q, qd, qdd)])
+    state = np.hstack([q, qd, qdd]) if len(q) else np.zeros((0, 3 * model.nv))
+    new = np.r_[True, np.any(state[1:] != state[:-1], axis=1)] if len(q) else np.zeros(0, dtype=bool)
+    first = np.flatnonzero(new)                               # a run of one state: its torque once
+    tau = np.array([pin.rnea(model, data, q[k], qd[k], qdd[k]) for k in first.tolist()]).reshape(len(first), -1)
+    tau = tau[np.cumsum(new) - 1] if len(q) else np.zeros((0, model.nv))
     limit = robot.effort_limit
     ratio = np.abs(tau) / np.where(limit > 0, limit, np.inf)
     return tau, ratio

@@ -9,6 +9,7 @@ without moving the nozzle.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +41,14 @@ def _cross(a, b):
 
 def _skew(v):
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def _norm(v) -> float:
+    """‖v‖ as numpy's norm computes it for a real vector (without its per-call overhead)."""
+    return math.sqrt(float(v.dot(v)))
+
+
+_EYE = {n: np.eye(n) for n in (3, 5, 6)}
 
 
 class NozzleIK:
@@ -75,8 +84,9 @@ class NozzleIK:
         jv = j6[:3] - _skew(tip - m.translation) @ j6[3:]
         if not orient:
             return jv, e_p, axis
-        proj = np.eye(3) - np.outer(axis_target, axis_target)
-        return np.vstack([jv, proj @ j6[3:]]), np.concatenate([e_p, _cross(axis, axis_target)]), axis
+        a = np.asarray(axis_target, dtype=float)
+        proj = _EYE[3] - a[:, None] * a[None, :]
+        return np.concatenate([jv, proj @ j6[3:]]), np.concatenate([e_p, _cross(axis, axis_target)]), axis
 
     def solve(self, q0, target, axis_target, orient: bool = True):
         """Iterate from q0; returns (q, position error m, axis error rad, iterations). With
@@ -86,18 +96,18 @@ class NozzleIK:
         lam2 = s.damping ** 2
         for it in range(s.max_iterations + 1):
             jac, err, axis = self._task(q, target, axis_target, orient)
-            err_p = float(np.linalg.norm(err[:3]))
-            err_r = float(np.linalg.norm(err[3:])) if orient else 0.0
+            err_p = _norm(err[:3])
+            err_r = _norm(err[3:]) if orient else 0.0
             if (err_p < s.tolerance and err_r < s.tolerance) or it == s.max_iterations:
-                return q, err_p, float(np.arccos(np.clip(axis @ axis_target, -1, 1))), it
-            inv = jac.T @ np.linalg.inv(jac @ jac.T + lam2 * np.eye(len(err)))
+                return q, err_p, float(np.arccos(min(1.0, max(-1.0, float(axis @ axis_target))))), it
+            inv = jac.T @ np.linalg.inv(jac @ jac.T + lam2 * _EYE[len(err)])
             dq = inv @ err
             grad = 2 * (q - self.mid) * self.inv_span2
             dq -= s.limit_gain * (grad - inv @ (jac @ grad))
             big = np.abs(dq).max()
             if big > s.max_step_rad:
                 dq *= s.max_step_rad / big
-            q = np.clip(q + dq, self.lower, self.upper)
+            q = np.minimum(np.maximum(q + dq, self.lower), self.upper)
         return q, err_p, 0.0, s.max_iterations
 
     def steer(self, q, target, axis_target, push, tol: float, axis_tol: float = AXIS_TOLERANCE_RAD,

@@ -97,12 +97,12 @@ class PathIK:
         qs = np.empty((n, len(q0)))
         ep_all, er_all = np.empty(n), np.empty(n)
         good, recovered, carried = np.asarray(q0, dtype=float), 0, 0
-        prev, last_failed = None, -RESTART_GAP
+        last_failed = -RESTART_GAP
+        repeats = np.r_[False, np.all(targets[1:] == targets[:-1], axis=1)] if n else np.zeros(0, dtype=bool)
         for k, p in enumerate(targets):
-            if prev is not None and np.array_equal(p, prev):       # a dwell or a can change keeps its pose
+            if repeats[k]:                                         # a dwell or a can change keeps its pose
                 qs[k], ep_all[k], er_all[k] = qs[k - 1], ep_all[k - 1], er_all[k - 1]
                 continue
-            prev = p
             q, ep, er, _ = self.ik.solve(good, p, axis)
             if not self.ok(ep, er) and k - last_failed < RESTART_GAP:
                 pass                                   # just after a hopeless sample: no restarts yet

@@ -65,8 +65,10 @@ def run_mural(folder: Path, width: int, strokes: int, tile_px: int) -> dict:
     visits = sorted(str(p) for p in programs.glob("visit-*.script"))
     verified = subprocess.run([sys.executable, "-m", "saypaint.cli", "verify", str(out), *visits],
                               capture_output=True, text=True)
+    said = {} if verified.returncode == 0 else {     # what went wrong (a -9: killed, out of memory)
+        "verify_exit": verified.returncode, "verify_said": (verified.stdout + verified.stderr).strip()[-2000:]}
     return {"strokes": len(job.strokes), "stations": len(job.stations.offsets), "visits": len(job.plan.visits),
-            "verified": verified.returncode == 0, "visit_programs": len(visits), "total_s": total,
+            "verified": verified.returncode == 0, **said, "visit_programs": len(visits), "total_s": total,
             "peak_rss_gib": peak_kib / 2 ** 20, "canvas_m": [job.canvas.width_m, job.canvas.height_m],
             "passes_s": {r.name: r.wall_s for r in job.provenance.passes},
             "duration_s": job.trajectory.duration_s}

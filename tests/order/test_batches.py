@@ -136,12 +136,16 @@ def test_replayer_matches_a_plain_replay(seed):
             assert row.tolist() == want
 
 
+def random_replayer(seed: int, n: int, density: float) -> Replayer:
+    """A replayer over a random DAG of n strokes in 4 paints."""
+    colour, edges, _ = random_dag(seed, n=n, paints=4, density=density)
+    return Replayer([edges[edges[:, 1] == j, 0] for j in range(n)], colour, 4)
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_replaying_from_where_candidates_change_gives_the_same_batches(seed):
     from saypaint.compiler.order.sequences import moved, without
-    colour, edges, succ = random_dag(seed, n=80, paints=4, density=0.06)
-    preds = [edges[edges[:, 1] == j, 0] for j in range(80)]
-    rep = Replayer(preds, colour, 4)
+    rep = random_replayer(seed, 80, 0.06)
     rng = np.random.default_rng(seed)
     seq = rng.integers(0, 4, 40)
     reference = rep.batches(seq[None])[0]
@@ -157,8 +161,8 @@ def test_replaying_from_where_candidates_change_gives_the_same_batches(seed):
 
 def plain_prune(rep, seq):
     """Pruning as first written: every position tried again from the start after each drop."""
+    from saypaint.compiler.order.sequences import without
     while len(seq) > 1:
-        from saypaint.compiler.order.sequences import without
         cands = without(seq, np.arange(len(seq)))
         ok = np.flatnonzero(rep.feasible(cands))
         if not len(ok):
@@ -169,9 +173,7 @@ def plain_prune(rep, seq):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_pruning_from_the_last_drop_on_drops_what_a_full_retry_drops(seed):
-    colour, edges, succ = random_dag(seed, n=60, paints=4, density=0.05)
-    preds = [edges[edges[:, 1] == j, 0] for j in range(60)]
-    rep = Replayer(preds, colour, 4)
+    rep = random_replayer(seed, 60, 0.05)
     rng = np.random.default_rng(seed)
     seq = np.tile(np.arange(4), 12)[rng.permutation(48)]
     assert rep.feasible(seq[None])[0]

@@ -176,11 +176,12 @@ def torque_excess(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) 
     """Per sample and joint, the inverse-dynamics torque, and its ratio to the URDF effort limit."""
     import pinocchio as pin
     model, data = robot.model, robot.model.createData()
-    state = np.hstack([q, qd, qdd]) if len(q) else np.zeros((0, 3 * model.nv))
-    new = np.r_[True, np.any(state[1:] != state[:-1], axis=1)] if len(q) else np.zeros(0, dtype=bool)
-    first = np.flatnonzero(new)                               # a run of one state: its torque once
-    tau = np.array([pin.rnea(model, data, q[k], qd[k], qdd[k]) for k in first.tolist()]).reshape(len(first), -1)
-    tau = tau[np.cumsum(new) - 1] if len(q) else np.zeros((0, model.nv))
+    if not len(q):
+        return np.zeros((0, model.nv)), np.zeros((0, model.nv))
+    state = np.hstack([q, qd, qdd])
+    new = np.r_[True, np.any(state[1:] != state[:-1], axis=1)]      # a run of one state: its torque once
+    tau = np.array([pin.rnea(model, data, q[k], qd[k], qdd[k]) for k in np.flatnonzero(new).tolist()])
+    tau = tau[np.cumsum(new) - 1]
     limit = robot.effort_limit
     ratio = np.abs(tau) / np.where(limit > 0, limit, np.inf)
     return tau, ratio

@@ -191,10 +191,10 @@ def consolidate_paints(visit: np.ndarray, visits: np.ndarray, cover: np.ndarray,
 
 
 def plan_visits(cover: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarray], edges: np.ndarray,
-                stations: Stations, paints: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                stations: Stations, paints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(visit per stroke, station per visit): of the two sweep directions and the greedy choice,
-    the fewest visits, then the shorter moves; then merged (``merge_visits``) and, given the
-    strokes' ``paints``, thinned out (``consolidate_paints``) and merged again."""
+    the fewest visits, then the shorter moves; then merged (``merge_visits``), the paints per
+    visit thinned out (``consolidate_paints``, from the strokes' ``paints``) and merged again."""
     s = cover.shape[1]
     if not cover.any(axis=1).all():
         raise SaypaintError(f"stroke {int(np.flatnonzero(~cover.any(axis=1))[0])} lies inside no station's window",
@@ -213,8 +213,6 @@ def plan_visits(cover: np.ndarray, preds: list[np.ndarray], succs: list[np.ndarr
         if cost < best[0]:
             best = (cost, visit, visits)
     visit, visits = merge_visits(best[1], best[2], cover, preds, succs)
-    if paints is None:
-        return visit, visits
     visit = consolidate_paints(visit, visits, cover, paints, preds, succs)
     return merge_visits(*compact(visit, visits), cover, preds, succs)
 

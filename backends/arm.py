@@ -3,9 +3,9 @@
 The canvas is placed in the robot's base frame as a wall facing the robot (by default where the
 placement search finds every stroke reachable with the most joint-limit margin and no collision,
 trying the next placement if the solved path collides between its probes; or at a given centre),
-each sample's nozzle tip is solved by damped-least-squares IK (see ik.py) warm-started from the
-previous one (strokes that change posture while spraying solved again whole, ik_path.py; samples
-that come near the wall or another link steered away through the null space, clearance.py), and
+each sample's nozzle tip is solved by damped-least-squares IK (see saypaint.robot.ik) warm-started from the
+previous one (strokes that change posture while spraying solved again whole, saypaint.robot.ik_path; samples
+that come near the wall or another link steered away through the null space, saypaint.robot.clearance), and
 the joint motion is checked against the URDF's velocity limits and an acceleration limit; where
 they are exceeded the trajectory is slowed there — a smooth local time warp, ramping in and
 out over ``WARP_RAMP_S`` — until they hold (which lays more paint on those stretches; the log says
@@ -24,20 +24,19 @@ from typing import Literal
 
 import numpy as np
 
+from saypaint.backends.programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
+from saypaint.backends.station_programs import manifest, program_stem, sliced, station_popup, visit_spans
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, JointTrajectory, Trajectory
+from saypaint.job.ir import Job, JointTrajectory, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
-from saypaint.robot_meshes import link_meshes
-
-from .clearance import open_clearance
-from .collisions import CollisionModel, describe_contacts, describe_torques, torque_excess
-from .ik import IKSettings, NozzleIK
-from .ik_path import BRANCH_JUMP_RAD, PathIK, PathSolution
-from .placement import ranked_placements, wall_pose
-from .programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
-from .robots import DEFAULT_NOZZLE_OFFSET_M, NAMED, NOZZLE_OFFSET_M, check_robot_spec, load_robot
-from .station_programs import manifest, program_stem, sliced, station_popup, visit_spans
+from saypaint.robot.clearance import open_clearance
+from saypaint.robot.collisions import CollisionModel, describe_contacts, describe_torques, torque_excess
+from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.robot.ik_path import BRANCH_JUMP_RAD, PathIK, PathSolution
+from saypaint.robot.meshes import link_meshes
+from saypaint.robot.placement import ranked_placements, wall_pose
+from saypaint.robot.robots import DEFAULT_NOZZLE_OFFSET_M, NAMED, NOZZLE_OFFSET_M, check_robot_spec, load_robot
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
 UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
@@ -109,7 +108,7 @@ def nozzle_offset(cfg: ArmConfig, robot) -> float:
 
 def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float,
                valve_closed: np.ndarray | None = None, stroke: np.ndarray | None = None) -> PathSolution:
-    """Every sample solved (ik_path.py), starting from the UR seed on a UR arm; with ``stroke``
+    """Every sample solved (saypaint.robot.ik_path), starting from the UR seed on a UR arm; with ``stroke``
     (each sample's stroke, -1 in travel), a stroke that changed branch is solved again whole."""
     path = PathIK(ik, robot, tol)
     seeds = [UR_SEED[:len(robot.lower)]] if robot.is_ur else []

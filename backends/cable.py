@@ -13,12 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from saypaint.backends.programs import moving_samples
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
-
-from .programs import moving_samples
 
 
 @dataclass(frozen=True)

@@ -19,15 +19,14 @@ from typing import Literal
 
 import numpy as np
 
+from saypaint.backends.gcode_dialects import DIALECTS, Dialect
+from saypaint.backends.gcode_paths import deviation, peak_line_rate, simplify, still_steps
+from saypaint.backends.program_text import gcode_comment
+from saypaint.backends.programs import can_label, fmt, moving_samples, paint_loads, valve_commands
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
-
-from .gcode_dialects import DIALECTS, Dialect
-from .gcode_paths import deviation, peak_line_rate, simplify, still_steps
-from .program_text import gcode_comment
-from .programs import can_label, fmt, moving_samples, paint_loads, valve_commands
 
 # One line of G-code words (a letter and a number each), such as "M3 S1000" or "M106 P1 S255".
 _GCODE_LINE = re.compile(r"[A-Za-z][+-]?[0-9]*\.?[0-9]*( +[A-Za-z][+-]?[0-9]*\.?[0-9]*)*")

@@ -16,12 +16,11 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from saypaint.backends.programs import can_label
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Stroke
+from saypaint.job.ir import Job, Stroke
 from saypaint.options import option
 from saypaint.passes import PassContext
-
-from .programs import can_label
 
 INKSCAPE = "http://www.inkscape.org/namespaces/inkscape"
 

@@ -9,9 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from saypaint.ir import JointTrajectory, Palette, Trajectory
-
-from .program_text import csv_field, identifier, urscript_string
+from saypaint.backends.program_text import csv_field, identifier, urscript_string
+from saypaint.job.ir import JointTrajectory, Palette, Trajectory
 
 FLOAT = "{:.6f}"
 

@@ -28,15 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from saypaint.channels import base_positions
+from saypaint.backends.programs import can_label, paint_loads, valve_commands
+from saypaint.backends.station_programs import station_popup, visit_spans
 from saypaint.errors import SaypaintError
-from saypaint.foxglove_messages import nanoseconds, rotations_to_quaternions
-from saypaint.ir import Job
+from saypaint.job.channels import base_positions
+from saypaint.job.foxglove_messages import nanoseconds, rotations_to_quaternions
+from saypaint.job.ir import Job
 from saypaint.options import option
 from saypaint.passes import PassContext
-
-from .programs import can_label, paint_loads, valve_commands
-from .station_programs import station_popup, visit_spans
 
 BAG = "ros2_bag"
 """The bag's folder among the back end's files (the bag is a folder: metadata.yaml and one .mcap)."""

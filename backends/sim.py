@@ -22,14 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image
 
-from saypaint import foxglove_messages as foxglove
-from saypaint.compiler.render import spray
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
-from saypaint.mcapio import CANVAS_FRAME, Topic
+from saypaint.job import foxglove_messages as foxglove
+from saypaint.job.ir import Job
+from saypaint.job.mcapio import CANVAS_FRAME, Topic
+from saypaint.job.pictures import gif_bytes, png_bytes
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
-from saypaint.pictures import gif_bytes, png_bytes
+from saypaint.physics import spray
 
 SUBSTEP_SIGMAS = 0.25
 """Longest step between deposits, in units of the spot's σ."""

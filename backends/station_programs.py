@@ -15,9 +15,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from saypaint.ir import Job, JointTrajectory, Trajectory
-
-from .programs import fmt
+from saypaint.backends.programs import fmt
+from saypaint.job.ir import Job, JointTrajectory, Trajectory
 
 PROGRAM_NAME = re.compile(r"visit-(\d{2,})-station-(\d{2,})\.(script|json|csv)$")
 

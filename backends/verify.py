@@ -31,13 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from saypaint.backends.program_text import csv_field, urscript_string
+from saypaint.backends.programs import moving_samples, paint_loads, valve_commands
+from saypaint.backends.station_programs import visit_job
+from saypaint.backends.urscript_grammar import ScriptError, parse
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
-
-from .program_text import csv_field, urscript_string
-from .programs import moving_samples, paint_loads, valve_commands
-from .station_programs import visit_job
-from .urscript_grammar import ScriptError, parse
+from saypaint.job.ir import Job
 
 TOLERANCE = 0.05          # 5 % over a velocity or acceleration bound (finite differences at 125 Hz)
 CANVAS_MARGIN_M = 1e-3
@@ -91,7 +90,7 @@ def check_trajectory(job: Job) -> list[str]:
 
 
 def trusted_robot(job: Job, robot: str | None):
-    from .robots import NAMED, load_robot
+    from saypaint.robot.robots import NAMED, load_robot
     spec = robot or job.joint_trajectory.robot
     if robot is None and spec.lower() not in NAMED:
         raise SaypaintError(f"the job's robot '{job.joint_trajectory.robot}' is not one saypaint ships, so its "
@@ -102,7 +101,7 @@ def trusted_robot(job: Job, robot: str | None):
 def check_safety(job: Job, model) -> list[str]:
     """Collisions with the wall behind the canvas and between links, and torques over the URDF's
     effort limits, at every sample (velocities and accelerations from the positions)."""
-    from .arm import derivatives, safety_problems
+    from saypaint.backends.arm import derivatives, safety_problems
     jt = job.joint_trajectory
     if set(jt.joint_names) != set(model.joint_names):
         return [f"collisions and torques not checked: the job moves {', '.join(jt.joint_names)}, robot "
@@ -360,9 +359,8 @@ def check_program(job: Job, limits: Limits | None, path: Path, output: int) -> l
 def verify(job: Job, programs: list[Path], robot: str | None = None,
            acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT) -> list[str]:
     """Every problem found with the job and each program (an empty list: all hold)."""
+    from saypaint.backends.arm import ArmConfig
     from saypaint.passes import config_from_provenance
-
-    from .arm import ArmConfig
     if not (math.isfinite(acceleration_limit) and acceleration_limit > 0):
         raise SaypaintError(f"--acceleration-limit is {acceleration_limit}", "give a positive number of rad/s²")
     problems = check_trajectory(job)

@@ -34,15 +34,15 @@ from order_time import fitted_job
 
 import saypaint
 from saypaint.backends.arm import ArmConfig, nozzle_offset, nozzle_targets, safety_problems, solve_path
-from saypaint.backends.collisions import CollisionModel
-from saypaint.backends.ik import IKSettings, NozzleIK
-from saypaint.backends.ik_path import PathIK
-from saypaint.backends.placement import ranked_placements
-from saypaint.backends.robots import load_robot
 from saypaint.backends.sim import SimConfig, simulate
 from saypaint.errors import SaypaintError
-from saypaint.mcapio import Attachment, read_job, read_job_file, write_job
+from saypaint.job.mcapio import Attachment, read_job, read_job_file, write_job
 from saypaint.passes import get_step, run_step
+from saypaint.robot.collisions import CollisionModel
+from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.robot.ik_path import PathIK
+from saypaint.robot.placement import ranked_placements
+from saypaint.robot.robots import load_robot
 
 
 def main() -> None:

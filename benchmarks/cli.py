@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from saypaint.mcapio import read_job_file
+from saypaint.job.mcapio import read_job_file
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "girl_on_grass.svg"
 

@@ -15,7 +15,7 @@ from saypaint.compiler.clip.config import DrawConfig
 from saypaint.compiler.clip.draw import Augment, draw_step, start_run
 from saypaint.compiler.clip.model import OPENAI_MEAN, OPENAI_STD, Clip
 from saypaint.compiler.fit.raster import FitSettings
-from saypaint.ir import Canvas, Job
+from saypaint.job.ir import Canvas, Job
 from saypaint.palettes import load_palette
 
 

@@ -68,7 +68,7 @@ def speed_share(job) -> float:
 
 def measure(name: str, folder: Path, sets: tuple[str, ...] = ()) -> dict:
     from saypaint.backends.sim import SimConfig, simulate
-    from saypaint.mcapio import read_job
+    from saypaint.job.mcapio import read_job
     src = picture(name, folder)
     out = folder / f"{name}.mcap"
     extra = [arg for kv in sets for arg in ("--set", kv)]

@@ -16,7 +16,7 @@ from skimage import data, transform
 
 from saypaint.compiler.fit.gaussian import GaussianSettings
 from saypaint.compiler.fit.regions import fit_gaussian_regions
-from saypaint.reproducible import deterministic
+from saypaint.run.reproducible import deterministic
 
 
 def run_once(regions: int, points: int, iters: int, adaptive: bool, device: str) -> dict:
@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    with deterministic(args.device):               # as the passes run (saypaint.reproducible)
+    with deterministic(args.device):               # as the passes run (saypaint.run.reproducible)
         runs = sorted((run_once(args.regions, args.points, args.iters, args.adaptive, args.device)
                        for _ in range(args.repeats)), key=lambda r: r["total_s"])
     row = runs[len(runs) // 2]

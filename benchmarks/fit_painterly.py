@@ -19,7 +19,7 @@ from skimage import data, transform
 
 from saypaint.compiler.fit.initial import random_strokes
 from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
-from saypaint.reproducible import deterministic
+from saypaint.run.reproducible import deterministic
 
 DIFFVG_CPU = {64: (1.12, 0.108), 256: (1.71, 0.0152), 1024: (2.71, 0.0037)}  # s/iter, final MSE
 
@@ -64,7 +64,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     rows = []
     for n in args.ns:
-        with deterministic(args.device):           # as the passes run (saypaint.reproducible)
+        with deterministic(args.device):           # as the passes run (saypaint.run.reproducible)
             runs = [run_once(n, args.iters, args.device, args.seed) for _ in range(args.repeats)]
         runs.sort(key=lambda r: r["median_s_per_iter"])
         rows.append(runs[len(runs) // 2])

@@ -34,7 +34,7 @@ from saypaint.compiler.order.metrics import endpoints, paint_changes, travel_len
 from saypaint.compiler.order.plan import start_point
 from saypaint.compiler.order.precedence import neighbour_lists
 from saypaint.compiler.render.strokes import render_strokes
-from saypaint.ir import Canvas, Job, Plan
+from saypaint.job.ir import Canvas, Job, Plan
 
 
 def fitted_job(n: int, width_m: float = 1.0, init: str = "random") -> Job:

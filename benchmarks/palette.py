@@ -26,7 +26,7 @@ from saypaint.compiler.fit.initial import default_length_px, image_strokes
 from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
 from saypaint.compiler.palette.colours import assign, delta_e, lab, select
 from saypaint.palettes import load_palette
-from saypaint.reproducible import deterministic
+from saypaint.run.reproducible import deterministic
 
 
 def snap(colors: torch.Tensor, cans: np.ndarray) -> torch.Tensor:
@@ -80,7 +80,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     cans = load_palette("default-24").rgb_array()
-    with deterministic("cpu"):                     # as the passes run (saypaint.reproducible)
+    with deterministic("cpu"):                     # as the passes run (saypaint.run.reproducible)
         result = {v: fit(v, args.iters, args.strokes, cans, args.seed)
                   for v in ("free", "snap", "periodic", "constrained")}
     timings = pass_timings(args.seed)

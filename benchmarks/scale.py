@@ -32,10 +32,10 @@ from PIL import Image
 from skimage import data
 
 import saypaint
-from saypaint.ir import Canvas, Job, Stroke
-from saypaint.mcapio import read_job
-from saypaint.memory import keep_freed_memory
+from saypaint.job.ir import Canvas, Job, Stroke
+from saypaint.job.mcapio import read_job
 from saypaint.palettes import load_palette
+from saypaint.run.memory import keep_freed_memory
 
 ROOT = Path(__file__).resolve().parents[1]
 STROKES_PER_M2 = 8192 / (3.0 * 1.5)

@@ -17,8 +17,8 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from saypaint.compiler.render.strokes import render_strokes
-from saypaint.mcapio import read_job_file
-from saypaint.pictures import to_uint8
+from saypaint.job.mcapio import read_job_file
+from saypaint.job.pictures import to_uint8
 
 IMAGES = Path(__file__).parent / "images"
 SIDE = 256

@@ -20,9 +20,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .compiling import CompileOptions
-from .errors import SaypaintError
-from .executors import ExecutorConfig, run_tasks
+from saypaint.compiling import CompileOptions, parse_compile_line
+from saypaint.errors import SaypaintError
+from saypaint.run.executors import ExecutorConfig, run_tasks
 
 SUMMARY_FIELDS = ("line", "input", "output", "status", "strokes", "duration_s", "sim_mse", "wall_s", "error")
 BATCH_KEY = "saypaint.batch"
@@ -40,10 +40,7 @@ class BatchJob:
 
 
 def _line_options(tokens: list[str], where: str) -> tuple[Path, CompileOptions]:
-    """The input and compile options of one manifest line, parsed by the compile command itself."""
-    import click
-
-    from .cli import compile_cmd
+    """The input and compile options of one manifest line, parsed as ``saypaint compile`` reads them."""
     if not tokens:
         raise SaypaintError(f"{where}: empty line", "give an input file and its options")
     banned = {"-o", "--output"} & set(tokens)
@@ -51,17 +48,10 @@ def _line_options(tokens: list[str], where: str) -> tuple[Path, CompileOptions]:
         raise SaypaintError(f"{where}: {sorted(banned)[0]} has no place in a manifest", "batch names each job's "
                             "output itself; drop it")
     try:
-        ctx = compile_cmd.make_context("compile", [*tokens, "-o", "x.mcap"], resilient_parsing=False)
-    except click.UsageError as exc:
-        raise SaypaintError(f"{where}: {exc.format_message()}", "use the options 'saypaint compile' takes") from None
-    p = ctx.params
-    opts = CompileOptions(seed=p["seed"], device=p["device"], assignments=tuple(p["assignments"]),
-                          stop_after=p["stop_after"], images=p["images"], clip_model=p["clip_model"],
-                          clip_pretrained=p["clip_pretrained"], clip_checkpoint=p["clip_checkpoint"],
-                          clip_dir=p["clip_dir"], backends=p["backends"], palette=p["palette"],
-                          executor=p["executor"], workers=p["workers"], ray_address=p["ray_address"],
-                          check=p["check"])
-    return Path(p["input_path"]), opts
+        path, opts = parse_compile_line(tokens)
+    except SaypaintError as exc:
+        raise SaypaintError(f"{where}: {exc.message}", exc.hint) from None
+    return Path(path), opts
 
 
 def read_manifest(manifest: Path, outdir: Path) -> list[BatchJob]:
@@ -97,7 +87,7 @@ def read_manifest(manifest: Path, outdir: Path) -> list[BatchJob]:
 
 def compile_job(job: BatchJob) -> dict:
     """Compile one job (in whichever process the executor gives it); its summary row."""
-    from .compiling import compile_file
+    from saypaint.compiling import compile_file
     start = time.perf_counter()
     result = compile_file(job.input, job.output, job.options, metadata={BATCH_KEY: {"key": job.key}})
     return {**job_row(result.job), "wall_s": round(time.perf_counter() - start, 3)}
@@ -113,7 +103,7 @@ def job_row(job) -> dict:
 
 def kept_row(job: BatchJob) -> dict | None:
     """The summary row of a job file already in the output folder from this same line, or None."""
-    from .mcapio import read_job_file
+    from saypaint.job.mcapio import read_job_file
     if not job.output.is_file():
         return None
     try:
@@ -156,7 +146,7 @@ def run_batch(jobs: list[BatchJob], executor: ExecutorConfig, progress=None) -> 
 
 def write_summary(rows: list[dict], outdir: Path) -> None:
     """``summary.csv`` and ``summary.json`` in the output folder, written atomically."""
-    from .mcapio import atomic_write
+    from saypaint.job.mcapio import atomic_write
     ordered = [{k: row.get(k) for k in SUMMARY_FIELDS} for row in rows]
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=SUMMARY_FIELDS, lineterminator="\n")

@@ -116,13 +116,13 @@ BACKEND_ALIASES: dict[str, str] = {"svg": "plotter"}
 """Back-end names that mean another back end (``--backend svg``: the SVG front end has the name)."""
 
 TOPICS: dict[str, str] = {
-    "log": "saypaint.channels:log_topics",
-    "frames": "saypaint.channels:frame_topics",
-    "images": "saypaint.channels:image_topics",
-    "strokes": "saypaint.channels:stroke_topics",
-    "robot": "saypaint.channels:robot_topics",
-    "nozzle": "saypaint.channels:nozzle_topics",
-    "meshes": "saypaint.robot_meshes:mesh_topics",
+    "log": "saypaint.job.channels:log_topics",
+    "frames": "saypaint.job.channels:frame_topics",
+    "images": "saypaint.job.channels:image_topics",
+    "strokes": "saypaint.job.channels:stroke_topics",
+    "robot": "saypaint.job.channels:robot_topics",
+    "nozzle": "saypaint.job.channels:nozzle_topics",
+    "meshes": "saypaint.robot.meshes:mesh_topics",
 }
 
 FIGURES: dict[str, str] = {
@@ -132,10 +132,10 @@ FIGURES: dict[str, str] = {
 }
 
 INVARIANTS: dict[str, tuple[str | None, str]] = {
-    "strokes_on_canvas": (None, "saypaint.invariants:strokes_on_canvas"),
-    "paints_match_palette": (None, "saypaint.invariants:paints_match_palette"),
-    "trajectory_spray_matches_paint": (None, "saypaint.invariants:trajectory_spray_matches_paint"),
-    "passes_do_not_drop_facets": (None, "saypaint.invariants:passes_do_not_drop_facets"),
+    "strokes_on_canvas": (None, "saypaint.job.invariants:strokes_on_canvas"),
+    "paints_match_palette": (None, "saypaint.job.invariants:paints_match_palette"),
+    "trajectory_spray_matches_paint": (None, "saypaint.job.invariants:trajectory_spray_matches_paint"),
+    "passes_do_not_drop_facets": (None, "saypaint.job.invariants:passes_do_not_drop_facets"),
     "order_keeps_the_picture": ("order", f"{_C}.order.plan:order_keeps_the_picture"),
 }
 

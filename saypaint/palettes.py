@@ -22,8 +22,8 @@ import re
 from importlib import resources
 from pathlib import Path
 
-from .errors import SaypaintError
-from .ir import Paint, Palette
+from saypaint.errors import SaypaintError
+from saypaint.job.ir import Paint, Palette
 
 SHIPPED = ("default-24", "catalogue-200")
 MAX_CANS = 24

@@ -17,11 +17,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .catalog import BACKEND_ALIASES, STEPS, StepEntry, load
-from .errors import SaypaintError
-from .ir import Job, PassRecord
-from .options import build_config, config_to_dict
-from .reproducible import deterministic
+from saypaint.catalog import BACKEND_ALIASES, STEPS, StepEntry, load
+from saypaint.errors import SaypaintError
+from saypaint.job.ir import Job, PassRecord
+from saypaint.options import build_config, config_to_dict
+from saypaint.run.reproducible import deterministic
 
 STEP_KINDS = ("frontend", "pass", "backend")
 
@@ -48,7 +48,7 @@ class PassContext:
         return np.random.default_rng(self.step_seed(salt))
 
     def progress(self, iterable: Iterable, total: int | None = None, desc: str | None = None):
-        from .progress import progress_bar
+        from saypaint.run.progress import progress_bar
         return progress_bar(iterable, total=total, desc=desc or self.name, enabled=self.show_progress)
 
 
@@ -191,7 +191,7 @@ def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None
         raise TypeError(f"step '{spec.name}' returned {type(new).__name__}, not a Job")
     new = _record(new, spec.name, cfg, time.perf_counter() - start, ctx)
     if check:  # after recording, so invariants can read the configuration the step ran with
-        from .invariants import check_invariants
+        from saypaint.job.invariants import check_invariants
         check_invariants(spec.name, None if spec.kind == "frontend" else subject, new)
     return StepResult(new, files, topics)
 

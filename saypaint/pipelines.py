@@ -12,10 +12,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .catalog import BACKEND_ALIASES
-from .errors import SaypaintError
-from .options import build_config
-from .passes import StepResult, StepSpec, frontend_for, registry, run_step
+from saypaint.catalog import BACKEND_ALIASES
+from saypaint.errors import SaypaintError
+from saypaint.options import build_config
+from saypaint.passes import StepResult, StepSpec, frontend_for, registry, run_step
 
 DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
     "svg": ("svg", "motion", "palette", "stations", "order", "time"),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
+from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -65,7 +65,7 @@ def fast_motion():
 
 def random_job(seed: int = 0, n: int = 5):
     """A job with awkward floats in every kind of field, for round-trip tests."""
-    from saypaint.ir import Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke, Trajectory
+    from saypaint.job.ir import Canvas, Job, JointTrajectory, Paint, Palette, Plan, Provenance, Stroke, Trajectory
     rng = np.random.default_rng(seed)
     canvas = Canvas(width_m=1.0 / 3, height_m=0.1 + 1e-17, background=(0.1, 0.2, 1 / 7),
                     raster_width=32, raster_height=10)

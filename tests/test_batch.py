@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from saypaint import jobjson
-from saypaint.mcapio import read_job_file
+from saypaint.job import jobjson
+from saypaint.job.mcapio import read_job_file
 
 
 @pytest.fixture
@@ -63,7 +63,7 @@ def test_a_batch_compiles_every_line_reports_a_failure_and_resumes(cli, manifest
 @pytest.mark.parametrize("line, problem", [
     ("missing.svg", "input file not found"),
     ("simple.svg -o x.mcap", "-o has no place in a manifest"),
-    ("simple.svg --colour red", "No such option"),
+    ("simple.svg --colour red", "no such option: --colour"),
     ('simple.svg --set "time.x=1', "No closing quotation"),
 ])
 def test_a_broken_manifest_line_stops_the_batch_before_any_job(cli, manifest, tmp_path, line, problem):

@@ -1,9 +1,9 @@
 import json
 import os
 
-from saypaint import jobjson
-from saypaint.mcapio import read_job, read_job_file
-from saypaint.summary import SUMMARY_KEYS
+from saypaint.job import jobjson
+from saypaint.job.mcapio import read_job, read_job_file
+from saypaint.job.summary import SUMMARY_KEYS
 
 
 def test_compile_inspect_render(cli, tmp_path, examples):

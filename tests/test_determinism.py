@@ -3,8 +3,8 @@ import sys
 
 import numpy as np
 
-from saypaint import jobjson
-from saypaint.mcapio import read_job_file
+from saypaint.job import jobjson
+from saypaint.job.mcapio import read_job_file
 
 
 def _compile(tmp_path, name, src):
@@ -35,7 +35,7 @@ def test_same_input_and_seed_give_identical_job_content(tmp_path, examples):
 def _mesh_bytes(jf, tmp_path) -> int:
     """What the /robot/meshes channel adds to the job file: written with and without it."""
     from saypaint import catalog
-    from saypaint.mcapio import write_job
+    from saypaint.job.mcapio import write_job
     files = list(jf.files.values())
     write_job(jf.job, tmp_path / "with.mcap", files)
     saved = dict(catalog.TOPICS)

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from conftest import random_job
 
-from saypaint import jobjson
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, LinkMesh, Plan, Stroke
+from saypaint.job import jobjson
+from saypaint.job.ir import Canvas, Job, LinkMesh, Plan, Stroke
 
 
 def test_json_round_trip_is_exact():

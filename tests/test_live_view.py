@@ -8,9 +8,9 @@ import time
 import pytest
 from websockets.sync.client import connect
 
-from saypaint.backends.robots import robots_dir
-from saypaint.live_view import asset_handler, job_channels, package_roots, serve
-from saypaint.mcapio import write_job
+from saypaint.cli.live_view import asset_handler, job_channels, package_roots, serve
+from saypaint.job.mcapio import write_job
+from saypaint.robot.robots import robots_dir
 
 MESH = "package://example-robot-data/robots/ur_description/meshes/ur5/visual/base.dae"
 

@@ -6,10 +6,10 @@ import pytest
 from conftest import random_job
 
 import saypaint
-from saypaint import jobjson
 from saypaint.errors import SaypaintError
-from saypaint.foxglove_messages import JSON_SCHEMAS, message_class, rotation_to_quaternion, rotations_to_quaternions
-from saypaint.mcapio import read_job_file, write_job
+from saypaint.job import jobjson
+from saypaint.job.foxglove_messages import JSON_SCHEMAS, message_class, rotation_to_quaternion, rotations_to_quaternions
+from saypaint.job.mcapio import read_job_file, write_job
 
 
 def _foxglove_messages_match_schemas(jf):

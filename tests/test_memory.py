@@ -9,7 +9,7 @@ PROBE = """
 import resource, sys
 import numpy as np
 if sys.argv[1] == "keep":
-    from saypaint.memory import keep_freed_memory
+    from saypaint.run.memory import keep_freed_memory
     assert keep_freed_memory() and keep_freed_memory()
 np.ones(1 << 23).sum()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt

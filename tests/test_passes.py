@@ -111,7 +111,7 @@ def test_a_retired_option_in_an_older_job_file_is_left_out():
     import dataclasses as dc
 
     from saypaint.compiler.order.plan import OrderConfig
-    from saypaint.ir import Canvas, Job, PassRecord, Provenance
+    from saypaint.job.ir import Canvas, Job, PassRecord, Provenance
     from saypaint.passes import config_from_provenance
     old = PassRecord("order", {"travel_speed": 0.7, "can_change_s": 20.0, "max_velocity": [1.0, 1.0, 0.5]})
     job = Job(canvas=Canvas(width_m=1, height_m=1), provenance=dc.replace(Provenance(), passes=(old,)))
@@ -123,9 +123,9 @@ def test_a_schema_1_job_gets_its_motion_model_from_the_pass_that_flew_it():
     file migrates it into the job's motion facet, in SI units, once."""
     import math
 
-    from saypaint import jobjson
     from saypaint.compiler.time.motion import MotionConfig
-    from saypaint.ir import Canvas, Job, PassRecord, Provenance
+    from saypaint.job import jobjson
+    from saypaint.job.ir import Canvas, Job, PassRecord, Provenance
     records = (PassRecord("order", {"flow_ml_s": 0.9}),
                PassRecord("time", {"flow_ml_s": 0.8, "film_um": 30.0, "max_velocity": [1.0, 1.0, 0.5],
                                    "can_change_s": 20.0, "grid_m": 0.003}))
@@ -156,12 +156,12 @@ def demo_probe(job, cfg, ctx):
 def test_passes_run_with_torchs_deterministic_kernels_on_the_cpu_only(monkeypatch):
     import torch
 
-    from saypaint.reproducible import deterministic
+    from saypaint.run.reproducible import deterministic
     add_step(monkeypatch, "demo_probe", "demo_probe")
     seen = PROBED
     seen.clear()
 
-    job = saypaint.ir.Job(canvas=saypaint.ir.Canvas(width_m=1.0, height_m=1.0))
+    job = saypaint.job.ir.Job(canvas=saypaint.job.ir.Canvas(width_m=1.0, height_m=1.0))
     before = torch.are_deterministic_algorithms_enabled()
     saypaint.run_pass("demo_probe", job, device="cpu")
     assert seen == [True] and torch.are_deterministic_algorithms_enabled() == before   # restored
@@ -176,7 +176,7 @@ def test_passes_run_with_torchs_deterministic_kernels_on_the_cpu_only(monkeypatc
 def test_deterministic_kernels_switch_on_without_importing_torchs_compiler():
     # torch.use_deterministic_algorithms imports torch._inductor (1.2 s a command); the flag alone is enough.
     probe = ("import sys, torch\n"
-             "from saypaint.reproducible import deterministic\n"
+             "from saypaint.run.reproducible import deterministic\n"
              "with deterministic('cpu'):\n"
              "    on = torch.are_deterministic_algorithms_enabled()\n"
              "print(on, torch.are_deterministic_algorithms_enabled(), 'torch._inductor' in sys.modules)\n"
@@ -203,10 +203,10 @@ def test_loading_every_pass_leaves_cvxpy_unimported_until_a_palette_is_solved():
 def test_the_reference_is_generated_from_the_code():
     from conftest import ROOT
 
-    from saypaint.reference import reference_markdown
+    from saypaint.cli.reference import reference_markdown
     text = reference_markdown()
     assert (ROOT / "docs" / "reference.md").read_text(encoding="utf-8") == text, \
-        "docs/reference.md is stale: run python -m saypaint.reference"
+        "docs/reference.md is stale: run python -m saypaint.cli.reference"
     for name, spec in saypaint.registry().items():
         assert f"#### `{name}`" in text
         for f in dataclasses.fields(spec.config):

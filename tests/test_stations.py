@@ -12,7 +12,7 @@ import saypaint
 from saypaint.compiler.order.visits import compact, earliest_visits, sweep
 from saypaint.compiler.stations.windows import cover_1d, grid_offsets, inside, stroke_extents
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, Stroke
+from saypaint.job.ir import Canvas, Job, Stroke
 from saypaint.passes import registry, run_step
 
 WINDOW = (0.6, 0.5)       # what a UR5 places comfortably (about the 0.6 m canvas it paints from one pose)
@@ -108,7 +108,7 @@ def test_visits_return_to_a_station_only_where_precedences_cross():
 
 def test_greedy_visits_paint_every_stroke_once_after_its_predecessors():
     from saypaint.compiler.order.visits import greedy_visits
-    from saypaint.ir import Stations
+    from saypaint.job.ir import Stations
     rng = np.random.default_rng(2)
     n, s = 80, 4
     cover = rng.uniform(size=(n, s)) < 0.4
@@ -179,7 +179,7 @@ def test_the_plan_paints_station_by_station_keeping_every_precedence(painted):
     lo, hi = stroke_extents(job.strokes, st.margin_m)
     cover = inside(lo, hi, st.offsets, st.window_m)
     assert cover[plan.order, plan.visits[plan.visit]].all()            # each stroke from a station reaching it
-    assert saypaint.ir.respects(plan.order, plan.precedence)
+    assert saypaint.job.ir.respects(plan.order, plan.precedence)
     assert sorted(plan.order.tolist()) == list(range(len(job.strokes)))   # every stroke, once
 
 
@@ -205,7 +205,7 @@ def test_the_base_moves_only_between_visits_with_the_valve_shut(painted):
 
 
 def test_each_visit_has_its_program_and_all_of_them_verify(painted, tmp_path, cli):
-    from saypaint.mcapio import write_job
+    from saypaint.job.mcapio import write_job
     job, solved, files = painted
     visits = len(job.plan.visits)
     scripts = sorted(f for f in files if f.startswith("visit-") and f.endswith(".script"))
@@ -234,7 +234,7 @@ def test_each_visit_has_its_program_and_all_of_them_verify(painted, tmp_path, cl
 
 
 def test_the_arm_moves_with_its_base_in_the_job_file(painted):
-    from saypaint.channels import base_positions, robot_topics
+    from saypaint.job.channels import base_positions, robot_topics
     _, solved, _ = painted
     tr = solved.trajectory
     ends = [0, len(tr.t) - 1]
@@ -250,7 +250,7 @@ def test_the_ros2_bag_moves_the_base_and_announces_each_station(painted, tmp_pat
     from rosbags.typesys import Stores, get_typestore
 
     from saypaint.backends.station_programs import visit_spans
-    from saypaint.channels import base_positions
+    from saypaint.job.channels import base_positions
     _, solved, _ = painted
     files = run_step(registry()["ros2"], solved, {}, seed=0, device="cpu").files
     for name, data in files.items():
@@ -285,7 +285,7 @@ def test_the_ros2_bag_moves_the_base_and_announces_each_station(painted, tmp_pat
 
 
 def test_the_job_file_keeps_stations_visits_and_the_base(painted):
-    from saypaint import jobjson
+    from saypaint.job import jobjson
     _, solved, _ = painted
     back = jobjson.loads(jobjson.dumps(solved))
     assert np.array_equal(back.stations.offsets, solved.stations.offsets)
@@ -296,13 +296,13 @@ def test_the_job_file_keeps_stations_visits_and_the_base(painted):
 
 def test_a_measured_window_is_what_the_placement_reaches():
     from saypaint.backends.arm import ArmConfig
-    from saypaint.backends.reach_window import places, reach_window
     from saypaint.compiler.time.motion import MotionConfig
+    from saypaint.robot.reach_window import places, reach_window
     motion = MotionConfig().motion()
     w, h = reach_window(ArmConfig(), motion, 0.5)
     assert h == 0.5 and 0.6 < w < 1.6
-    from saypaint.backends.ik import IKSettings, NozzleIK
-    from saypaint.backends.robots import load_robot
+    from saypaint.robot.ik import IKSettings, NozzleIK
+    from saypaint.robot.robots import load_robot
     robot = load_robot("ur5")
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=0.1))
     assert places(w, h, robot, ik, ArmConfig(), motion)

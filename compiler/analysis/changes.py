@@ -27,7 +27,7 @@ from saypaint.compiler.order.precedence import (
     paint_ids,
     reachability,
 )
-from saypaint.workers import available_cores, ordered_map
+from saypaint.run.workers import available_cores, ordered_map
 
 SUBSET_SIZES = (2, 3)          # paints per projection searched exactly: every pair, then every triple
 PROJECTION_MAX_STATES = 2000   # states a level of one projection's search before it proves no more

@@ -41,12 +41,12 @@ from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
 from saypaint.compiler.order.batches import fewest_batches_exact
 from saypaint.compiler.order.metrics import sequence_ends, stroke_paints
-from saypaint.compiler.render import spray
-from saypaint.compiler.time.axis_times import axis_gap_time
 from saypaint.compiler.time.nozzle_paths import Dwell
 from saypaint.compiler.time.trajectory import pieces_of, stroke_cans
-from saypaint.ir import Job
-from saypaint.workers import ordered_map
+from saypaint.job.ir import Job
+from saypaint.physics import curvature, spray
+from saypaint.physics.axis_times import axis_gap_time
+from saypaint.run.workers import ordered_map
 
 if TYPE_CHECKING:
     from saypaint.compiler.order.plan import Precedence
@@ -335,7 +335,7 @@ def plain_bound_s(job: Job, changes: int) -> float:
         w = np.interp(np.linspace(0, 1, len(pts)), np.linspace(0, 1, len(s.widths)), s.widths)
         with np.errstate(divide="ignore", invalid="ignore"):
             axis_speed = np.min(np.where(np.abs(d) > 0, vmax[:2] / np.abs(d / seg[:, None]), np.inf), axis=1)
-        v = np.minimum(spray.paint_speed(motion, s.opacity, (w[1:] + w[:-1]) / 2, spray.tightest_radius(s)),
+        v = np.minimum(spray.paint_speed(motion, s.opacity, (w[1:] + w[:-1]) / 2, curvature.tightest_radius(s)),
                        axis_speed)
         total += float(np.sum(seg[seg > 0] / v[seg > 0]))
     start, end = sequence_ends(job.strokes, job.plan.order, job.plan.reverse)

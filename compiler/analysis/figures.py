@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from saypaint.compiler.order.metrics import paint_changes, travel_lengths
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 
 
 def plan_figures(job: Job) -> dict:

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from saypaint.compiler.order.plan import OrderConfig, Precedence, precedence
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.passes import config_from_provenance
 
 

@@ -17,7 +17,7 @@ from scipy.optimize import linear_sum_assignment
 from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.order.metrics import endpoints
 from saypaint.compiler.order.precedence import reachability
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 
 BOUND_MAX_STROKES = 2000   # the assignment is (2n + 2)² doubles and the reachability product n³
 

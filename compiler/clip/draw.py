@@ -21,6 +21,7 @@ import torch
 
 from saypaint.compiler.clip.config import DrawConfig
 from saypaint.compiler.clip.model import Clip
+from saypaint.compiler.fit import bounds
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
 from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
 from saypaint.compiler.fit.raster import (
@@ -32,9 +33,8 @@ from saypaint.compiler.fit.raster import (
     render_params,
 )
 from saypaint.compiler.fit.vectorize import paintable_widths
-from saypaint.compiler.render import spray
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.palettes import load_palette
 from saypaint.passes import PassContext
 
@@ -176,7 +176,7 @@ def restart_task(cfg: DrawConfig, job: Job, settings: FitSettings, cans, backgro
     """One restart's first ``steps`` steps, single-threaded with deterministic kernels so that it
     gives the same bits in this process, a local worker or a Ray task: its strokes, colour logits,
     optimiser state, similarity and augmentation generator's state. Pure, for any executor."""
-    from saypaint.reproducible import deterministic
+    from saypaint.run.reproducible import deterministic
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -217,7 +217,7 @@ def restarted(cfg: DrawConfig, job: Job, settings: FitSettings, cans, background
               image_size: int, ctx: PassContext) -> list[Run]:
     """Every restart's first steps as independent tasks (each seeded from the pass and its number,
     so the executor never changes the result); the ``keep`` best, ready to go on."""
-    from saypaint.executors import run_tasks, step_executor
+    from saypaint.run.executors import run_tasks, step_executor
     executor = step_executor(cfg, ctx.device)
     tasks = [(cfg, job, settings, cans, background, text, neg,
               (ctx.step_seed(f"init {r}"), ctx.step_seed(f"augment {r}")), first, ctx.device)
@@ -258,7 +258,7 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
                            max_width_px=max_width_m * ppm, learn_opacity=False, profile=cfg.profile,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
                            tau_start=1.0, tau_end=0.02,
-                           opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
+                           opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=device)
     augment = Augment(clip.image_size, cfg.augmentations)
     first = min(cfg.restart_iterations, cfg.iterations) if cfg.restarts > 1 else 0

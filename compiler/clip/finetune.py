@@ -111,7 +111,7 @@ def save_model(out: Path, net, name: str, tokenizer) -> None:
     folder itself), the weights, then the configs."""
     import open_clip
 
-    from saypaint.mcapio import atomic_write
+    from saypaint.job.mcapio import atomic_write
     pp = dict(open_clip.get_model_preprocess_cfg(net))
     pp = {k: list(v) if isinstance(v, tuple) else v for k, v in pp.items()}
     config = {"model_cfg": model_config(name), "preprocess_cfg": pp}
@@ -123,7 +123,7 @@ def save_model(out: Path, net, name: str, tokenizer) -> None:
 
 def save_state(out: Path, net, optimizer, scaler, progress: dict) -> None:
     """Weights, AdamW moments and the loop's position, for ``--resume``."""
-    from saypaint.mcapio import atomic_write
+    from saypaint.job.mcapio import atomic_write
     opt = optimizer.state_dict()
     tensors = {f"model.{k}": v for k, v in net.state_dict().items()}
     for idx, st in opt["state"].items():
@@ -182,8 +182,8 @@ def finetune(data: Path, out: Path, cfg: FinetuneConfig, *, seed: int = 0, devic
     from open_clip_train.scheduler import cosine_lr
     from tqdm.auto import tqdm
 
-    from saypaint.mcapio import atomic_write
-    from saypaint.reproducible import deterministic
+    from saypaint.job.mcapio import atomic_write
+    from saypaint.run.reproducible import deterministic
 
     if out.exists() and not out.is_dir():
         raise SaypaintError(f"output {out} is a file", "give a folder for the model (-o DIR)")

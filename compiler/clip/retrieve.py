@@ -22,7 +22,7 @@ from saypaint.compiler.clip.config import RetrieveConfig
 from saypaint.compiler.clip.model import Clip
 from saypaint.compiler.frontends.image import decode_image, target_raster
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.passes import PassContext
 
 

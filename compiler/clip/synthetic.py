@@ -151,8 +151,8 @@ def captions_for(scene: Scene, n: int, rng: np.random.Generator) -> list[str]:
 def make_caption_set(folder: Path, cfg: CaptionSetConfig) -> Path:
     """Draw the set into ``folder`` (``images/*.png`` and ``captions.csv`` with filepath, caption,
     split); returns the CSV's path. Files are written whole, the CSV last."""
-    from saypaint.mcapio import atomic_write
-    from saypaint.pictures import png_bytes
+    from saypaint.job.mcapio import atomic_write
+    from saypaint.job.pictures import png_bytes
     if folder.exists() and not folder.is_dir():
         raise SaypaintError(f"{folder} is a file", "give a folder for the caption set")
     (folder / "images").mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from saypaint.ir import Canvas, Palette, Stroke
+from saypaint.job.ir import Canvas, Palette, Stroke
 
 
 @dataclass

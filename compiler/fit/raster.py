@@ -24,10 +24,10 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from saypaint.compiler.fit import bounds
 from saypaint.compiler.fit.params import StrokeParams
-from saypaint.compiler.render import spray
-from saypaint.compiler.render.spray import FitBounds
 from saypaint.compiler.render.strokes import render
+from saypaint.physics import curvature
 
 RenderFn = Callable[..., torch.Tensor]
 
@@ -54,13 +54,13 @@ class FitSettings:
     lr_opacity: float | None = None
     """None: lr_colors with free colours, 0.5 with tied colours (opacity is then the only continuous
     colour freedom left: it layers cans into in-between tones)."""
-    opacity_bounds: FitBounds | None = None
+    opacity_bounds: bounds.FitBounds | None = None
     """The spray model's bounds on each stroke's opacity given its width and curvature
-    (``spray.fit_bounds``): only what the robot can lay, between its fastest pass and the thickest
+    (``bounds.fit_bounds``): only what the robot can lay, between its fastest pass and the thickest
     film allowed."""
     curl_weight: float = 0.0
     """Weight of the penalty on curves tighter than a stroke's paint speed can follow
-    (``spray.curl_excess_torch``; needs ``opacity_bounds``)."""
+    (``bounds.curl_excess_torch``; needs ``opacity_bounds``)."""
     smooth_joins: bool = False
     """Project each join of a stroke's segments to G1 (its two handles collinear through it)."""
 
@@ -103,8 +103,8 @@ def project(params: StrokeParams, s: FitSettings, height: int, width: int) -> No
         params.opacity.clamp_(s.min_opacity, 1)
         return
     narrowest = params.widths if params.widths.dim() == 1 else params.widths.min(dim=1).values
-    radius = torch.maximum(spray.bezier_radius(params.points, params.n_segments, xp=torch), 0.5 * narrowest)
-    lo, hi = spray.opacity_bounds_torch(narrowest, radius, s.opacity_bounds)
+    radius = torch.maximum(curvature.bezier_radius(params.points, params.n_segments, xp=torch), 0.5 * narrowest)
+    lo, hi = bounds.opacity_bounds_torch(narrowest, radius, s.opacity_bounds)
     params.opacity.copy_(torch.minimum(torch.maximum(params.opacity, lo), hi))
 
 
@@ -187,7 +187,7 @@ def fit_strokes(params: StrokeParams, target: torch.Tensor, background: torch.Te
         value = float(loss.detach())
         if s.curl_weight > 0 and s.opacity_bounds is not None:
             narrowest = params.widths if params.widths.dim() == 1 else params.widths.min(dim=1).values
-            curl = spray.curl_excess_torch(params.points, params.n_segments, params.opacity.detach(),
+            curl = bounds.curl_excess_torch(params.points, params.n_segments, params.opacity.detach(),
                                            narrowest.detach(), s.opacity_bounds)
             loss = loss + s.curl_weight * curl.mean()
         loss.backward()

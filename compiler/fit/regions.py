@@ -25,8 +25,8 @@ from saypaint.compiler.fit.gaussian import (
     segment,
 )
 from saypaint.compiler.palette.colours import assign, delta_e, lab
-from saypaint.compiler.render import spray
-from saypaint.ir import Canvas, Palette, Stroke
+from saypaint.job.ir import Canvas, Palette, Stroke
+from saypaint.physics import spray
 
 BACKGROUND_TOLERANCE = 0.02  # max |Δ| per sRGB channel for a region to count as the canvas colour
 

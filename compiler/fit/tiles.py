@@ -25,9 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from saypaint.executors import ExecutorConfig, run_tasks
-
-from .params import StrokeParams
+from saypaint.compiler.fit.params import StrokeParams
+from saypaint.run.executors import ExecutorConfig, run_tasks
 
 
 @dataclass(frozen=True)
@@ -76,10 +75,9 @@ def fit_tile(target: np.ndarray, background, tile: Tile, keep_in: tuple, count: 
     """One tile's fit (single-threaded, deterministic kernels): its kept strokes as arrays in the
     whole target's pixels: those centred in one of the ``keep_in`` boxes (y0, y1, x0, x1).
     ``target`` is the tile's crop of the target; ``background`` a colour or its crop of a picture."""
-    from saypaint.reproducible import deterministic
-
-    from .initial import image_strokes, random_strokes
-    from .raster import fit_strokes
+    from saypaint.compiler.fit.initial import image_strokes, random_strokes
+    from saypaint.compiler.fit.raster import fit_strokes
+    from saypaint.run.reproducible import deterministic
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -184,9 +182,8 @@ def stitch(parts: list[dict]) -> StrokeParams:
 
 def picture(params: StrokeParams, height: int, width: int, background, settings, renderer) -> np.ndarray:
     """The strokes rendered over the background colour (single-threaded, as the tiles are)."""
-    from saypaint.reproducible import deterministic
-
-    from .raster import render_params
+    from saypaint.compiler.fit.raster import render_params
+    from saypaint.run.reproducible import deterministic
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from PIL import Image
 
-from saypaint.compiler.fit import tiles
+from saypaint.compiler.fit import bounds, tiles
 from saypaint.compiler.fit.config import VectorizeConfig
 from saypaint.compiler.fit.gaussian import GaussianSettings
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
@@ -21,13 +21,13 @@ from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
 from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes, render_params
 from saypaint.compiler.fit.regions import fit_gaussian_regions, gaussian_strokes
 from saypaint.compiler.render import diffvg as diffvg_adapter
-from saypaint.compiler.render import spray
 from saypaint.compiler.render.strokes import render
 from saypaint.errors import SaypaintError
-from saypaint.executors import step_executor
-from saypaint.ir import Job, Palette
+from saypaint.job.ir import Job, Palette
 from saypaint.palettes import load_palette
 from saypaint.passes import PassContext
+from saypaint.physics import spray
+from saypaint.run.executors import step_executor
 
 
 def paintable_widths(job: Job, min_width_m: float, max_width_m: float, ctx: PassContext) -> tuple[float, float]:
@@ -123,7 +123,7 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                            max_width_px=max_width_m * ppm, learn_opacity=cfg.learn_opacity,
                            profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
-                           opacity_bounds=spray.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
+                           opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
                            smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight)
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     h, w = target.shape[:2]

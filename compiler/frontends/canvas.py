@@ -9,7 +9,7 @@ from pathlib import Path
 from PIL import ImageColor
 
 from saypaint.errors import SaypaintError
-from saypaint.ir import MAX_RASTER_SIDE, Canvas, InputRecord, Provenance
+from saypaint.job.ir import MAX_RASTER_SIDE, Canvas, InputRecord, Provenance
 from saypaint.options import check_range, option
 
 MAX_CANVAS_M = 1000.0

@@ -10,7 +10,7 @@ from PIL import Image, UnidentifiedImageError
 
 from saypaint.compiler.frontends.canvas import CanvasOptions, make_canvas, parse_color, provenance_for, read_input
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from saypaint.compiler.frontends.canvas import CanvasOptions, make_canvas, provenance_for, read_input
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job
+from saypaint.job.ir import Job
 from saypaint.options import option
 from saypaint.passes import PassContext
 

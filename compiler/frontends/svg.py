@@ -21,7 +21,7 @@ import svgelements as se
 
 from saypaint.compiler.frontends.canvas import CanvasOptions, make_canvas, provenance_for, read_input
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Stroke
+from saypaint.job.ir import Job, Stroke
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from saypaint.compiler.order.precedence import chain_counts, neighbour_lists, paint_ids
 from saypaint.compiler.order.sequences import Replayer, shorten
-from saypaint.workers import available_cores, side_by_side
+from saypaint.run.workers import available_cores, side_by_side
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=64, dtype=np.int64) | 1
 

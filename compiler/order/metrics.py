@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from saypaint.ir import Plan, Stroke
+from saypaint.job.ir import Plan, Stroke
 
 
 def stroke_paints(strokes: tuple[Stroke, ...]) -> np.ndarray:

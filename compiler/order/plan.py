@@ -38,8 +38,8 @@ from saypaint.compiler.order.routes import nearest_neighbour, two_opt
 from saypaint.compiler.order.timed_routes import polish, route_cost
 from saypaint.compiler.order.travel_times import EndStates, braking_times, end_states, from_rest_times, hop_times
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Motion, Plan
-from saypaint.ir import respects as respects_edges
+from saypaint.job.ir import Job, Motion, Plan
+from saypaint.job.ir import respects as respects_edges
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext, config_from_provenance
 

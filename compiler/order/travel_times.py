@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from saypaint.compiler.render import spray
-from saypaint.compiler.time.axis_times import axis_gap_time
-from saypaint.ir import Motion
+from saypaint.job.ir import Motion
+from saypaint.physics import curvature, spray
+from saypaint.physics.axis_times import axis_gap_time
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ def end_states(strokes, model: Motion) -> EndStates:
     pos, vel = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
     standoff, z_rate = np.zeros((n, 2)), np.zeros((n, 2))
     for i, s in enumerate(strokes):
-        radius = spray.tightest_radius(s)
+        radius = curvature.tightest_radius(s)
         for end, (pts, w) in enumerate(((s.points, s.widths), (s.points[::-1], s.widths[::-1]))):
             tangent, slope = _end_direction(pts, w, model)
             if end == 1:                       # traced backwards from the last point: flip to painting direction

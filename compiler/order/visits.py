@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from saypaint.errors import SaypaintError
-from saypaint.ir import Stations
+from saypaint.job.ir import Stations
 
 
 def sweep(n: int, length: int, backwards: bool) -> np.ndarray:

@@ -21,7 +21,7 @@ import numpy as np
 
 from saypaint.compiler.palette import colours as pm
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Paint, Palette
+from saypaint.job.ir import Job, Paint, Palette
 from saypaint.options import check_range, option
 from saypaint.palettes import MAX_CANS, MAX_CATALOGUE, load_palette
 from saypaint.passes import PassContext

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from saypaint.compiler.render import spray
+from saypaint.compiler.render import spray_profile
 
 PROFILES = ("brush", "spray")
 _ALPHA_MAX = 1.0 - 1e-6  # keeps log(1 - alpha) finite where a stroke is fully opaque
@@ -49,7 +49,7 @@ def coverage(profile: str, dist: torch.Tensor, width: torch.Tensor) -> torch.Ten
     if profile == "brush":
         return (width * 0.5 - dist + 0.5).clamp(0.0, 1.0)
     if profile == "spray":
-        return spray.cross_section_torch(dist, width)
+        return spray_profile.cross_section_torch(dist, width)
     raise ValueError(f"unknown profile {profile!r}; choose one of {PROFILES}")
 
 
@@ -125,7 +125,7 @@ def sample_pieces(points: torch.Tensor, widths: torch.Tensor, n_segments: torch.
 def _spray_coverage(pieces: Pieces, arc, best, px, py) -> torch.Tensor:
     """ĝ across the pass times the share of the spot that passed within it: a pass from arc 0 to L
     lays, at arc s and distance u, the film Q·g(u)/v·[F_u(s) − F_u(s − L)], F_u the spot's CDF
-    along the pass (``spray.along_share_torch``), so a stroke fades over about a spot's radius at
+    along the pass (``spray_profile.along_share_torch``), so a stroke fades over about a spot's radius at
     its ends, where the valve opens and shuts at speed. Past an end, u is the distance from the
     end's tangent line."""
     length, start, total, ends = (x[best] for x in arc)
@@ -143,9 +143,10 @@ def _spray_coverage(pieces: Pieces, arc, best, px, py) -> torch.Tensor:
     w = pieces.wa[best] + t * (pieces.wb[best] - pieces.wa[best])
     s = start + t * length - before + after
     sig = w * 0.25
-    window = spray.along_share_torch(u / sig, s / sig) - spray.along_share_torch(u / sig, (s - total) / sig)
+    share = spray_profile.along_share_torch
+    window = share(u / sig, s / sig) - share(u / sig, (s - total) / sig)
     window = torch.where(total > 1e-3, window, torch.ones_like(window))      # a dot: a dwell on its spot
-    return spray.cross_section_torch(u, w) * window
+    return spray_profile.cross_section_torch(u, w) * window
 
 
 def _distance_xy(px, py, ax, ay, bx, by):

@@ -19,7 +19,7 @@ import numpy as np
 
 from saypaint.compiler.stations.windows import grid_offsets, inside, rail_offsets, stroke_extents
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Stations
+from saypaint.job.ir import Job, Stations
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
@@ -47,7 +47,7 @@ class StationsConfig:
             raise SaypaintError(f"option 'window_m' is {self.window_m[0]},{self.window_m[1]}",
                                 "give both sides, or 0,0 to measure the window for the robot")
         explicit_offsets(self.poses)
-        from saypaint.backends.robots import check_robot_spec
+        from saypaint.robot.robots import check_robot_spec
         check_robot_spec(self.robot)
 
 
@@ -67,7 +67,7 @@ def explicit_offsets(poses: str) -> np.ndarray | None:
 
 def measured_window(cfg: StationsConfig, job: Job, height_m: float | None) -> tuple[float, float]:
     from saypaint.backends.arm import ArmConfig
-    from saypaint.backends.reach_window import reach_window
+    from saypaint.robot.reach_window import reach_window
     arm = ArmConfig(robot=cfg.robot, tool_frame=cfg.tool_frame, nozzle_offset_m=cfg.nozzle_offset_m)
     return reach_window(arm, job.motion, height_m)
 

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Motion
+from saypaint.job.ir import Job, Motion
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 

@@ -32,15 +32,15 @@ from typing import Literal
 import numpy as np
 
 from saypaint.compiler.order.metrics import stroke_paints
-from saypaint.compiler.render import spray
 from saypaint.compiler.time.axis_moves import Move, plan_moves, stopping_point
 from saypaint.compiler.time.nozzle_paths import Dwell, stroke_pieces
 from saypaint.compiler.time.path_timing import TimedPiece, prepare, timed_piece
 from saypaint.errors import SaypaintError
-from saypaint.ir import Job, Motion, Trajectory
+from saypaint.job.ir import Job, Motion, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
-from saypaint.workers import ordered_map
+from saypaint.physics import curvature, spray
+from saypaint.run.workers import ordered_map
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ def pieces_of(index: int, stroke, reverse: bool, motion: Motion, grid_m: float, 
     between its cusps (``time.nozzle_paths``), bends rounded where the paint speed cannot hold
     them, by at most ``bend_tolerance`` of the width. The duration's lower bound (``analysis``)
     uses the same."""
-    radius = spray.tightest_radius(stroke)
+    radius = curvature.tightest_radius(stroke)
 
     def speed(width):
         return spray.paint_speed(motion, stroke.opacity, width, radius)
@@ -312,7 +312,7 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             f"±{SPEED_TOLERANCE * 100:.0f} % of its commanded speed")
     thick = [i for i, s in enumerate(job.strokes)
              if spray.wanted_film(motion, s.opacity)
-             < spray.film_range(motion, float(s.widths.min()), spray.tightest_radius(s))[0] * (1 - FIT_PRECISION)]
+             < spray.film_range(motion, float(s.widths.min()), curvature.tightest_radius(s))[0] * (1 - FIT_PRECISION)]
     if thick:
         ctx.log(f"{len(thick)} stroke(s) ask for a thinner film than the cap lays at their fastest (first: "
                 f"{thick[:5]}): they get the thinnest it can, and so more paint than the fit wanted", "warning")
@@ -334,7 +334,7 @@ def commanded_speeds(strokes, motion: Motion, traj: Trajectory) -> np.ndarray:
     on = np.flatnonzero(traj.spray & (traj.stroke >= 0))
     width = 2 * traj.position[on, 2] * motion.tan_half
     opacity = np.array([s.opacity for s in strokes])[traj.stroke[on]]
-    radius = np.array([spray.tightest_radius(s) for s in strokes])[traj.stroke[on]]
+    radius = np.array([curvature.tightest_radius(s) for s in strokes])[traj.stroke[on]]
     out[on] = spray.paint_speed(motion, opacity, width, radius)
     return out
 

@@ -8,11 +8,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from saypaint.compiler.analysis.path_speed import piece_steps, pieces_time_bounds
-from saypaint.compiler.render import spray
 from saypaint.compiler.time import path_timing as toppra_timing
 from saypaint.compiler.time.nozzle_paths import Piece, stroke_waypoints
 from saypaint.compiler.time.trajectory import TimeConfig, pieces_of
-from saypaint.ir import Stroke
+from saypaint.job.ir import Stroke
+from saypaint.physics import spray
 
 CFG = fast_motion()
 GRID_M = TimeConfig().grid_m
@@ -138,7 +138,7 @@ def test_each_step_integrated_once_per_distinct_line_gives_every_pairs_sum():
 def test_stroke_ends_do_not_depend_on_the_worker_processes(monkeypatch):
     """Strokes are bounded in a fixed number of chunks, so workers or none give the same table."""
     from saypaint.compiler.analysis import duration as duration_bound
-    from saypaint.ir import Canvas, Job
+    from saypaint.job.ir import Canvas, Job
     rng = np.random.default_rng(2)
     strokes = tuple(Stroke(points=0.5 + np.cumsum(rng.uniform(-0.04, 0.04, (4, 2)), 0), widths=np.full(4, 0.02),
                            kind="bezier", color=(0, 0, 0)) for _ in range(duration_bound.ENDS_PARALLEL_MIN))
@@ -169,7 +169,7 @@ def test_a_gap_never_beats_its_axis_bound(d, v0, v1):
     fastest move (``time.axis_moves``) is never quicker than the bound, which is exact when arriving at
     rest after heading away."""
     from saypaint.compiler.time.axis_moves import sync_time
-    from saypaint.compiler.time.axis_times import axis_gap_time
+    from saypaint.physics.axis_times import axis_gap_time
     vmax, amax = 0.6, 3.0
     exact = float(sync_time([[d]], [[v0]], [[v1]], np.array([vmax]), np.array([amax]), [0.0])[0])
     bound = float(axis_gap_time(np.array([d]), np.array([v0]), np.array([v1]), vmax, amax)[0])
@@ -217,7 +217,7 @@ def test_the_joint_minimum_is_the_best_choice_of_end_speeds(monkeypatch):
     from saypaint.compiler.analysis.duration import gap_tables, job_ends, motion_bound, stroke_ends
     monkeypatch.setattr(duration_bound, "SPEED_CELLS", 4)
     SPEED_CELLS = 4
-    from saypaint.ir import Canvas, Job
+    from saypaint.job.ir import Canvas, Job
     rows = [np.array([[0.2, 0.5 + 0.02 * k], [0.6, 0.5 + 0.02 * k]])[::(-1) ** k] for k in range(3)]
     job = Job(canvas=Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64),
               strokes=tuple(Stroke(points=p, widths=np.full(2, 0.02), kind="polyline", color=(0, 0, 0)) for p in rows))
@@ -246,7 +246,7 @@ def test_small_jobs_come_close_to_their_bound():
     gentler travel acceleration makes longer: 1.136 on the corner). Without a palette the time pass
     loads one can for everything, so the bound counts no can change either."""
     import saypaint
-    from saypaint.ir import Canvas, Job
+    from saypaint.job.ir import Canvas, Job
     dot = Stroke(points=np.array([[0.3, 0.3], [0.3, 0.3]]), widths=np.full(2, 0.03), kind="polyline", color=(0, 0, 0))
     corner = Stroke(points=np.array([[0.5, 0.5], [0.7, 0.5], [0.7, 0.7]]), widths=np.full(3, 0.03), kind="polyline",
                     color=(0, 0, 0))

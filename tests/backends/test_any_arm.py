@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 from test_backends import _run_backend, timed, tiny_job
 
-from saypaint.backends.ik import IKSettings, NozzleIK
-from saypaint.backends.ik_path import PathIK
-from saypaint.backends.robots import load_robot, robots_dir
 from saypaint.errors import SaypaintError
+from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.robot.ik_path import PathIK
+from saypaint.robot.robots import load_robot, robots_dir
 
 
 @pytest.mark.parametrize("robot", ["ur5", "ur10", "panda"])
 def test_the_svg_example_compiles_and_verifies_at_an_automatic_placement(robot, cli, examples, tmp_path):
-    from saypaint.mcapio import read_job
+    from saypaint.job.mcapio import read_job
     out = tmp_path / "job.mcap"
     r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "arm", "--set", f"arm.robot={robot}",
             "--set", "arm.canvas_centre=auto", "-q")
@@ -53,7 +53,7 @@ def test_gripper_joints_are_locked_out_of_a_urdf_unless_kept():
 
 def test_the_placement_search_picks_a_pose_inside_its_ranges_that_reaches_every_probe():
     from saypaint.backends.arm import ArmConfig
-    from saypaint.backends.placement import probe_points, ranked_placements
+    from saypaint.robot.placement import probe_points, ranked_placements
     job = timed(tiny_job("two_cans"))
     robot = load_robot("ur5")
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=0.1))
@@ -69,7 +69,7 @@ def test_the_placement_search_picks_a_pose_inside_its_ranges_that_reaches_every_
 
 
 def test_a_canvas_inside_the_arms_base_is_a_collision_verify_reports(cli, tmp_path):
-    from saypaint.mcapio import write_job
+    from saypaint.job.mcapio import write_job
     job, _ = _run_backend("arm", timed(tiny_job("two_cans")), canvas_centre=(0.05, 0.0, 0.25))
     warnings = [text for level, text in job.provenance.passes[-1].messages if level == "warning"]
     assert any("collides with wall" in w for w in warnings)
@@ -87,7 +87,7 @@ def test_a_canvas_inside_the_arms_base_is_a_collision_verify_reports(cli, tmp_pa
 def test_a_trajectory_needing_more_torque_than_the_urdf_allows_is_rejected(cli, tmp_path):
     import re
 
-    from saypaint.mcapio import write_job
+    from saypaint.job.mcapio import write_job
     job, _ = _run_backend("arm", timed(tiny_job("line")))
     path = tmp_path / "job.mcap"
     write_job(job, path)
@@ -103,7 +103,7 @@ def test_a_trajectory_needing_more_torque_than_the_urdf_allows_is_rejected(cli, 
 
 
 def test_links_that_touch_by_design_are_not_collisions():
-    from saypaint.backends.collisions import CollisionModel
+    from saypaint.robot.collisions import CollisionModel
     for name in ("ur5", "panda"):
         robot = load_robot(name)
         model = CollisionModel(robot, None)
@@ -115,7 +115,8 @@ def test_links_that_touch_by_design_are_not_collisions():
 def test_where_the_solved_path_collides_the_next_placement_is_taken(monkeypatch):
     """The placement search checks collisions at its probes only; a path solved at the best one
     that collides between them falls back to the next ranked placement."""
-    from saypaint.backends import arm, collisions
+    from saypaint.backends import arm
+    from saypaint.robot import collisions
     job = timed(tiny_job("two_cans"))
     best, _ = _run_backend("arm", job)
     first = best.canvas.pose
@@ -142,7 +143,7 @@ def test_a_user_urdf_carries_its_own_meshes_into_the_job_file(tmp_path):
     import re
     import shutil
 
-    from saypaint.mcapio import read_job, read_job_file, write_job
+    from saypaint.job.mcapio import read_job, read_job_file, write_job
     text = (robots_dir() / "ur_description" / "urdf" / "ur5_robot.urdf").read_text()
     visual = robots_dir() / "ur_description" / "meshes" / "ur5" / "visual"
     robot_dir = tmp_path / "my_arm"

@@ -13,8 +13,8 @@ from saypaint.backends.programs import valve_commands
 from saypaint.backends.sim import SimConfig, simulate
 from saypaint.backends.verify import verify
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
-from saypaint.mcapio import read_job_file, write_job
+from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke
+from saypaint.job.mcapio import read_job_file, write_job
 
 GOLDEN = ROOT / "tests" / "backends" / "golden"
 PALETTE = Palette(paints=(Paint("red", (0.9, 0.1, 0.1)), Paint("blue", (0.1, 0.2, 0.9))))
@@ -158,7 +158,7 @@ def test_sim_shows_extra_paint_where_the_nozzle_slows():
     assert at(0.2, 0.05) > 1.3 * at(0.12, 0.05)   # the corner gets more than the straight run
     # Opaque strokes are painted with the thickest film commanded: the straight pass lays it at its
     # centre, and the dot dwells until its centre has it too.
-    from saypaint.compiler.render import spray
+    from saypaint.physics import spray
     off = abs(c.height_m - (int((c.height_m - 0.05) * ppm) + 0.5) / ppm - 0.05)   # the pixel centre's offset
     most = spray.thickest_film(job.motion)
     assert at(0.12, 0.05) == pytest.approx(most * spray.cross_section(off / 0.005), rel=0.05)
@@ -325,7 +325,7 @@ def _meshes_ride_on_the_animated_links(jf, animated: set[str]):
     (model,) = upper["models"]
     assert model["media_type"] == "model/gltf-binary" and not model["override_color"]
     mesh = trimesh.load(io.BytesIO(base64.b64decode(model["data"])), file_type="glb", force="mesh")
-    from saypaint.backends.robots import robots_dir
+    from saypaint.robot.robots import robots_dir
     dae = trimesh.load(str(robots_dir() / "ur_description/meshes/ur5/visual/upperarm.dae"), force="mesh")
     np.testing.assert_allclose(mesh.extents, dae.extents[[0, 2, 1]], rtol=1e-6)     # z-up → y-up
     assert upper["frame_locked"]

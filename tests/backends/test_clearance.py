@@ -5,11 +5,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from saypaint.backends.clearance import open_clearance
-from saypaint.backends.collisions import CollisionModel
-from saypaint.backends.ik import IKSettings, NozzleIK
-from saypaint.backends.ik_path import BRANCH_JUMP_RAD, PathIK
-from saypaint.backends.robots import load_robot
+from saypaint.robot.clearance import open_clearance
+from saypaint.robot.collisions import CollisionModel
+from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.robot.ik_path import BRANCH_JUMP_RAD, PathIK
+from saypaint.robot.robots import load_robot
 
 NEAR_POSE = np.array([0.39, -0.83, -1.1, -3.04, 2.54, 2.4, 0.46])
 """A Panda posture whose first and sixth links' hulls are 9 mm apart; its elbow can swing away."""
@@ -119,7 +119,7 @@ def test_a_change_of_posture_is_checked_along_the_sweep_between_its_samples():
 
 
 def test_a_user_urdfs_mesh_may_not_point_outside_its_folder(tmp_path):
-    from saypaint.robot_meshes import mesh_path
+    from saypaint.robot.meshes import mesh_path
     (tmp_path / "arm" / "urdf").mkdir(parents=True)
     (tmp_path / "arm" / "meshes").mkdir()
     (tmp_path / "arm" / "meshes" / "link.stl").write_text("solid x\nendsolid x\n")

@@ -160,7 +160,7 @@ def test_a_job_timed_faster_than_the_machine_is_refused_with_the_fix(girl):
 
 
 def test_compile_times_the_job_to_the_machine_profile(cli, examples, tmp_path):
-    from saypaint.mcapio import read_job
+    from saypaint.job.mcapio import read_job
     out = tmp_path / "job.mcap"
     r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "gcode", "--set", "gcode.dialect=grbl",
             "-q")

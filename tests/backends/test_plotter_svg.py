@@ -9,7 +9,7 @@ from conftest import random_painted_job
 import saypaint
 from saypaint.backends.plotter_svg import layered_svg
 from saypaint.errors import SaypaintError
-from saypaint.ir import Paint, Palette
+from saypaint.job.ir import Paint, Palette
 
 SVG = "{http://www.w3.org/2000/svg}"
 LABEL = "{http://www.inkscape.org/namespaces/inkscape}label"
@@ -69,7 +69,7 @@ def test_a_hostile_can_name_stays_a_label():
 def test_export_backend_svg_writes_the_layers(cli, tmp_path):
     job = _planned()
     src = tmp_path / "job.mcap"
-    from saypaint.mcapio import write_job
+    from saypaint.job.mcapio import write_job
     write_job(job, src)
     out = cli("export", str(src), "--backend", "svg", "-o", str(tmp_path / "out"))
     assert out.exit_code == 0, out.output

@@ -10,7 +10,7 @@ from test_backends import _run_backend, timed, tiny_job
 from saypaint.backends.programs import paint_loads, valve_commands
 from saypaint.backends.ros2_bag import BAG, run_starts
 from saypaint.errors import SaypaintError
-from saypaint.mcapio import write_job
+from saypaint.job.mcapio import write_job
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,7 @@ def test_export_writes_the_bag_folder_and_a_job_without_an_arm_is_refused(solved
 
 
 def test_a_back_end_file_name_cannot_lead_outside_the_output_folder(tmp_path):
-    from saypaint.cli import inside
+    from saypaint.cli.commands import inside
     assert inside(tmp_path, "ros2_bag/x.mcap") == tmp_path / "ros2_bag" / "x.mcap"
     for bad in ("../x", "a/../../x", "/etc/x", "a//b", "", "a\\..\\b"):
         with pytest.raises(SaypaintError):
@@ -150,8 +150,8 @@ def test_the_exported_urdf_loads_in_pinocchio_with_every_mesh_resolved(solved, t
     model with the job's joints and a visual model whose every mesh file exists."""
     import pinocchio as pin
 
-    from saypaint.backends.robots import robots_dir
-    from saypaint.mcapio import read_job_file
+    from saypaint.job.mcapio import read_job_file
+    from saypaint.robot.robots import robots_dir
     job, files = _run_backend("ros2", solved)
     (_, desc), = _read(_write(files, tmp_path))["/robot_description"]["msgs"]
     write_job(job, tmp_path / "job.mcap")

@@ -172,7 +172,7 @@ def test_draw_raises_the_similarity_it_optimises(tiny, tmp_path, examples):
 
 
 def test_draw_restarts_are_the_same_wherever_they_run(tiny, examples):
-    from saypaint import jobjson
+    from saypaint.job import jobjson
     cfg, pt, _, _ = tiny
     job = saypaint.run_pass("motion", saypaint.load_input(examples / "prompt.txt", raster=48))
     common = dict(clip_model=str(cfg), clip_checkpoint=str(pt), strokes=8, iterations=6, restarts=3,

@@ -4,8 +4,9 @@ import math
 import torch
 from conftest import default_motion
 
+from saypaint.compiler.fit import bounds
 from saypaint.compiler.fit.raster import smooth_joins_
-from saypaint.compiler.render import spray
+from saypaint.physics import spray
 
 
 def _join_turn_deg(points: torch.Tensor) -> torch.Tensor:
@@ -47,18 +48,18 @@ def _arc(radius_px: float, turn_rad: float) -> torch.Tensor:
 def test_curl_penalty_is_zero_on_curves_the_axes_follow_and_grows_on_tighter_ones():
     motion = default_motion()
     ppm = 1000.0                                                    # 1 px = 1 mm
-    bounds = spray.fit_bounds(motion, ppm)
+    fb = bounds.fit_bounds(motion, ppm)
     width = torch.tensor([20.0], dtype=torch.float64)
     opacity = torch.tensor([0.9], dtype=torch.float64)
     speed = float(spray.paint_speed(motion, 0.9, 0.02))
     r_min_px = speed ** 2 / (spray.CURVE_SHARE * motion.max_acceleration[0]) * ppm
     one = torch.tensor([1])
-    gentle = spray.curl_excess_torch(_arc(2 * r_min_px, 1.0), one, opacity, width, bounds)
-    tight = spray.curl_excess_torch(_arc(0.25 * r_min_px, 1.0), one, opacity, width, bounds)
+    gentle = bounds.curl_excess_torch(_arc(2 * r_min_px, 1.0), one, opacity, width, fb)
+    tight = bounds.curl_excess_torch(_arc(0.25 * r_min_px, 1.0), one, opacity, width, fb)
     assert float(gentle) == 0.0
     assert float(tight) > 2.0                                        # κ·R_min − 1 ≈ 3 along it
     curl = _arc(0.25 * r_min_px, 1.0).requires_grad_(True)
-    spray.curl_excess_torch(curl, one, opacity, width, bounds).sum().backward()
+    bounds.curl_excess_torch(curl, one, opacity, width, fb).sum().backward()
     with torch.no_grad():                                           # a small step down its gradient opens the curve
         opened = curl - 0.05 * curl.grad / curl.grad.norm()
-    assert float(spray.curl_excess_torch(opened, one, opacity, width, bounds)) < float(tight)
+    assert float(bounds.curl_excess_torch(opened, one, opacity, width, fb)) < float(tight)

@@ -7,10 +7,10 @@ from PIL import Image
 from skimage import data
 
 import saypaint
-from saypaint import jobjson
 from saypaint.compiler.fit import tiles
 from saypaint.compiler.render.strokes import pack_strokes, render
-from saypaint.ir import Canvas, Job
+from saypaint.job import jobjson
+from saypaint.job.ir import Canvas, Job
 
 
 def test_the_grid_covers_the_target_once_and_shares_add_up():

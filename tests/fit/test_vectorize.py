@@ -4,11 +4,11 @@ import torch
 from PIL import Image
 
 import saypaint
-from saypaint import jobjson
 from saypaint.compiler.fit.initial import image_strokes, structure_direction
 from saypaint.compiler.render import diffvg as diffvg_adapter
 from saypaint.compiler.render.strokes import render_strokes
 from saypaint.errors import SaypaintError
+from saypaint.job import jobjson
 
 
 @pytest.fixture

@@ -16,7 +16,7 @@ from conftest import EXAMPLES
 from PIL import Image
 
 import saypaint
-from saypaint.mcapio import read_job_file
+from saypaint.job.mcapio import read_job_file
 
 SVG = '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 100" width="100" height="100">{}</svg>'
 LINE = '<line x1="10" y1="50" x2="90" y2="50" stroke="#ff0000" stroke-width="4"/>'
@@ -139,7 +139,7 @@ def test_render_at_a_scale_that_would_not_fit_in_memory_is_refused(cli, tmp_path
 
 def test_a_job_nested_too_deeply_is_one_line(cli, tmp_path, monkeypatch):
     """A job file whose job document nests 100 000 deep (CRCs intact): inspect says so in one line."""
-    from saypaint import jobjson, mcapio
+    from saypaint.job import jobjson, mcapio
     src = tmp_path / "in.svg"
     src.write_text(SVG.format(LINE))
     job_path = tmp_path / "job.mcap"
@@ -198,7 +198,7 @@ def test_a_killed_write_leaves_no_file_behind(tmp_path):
     """SIGKILL while the job file is being written: neither a partial job file nor a temporary."""
     probe = ("import os, sys, time\n"
              "from pathlib import Path\n"
-             "from saypaint import mcapio\n"
+             "from saypaint.job import mcapio\n"
              "real = os.fsync\n"
              "def slow(fd):\n"
              "    print('writing', flush=True); time.sleep(30); real(fd)\n"
@@ -213,7 +213,7 @@ def test_a_killed_write_leaves_no_file_behind(tmp_path):
 
 
 def test_leftovers_of_a_killed_named_writer_are_removed_by_the_next(tmp_path, monkeypatch):
-    from saypaint import mcapio
+    from saypaint.job import mcapio
     stale = tmp_path / ".job.mcap.999999999.abcd.tmp"          # a pid no process has
     stale.write_bytes(b"partial")
     monkeypatch.setattr(mcapio, "_write_unnamed", lambda *a: (_ for _ in ()).throw(mcapio._NoUnnamedFiles()))

@@ -17,7 +17,7 @@ from saypaint.backends.arm import ArmConfig, arm_programs
 from saypaint.backends.gcode import GcodeConfig, gcode_program
 from saypaint.backends.urscript_grammar import parse
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
+from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke
 
 PLAIN = Palette(paints=(Paint("red", (0.9, 0.1, 0.1)), Paint("blue", (0.1, 0.2, 0.9)),
                         Paint("green", (0.1, 0.7, 0.2))))

@@ -8,8 +8,8 @@ import pytest
 from conftest import EXAMPLES
 
 import saypaint
-from saypaint import jobjson
-from saypaint.mcapio import Attachment, read_job_file, write_job
+from saypaint.job import jobjson
+from saypaint.job.mcapio import Attachment, read_job_file, write_job
 
 
 @pytest.fixture(scope="module")
@@ -164,7 +164,7 @@ def test_a_robot_saypaint_does_not_ship_needs_its_urdf(cli, exported, tmp_path):
     name = _rewrite_job(exported, "mine.mcap", rename)
     r = cli("verify", exported / name)
     assert r.exit_code == 2 and "--robot" in r.stderr
-    from saypaint.backends.robots import load_robot
+    from saypaint.robot.robots import load_robot
     urdf = tmp_path / "ur5.urdf"
     urdf.write_text(load_robot("ur5").urdf_text)
     r = cli("verify", exported / name, "--robot", urdf)

@@ -10,8 +10,8 @@ from saypaint.compiler.order.occlusion import occlusion_edges
 from saypaint.compiler.order.plan import precedence, respects
 from saypaint.compiler.order.precedence import neighbour_lists
 from saypaint.compiler.render.strokes import render_strokes
-from saypaint.invariants import check_invariants
-from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
+from saypaint.job.invariants import check_invariants
+from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke
 
 LINE = np.array([[0.2, 0.5], [0.4, 0.5], [0.6, 0.5], [0.8, 0.5]])
 CANVAS = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)

@@ -10,7 +10,7 @@ from saypaint.compiler.order.plan import timed_polish
 from saypaint.compiler.order.timed_routes import polish, route_cost
 from saypaint.compiler.order.travel_times import end_states, hop_times
 from saypaint.compiler.time.axis_moves import plan_moves
-from saypaint.ir import Stroke
+from saypaint.job.ir import Stroke
 
 MODEL = fast_motion()
 

@@ -10,7 +10,7 @@ from saypaint.compiler.fit.initial import random_strokes
 from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes
 from saypaint.compiler.palette import colours as pm
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Job, Stroke
+from saypaint.job.ir import Canvas, Job, Stroke
 from saypaint.palettes import load_palette
 
 

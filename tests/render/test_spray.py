@@ -7,9 +7,10 @@ import torch
 from conftest import default_motion
 
 from saypaint.backends.sim import SimConfig, simulate
-from saypaint.compiler.render import spray
+from saypaint.compiler.render import spray_profile
 from saypaint.compiler.render.strokes import render_strokes
-from saypaint.ir import Canvas, Job, Paint, Palette, Stroke, Trajectory
+from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke, Trajectory
+from saypaint.physics import curvature, spray
 
 MOTION = default_motion()
 K = spray.hiding_k(MOTION.film_m, MOTION.hiding)
@@ -107,7 +108,7 @@ def test_the_fit_only_makes_strokes_the_robot_can_paint(tmp_path):
     out = saypaint.run_pass("vectorize", job, strokes=48, iterations=20, init="random")
     for s in out.strokes:
         w = float(s.widths.min())
-        radius = spray.tightest_radius(s)
+        radius = curvature.tightest_radius(s)
         least, most = spray.opacity_range(MOTION, w, radius)
         assert least - 1e-6 <= s.opacity <= most + 1e-6                 # the fit works in float32
         film = spray.stroke_film(MOTION, s.opacity, w, radius)
@@ -121,7 +122,7 @@ def test_the_fit_only_makes_strokes_the_robot_can_paint(tmp_path):
 
 def test_the_renderer_cross_section_is_the_closed_form():
     x = torch.linspace(0, 3, 301, dtype=torch.float64)
-    got = spray.cross_section_torch(x * 2.0, torch.full_like(x, 8.0))          # σ = 2 units
+    got = spray_profile.cross_section_torch(x * 2.0, torch.full_like(x, 8.0))          # σ = 2 units
     assert torch.allclose(got, torch.as_tensor(spray.cross_section(x.numpy())), atol=1e-6)
     assert got[0].item() == 1.0 and got[-1].item() == 0.0
     assert math.isclose(spray.half_alpha_offset(MOTION.hiding), 1.665, abs_tol=2e-3)

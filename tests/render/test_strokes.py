@@ -32,7 +32,7 @@ def test_straight_stroke_cross_section_matches_the_profile(profile):
     else:
         # The swept spot's film, hiding by 1 − exp(−k·h): at opacity → 1 the centre is covered, and
         # at 0.5 px from the centre (σ = 1.5 px) the film is the closed form's ĝ(1/3).
-        from saypaint.compiler.render import spray
+        from saypaint.physics import spray
         assert cov[16].item() == pytest.approx(float(spray.cross_section(0.5 / 1.5)), abs=1e-5)
         assert column[16 + 5].item() == 1.0  # beyond 0.75·w no paint at all
         half = _one(pts, w, profile=profile, opacity=0.5)[:, 16, 0]

@@ -8,10 +8,10 @@ from conftest import default_motion
 
 import saypaint
 from saypaint.backends.arm import retime
-from saypaint.compiler.render import spray
 from saypaint.compiler.time.nozzle_paths import bend_curvature, round_bends
 from saypaint.compiler.time.trajectory import SPEED_TOLERANCE, speed_fidelity
-from saypaint.ir import Canvas, Job, Stroke
+from saypaint.job.ir import Canvas, Job, Stroke
+from saypaint.physics import spray
 
 MOTION = default_motion()
 CANVAS = Canvas(width_m=1, height_m=1, raster_width=64, raster_height=64)
@@ -91,7 +91,7 @@ def test_no_pass_lays_more_than_the_sag_limit_round_a_bend():
     """A curled stroke painted opaque: commanded at the sag limit less its margin, the sim finds no
     pixel where one pass lays more than the limit."""
     from saypaint.backends.sim import SimConfig, simulate
-    from saypaint.ir import Paint, Palette
+    from saypaint.job.ir import Paint, Palette
     t = np.linspace(0, 1.5 * math.pi, 40)
     pts = np.c_[0.5 + 0.12 * np.cos(t), 0.5 + 0.12 * np.sin(t)]
     stroke = Stroke(points=pts, widths=np.full(len(pts), 0.03), kind="polyline", color=(0, 0, 0), paint=0)

@@ -9,12 +9,12 @@ from hypothesis import strategies as st
 
 import saypaint
 from saypaint.compiler.order.plan import precedence, respects
-from saypaint.compiler.render import spray
 from saypaint.compiler.time.axis_moves import feasible, plan_moves, sync_time
 from saypaint.compiler.time.trajectory import TimeConfig
 from saypaint.errors import SaypaintError
-from saypaint.invariants import check_invariants
-from saypaint.ir import Canvas, Job, Paint, Palette, Stroke
+from saypaint.job.invariants import check_invariants
+from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke
+from saypaint.physics import spray
 
 PALETTE = THREE_CANS
 MOTION = fast_motion()
@@ -316,7 +316,7 @@ def test_parallel_solving_gives_the_same_trajectory(monkeypatch):
 def test_axis_travel_time_is_the_fastest_trapezoid(d, u0, u1):
     """Leaving at most u0 and arriving at most u1: no accelerate–cruise–brake profile (searched over
     its peak speed and entry/exit speeds) beats the closed form, and the best comes within 0.5 %."""
-    from saypaint.compiler.time.axis_times import axis_travel_time
+    from saypaint.physics.axis_times import axis_travel_time
     vmax, amax = 0.6, 3.0
     got = float(axis_travel_time(np.array([d]), np.array([u0]), np.array([u1]), vmax, amax)[0])
     if u0 == u1 == 0:
@@ -421,7 +421,7 @@ def _square(x):
 
 
 def _both_ways_in_a_pool_worker(_):
-    from saypaint.workers import ordered_map, side_by_side
+    from saypaint.run.workers import ordered_map, side_by_side
     return list(ordered_map(_square, [1, 2, 3], workers=2, min_items=1)), side_by_side(_square, 4, 5)
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robots import Robot
+from saypaint.robot.robots import Robot
 
 
 @dataclass(frozen=True)

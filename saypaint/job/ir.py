@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SaypaintError
+from saypaint.errors import SaypaintError
 
 SCHEMA_VERSION = 2
 MAX_RASTER_SIDE = 8192
@@ -318,7 +318,7 @@ class Motion:
     The cap sprays a cone of full angle ``spray_angle_rad`` at a volume flow ``flow_m3_s``; at
     standoff d it paints a spot of diameter w = 2·d·tan(θ/2). The paint hides ``hiding`` of the
     layer below under a film of ``film_m``; no pass may lay more than ``max_film_m``. How a pass's
-    speed sets its film, and its film its opacity, is ``saypaint.compiler.render.spray``.
+    speed sets its film, and its film its opacity, is ``saypaint.physics.spray``.
     """
 
     spray_angle_rad: float

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import click
 
-from .cli import _input_file, _progress, device_option, friendly, main, progress_option
-from .compiler.clip.training_config import CaptionSetConfig, FinetuneConfig
-from .errors import SaypaintError
-from .options import build_config, field_help
+from saypaint.cli.commands import _input_file, _progress, device_option, friendly, main, progress_option
+from saypaint.compiler.clip.training_config import CaptionSetConfig, FinetuneConfig
+from saypaint.errors import SaypaintError
+from saypaint.options import build_config, field_help
 
 
 def config_options(config_cls: type):
@@ -43,7 +43,7 @@ def _config(config_cls: type, kwargs: dict, command: str):
 
 
 def _device(device: str) -> str:
-    from .passes import resolve_device
+    from saypaint.passes import resolve_device
     return resolve_device(device)
 
 
@@ -128,7 +128,7 @@ def eval_clip_cmd(data, images, split, val_fraction, max_bad, batch_size, clip_m
     clip = opts.clip(_device(device))
     transform = open_clip.image_transform(clip.image_size, is_train=False, mean=tuple(clip.mean.tolist()),
                                           std=tuple(clip.std.tolist()))
-    from .reproducible import deterministic
+    from saypaint.run.reproducible import deterministic
     with deterministic(clip.device):
         m = evaluate(clip.model, clip.tokenizer, transform, chosen, clip.device, batch_size)
     m["split"], m["model"], m["bad"] = split, clip.key, bad.as_dict()

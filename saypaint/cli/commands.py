@@ -15,10 +15,10 @@ from pathlib import Path
 
 import click
 
-from .compiling import write_outputs
-from .errors import SaypaintError
-from .memory import keep_freed_memory
-from .reproducible import deterministic
+from saypaint.compiling import COMPILE_FLAGS, FLAGS, CompileOptions, Flag, write_outputs
+from saypaint.errors import SaypaintError
+from saypaint.run.memory import keep_freed_memory
+from saypaint.run.reproducible import deterministic
 
 EXIT_USER_ERROR = 2
 MAX_RENDER_MEGAPIXELS = 64.0   # a render's size in memory grows with it (float RGB and the renderer's tiles)
@@ -92,13 +92,29 @@ class FriendlyGroup(click.Group):
             _fail(exc.format_message())
 
 
-device_option = click.option("--device", type=click.Choice(["auto", "cpu", "cuda"]), default="auto",
-                             show_default=True, help="Where tensor work runs; auto uses CUDA when present.")
-seed_option = click.option("--seed", type=int, default=None,
-                           help="Random seed (compile: default 0; run: the job's seed).")
-set_option = click.option("--set", "assignments", multiple=True, metavar="KEY=VALUE",
-                          help="Set a step option; repeatable. compile takes STEP.KEY=VALUE.")
-check_option = click.option("--check", is_flag=True, help="Check IR invariants after every step.")
+def click_option(flag: Flag):
+    """The click option of one of compile's flags (``saypaint.compiling.COMPILE_FLAGS``)."""
+    if flag.switch:
+        return click.option(flag.flag, flag.field, is_flag=True, help=flag.help)
+    if flag.repeat:
+        return click.option(flag.flag, flag.field, multiple=True, metavar=flag.metavar, help=flag.help)
+    default = getattr(CompileOptions(), flag.field)
+    kind = click.Choice(list(flag.choices)) if flag.choices else flag.type
+    return click.option(flag.flag, flag.field, type=kind, default=default, show_default=default is not None,
+                        metavar=flag.metavar, help=flag.help)
+
+
+def compile_flags(command):
+    """Every flag of ``COMPILE_FLAGS`` on ``command``, in the table's order."""
+    for flag in reversed(COMPILE_FLAGS):
+        command = click_option(flag)(command)
+    return command
+
+
+device_option = click_option(FLAGS["--device"])
+seed_option = click_option(FLAGS["--seed"])
+set_option = click_option(FLAGS["--set"])
+check_option = click_option(FLAGS["--check"])
 progress_option = click.option("--progress/--no-progress", default=None,
                                help="Show progress bars (default: when stderr is a terminal).")
 
@@ -125,44 +141,21 @@ def main():
 @main.command("compile")
 @click.argument("input_path", metavar="INPUT")
 @click.option("-o", "--output", "output", required=True, type=click.Path(), help="Job file to write (.mcap).")
-@seed_option
-@device_option
-@set_option
-@click.option("--stop-after", default=None, metavar="STEP", help="Stop the pipeline after this step.")
-@click.option("--images", "images", default=None, metavar="DIR",
-              help="For a prompt: retrieve the best picture of DIR with CLIP and vectorise it (instead of draw).")
-@click.option("--clip-model", default=None, help="open_clip architecture or .json config (default ViT-B-32).")
-@click.option("--clip-pretrained", default=None, help="open_clip pretrained tag (default laion2b_s34b_b79k).")
-@click.option("--clip-checkpoint", default=None, help="Local CLIP weights (.pt or .safetensors).")
-@click.option("--clip-dir", default=None, metavar="DIR", help="A model folder written by finetune-clip.")
-@click.option("--backend", "backends", default=None, metavar="NAMES",
-              help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
-@click.option("--palette", "palette", default=None, metavar="NAME|FILE",
-              help="Cans for every step that takes a palette (default-24 unless set; 'free' fits free colours).")
-@click.option("--executor", type=click.Choice(["serial", "local", "ray"]), default=None,
-              help="Where a step's independent pieces (vectorize's tiles) run: here (default), local worker "
-                   "processes, or Ray tasks. The job is the same bytes on each.")
-@click.option("--workers", type=int, default=None, help="Local processes or Ray CPUs to start (0: one per core).")
-@click.option("--ray-address", default=None, metavar="ADDRESS", help="Join this Ray cluster instead of starting one.")
-@check_option
+@compile_flags
 @progress_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
-def compile_cmd(input_path, output, seed, device, assignments, stop_after, images, clip_model, clip_pretrained,
-                clip_checkpoint, clip_dir, backends, palette, executor, workers, ray_address, check, progress, quiet):
+def compile_cmd(input_path, output, progress, quiet, **flags):
     """Compile INPUT (.svg drawing, picture, or .txt prompt) into a job file.
 
     Runs the default pipeline for the input's kind: every step that exists, in order.
     """
-    from .compiling import CompileOptions, compile_file
+    from saypaint.compiling import compile_file
 
     path = _input_file(input_path)
     out = Path(output)
     check_output_path(out, ".mcap")
-    opts = CompileOptions(seed=seed, device=device, assignments=tuple(assignments), stop_after=stop_after,
-                          images=images, clip_model=clip_model, clip_pretrained=clip_pretrained,
-                          clip_checkpoint=clip_checkpoint, clip_dir=clip_dir, backends=backends, palette=palette,
-                          executor=executor, workers=workers, ray_address=ray_address, check=check)
+    opts = CompileOptions(**{**flags, "assignments": tuple(flags["assignments"])})
 
     def report(i, n, spec, wall):
         if quiet:
@@ -189,9 +182,9 @@ def compile_cmd(input_path, output, seed, device, assignments, stop_after, image
 @friendly
 def run_cmd(step_name, input_path, output, seed, device, assignments, check, progress):
     """Run one PASS (or back end) on the job file IN and write the result to OUT."""
-    from .mcapio import read_job_file
-    from .options import parse_assignments
-    from .passes import get_step, run_step
+    from saypaint.job.mcapio import read_job_file
+    from saypaint.options import parse_assignments
+    from saypaint.passes import get_step, run_step
 
     spec = get_step(step_name)
     options = parse_assignments(assignments)
@@ -215,8 +208,8 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
 @friendly
 def passes_cmd(as_json):
     """List every front end, pass and back end with its options."""
-    from .options import describe_options
-    from .passes import STEP_KINDS, registry
+    from saypaint.options import describe_options
+    from saypaint.passes import STEP_KINDS, registry
 
     steps = sorted(registry().values(), key=lambda s: (STEP_KINDS.index(s.kind), s.name))
     rows = [{"name": s.name, "kind": s.kind, "doc": s.doc, "requires": list(s.requires),
@@ -240,8 +233,8 @@ def passes_cmd(as_json):
 @friendly
 def inspect_cmd(job_path, as_json):
     """Summarise a job file: canvas, strokes, paints, passes and trajectory figures."""
-    from .mcapio import read_job
-    from .summary import format_summary, job_summary
+    from saypaint.job.mcapio import read_job
+    from saypaint.job.summary import format_summary, job_summary
 
     summary = job_summary(read_job(_input_file(job_path)))
     click.echo(json.dumps(summary, indent=2, sort_keys=True) if as_json else format_summary(summary))
@@ -259,10 +252,9 @@ def inspect_cmd(job_path, as_json):
 def render_cmd(job_path, output, scale, profile, device):
     """Render a job's strokes (in painting order) to a PNG."""
     from saypaint.compiler.render.strokes import render_strokes
-    from saypaint.pictures import png_bytes
-
-    from .mcapio import atomic_write, read_job
-    from .passes import resolve_device
+    from saypaint.job.mcapio import atomic_write, read_job
+    from saypaint.job.pictures import png_bytes
+    from saypaint.passes import resolve_device
 
     out = Path(output)
     check_output_path(out, ".png")
@@ -300,9 +292,9 @@ def batch_cmd(manifest, output, executor, workers, ray_address, progress, quiet)
     Jobs already there from the same line are kept, so a stopped batch resumes; summary.csv and
     summary.json list every job. A failed job is reported and does not stop the others.
     """
-    from .batch import read_manifest, run_batch, write_summary
-    from .executors import ExecutorConfig
-    from .progress import progress_counter
+    from saypaint.batch import read_manifest, run_batch, write_summary
+    from saypaint.run.executors import ExecutorConfig
+    from saypaint.run.progress import progress_counter
 
     outdir = Path(output)
     if outdir.exists() and not outdir.is_dir():
@@ -344,9 +336,9 @@ def batch_cmd(manifest, output, executor, workers, ray_address, progress, quiet)
 @friendly
 def export_cmd(job_path, backend, output, assignments, device):
     """Write a back end's programs for JOB into a folder (running the back end on the job)."""
-    from .mcapio import atomic_write, read_job
-    from .options import parse_assignments
-    from .passes import get_step, run_step
+    from saypaint.job.mcapio import atomic_write, read_job
+    from saypaint.options import parse_assignments
+    from saypaint.passes import get_step, run_step
 
     spec = get_step(backend, kind="backend")
     folder = Path(output)
@@ -392,10 +384,9 @@ def retrieve_cmd(prompt, images, k, output, query_image, clip_model, clip_pretra
     """Rank the pictures of --images for PROMPT (or --query-image) with CLIP; write a contact sheet."""
     from saypaint.compiler.clip.config import ClipOptions
     from saypaint.compiler.clip.retrieve import contact_sheet, list_images, rank, ranking_json
-    from saypaint.pictures import png_bytes
-
-    from .mcapio import atomic_write
-    from .passes import resolve_device
+    from saypaint.job.mcapio import atomic_write
+    from saypaint.job.pictures import png_bytes
+    from saypaint.passes import resolve_device
 
     if not prompt and not query_image:
         raise SaypaintError("retrieve needs a prompt or --query-image",
@@ -440,7 +431,7 @@ def view_cmd(job_path, host, port, speed, once, mesh_dirs):
     Open Foxglove and connect to the WebSocket address printed; the robot's meshes come through
     the server's asset handler.
     """
-    from .live_view import serve
+    from saypaint.cli.live_view import serve
 
     def ready(bound):
         click.echo(f"serving {Path(job_path).name} on ws://{host}:{bound} (Foxglove: Open connection); "
@@ -469,8 +460,7 @@ def verify_cmd(job_path, programs, robot, acceleration_limit):
     when everything holds; 1 listing every violation.
     """
     from saypaint.backends.verify import verify
-
-    from .mcapio import read_job
+    from saypaint.job.mcapio import read_job
 
     job = read_job(_input_file(job_path))
     problems = verify(job, [_input_file(p) for p in programs], robot=robot, acceleration_limit=acceleration_limit)
@@ -483,8 +473,3 @@ def verify_cmd(job_path, programs, robot, acceleration_limit):
                "joint trajectory" if job.joint_trajectory is not None else None] + [Path(p).name for p in programs]
     click.echo(f"ok: {', '.join(c for c in checked if c) or 'nothing to check'}")
 
-
-from . import clip_commands  # noqa: E402,F401  (registers make-captions, finetune-clip, eval-clip)
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

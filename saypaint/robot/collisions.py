@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robots import Robot, robots_dir
+from saypaint.robot.robots import Robot, robots_dir
 
 TORQUE_TOLERANCE = 0.05    # as verify's velocity tolerance: finite differences at the control rate
 

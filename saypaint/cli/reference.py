@@ -1,6 +1,6 @@
 """The command and step reference, generated from the code so that it cannot drift from it.
 
-``python -m saypaint.reference`` rewrites ``docs/reference.md``; a test regenerates it and fails
+``python -m saypaint.cli.reference`` rewrites ``docs/reference.md``; a test regenerates it and fails
 on any difference. Steps come from the catalog (their docstrings and config fields), commands
 from the click group (their help and options).
 """
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import click
 
-from .options import describe_options
-from .passes import STEP_KINDS, registry
+from saypaint.options import describe_options
+from saypaint.passes import STEP_KINDS, registry
 
 KIND_TITLES = {"frontend": "Front ends", "pass": "Passes", "backend": "Back ends"}
 DEFAULT_PATH = Path(__file__).resolve().parents[1] / "docs" / "reference.md"
@@ -68,10 +68,10 @@ def _command_section(name: str, command: click.Command, ctx: click.Context) -> l
 
 def reference_markdown() -> str:
     """The whole reference: every command, then every step with every option."""
-    from .cli import main
+    from saypaint.cli import main
     ctx = click.Context(main, info_name="saypaint")
     lines = ["# saypaint reference", "",
-             "Generated from the code by `python -m saypaint.reference`; do not edit by hand.", "",
+             "Generated from the code by `python -m saypaint.cli.reference`; do not edit by hand.", "",
              "## Commands", ""]
     for name in sorted(main.commands):
         lines += _command_section(name, main.commands[name], ctx)

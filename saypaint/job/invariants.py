@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import SaypaintError
-from .ir import Job
+from saypaint.errors import SaypaintError
+from saypaint.job.ir import Job
 
 
 def strokes_on_canvas(before: Job | None, after: Job) -> list[str]:
@@ -48,7 +48,7 @@ def passes_do_not_drop_facets(before: Job | None, after: Job) -> list[str]:
 
 
 def check_invariants(pass_name: str, before: Job | None, after: Job) -> None:
-    from .catalog import INVARIANTS, load
+    from saypaint.catalog import INVARIANTS, load
     problems = []
     for scope, ref in INVARIANTS.values():
         if scope is None or scope == pass_name:

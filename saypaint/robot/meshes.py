@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import foxglove_messages as foxglove
-from .ir import Job
-from .mcapio import Topic
+from saypaint.job import foxglove_messages as foxglove
+from saypaint.job.ir import Job
+from saypaint.job.mcapio import Topic
 
 MESH_SUFFIXES = (".dae", ".stl", ".obj", ".ply", ".glb", ".gltf", ".off")
 PACKAGE_SEARCH = 4
@@ -47,7 +47,7 @@ def mesh_path(filename: str, urdf_path: Path) -> Path | None:
     package://NAME/… inside the folder NAME that holds the URDF (up to PACKAGE_SEARCH levels up)
     or inside example-robot-data; a relative or file:// path inside the URDF's folder or the one
     above it. Anything else, a climb out or an absolute path elsewhere included, is None."""
-    from saypaint.backends.robots import robots_dir
+    from saypaint.robot.robots import robots_dir
     share = robots_dir().parent.parent.resolve()
     base = urdf_path.resolve().parent
     if filename.startswith("package://"):
@@ -68,7 +68,7 @@ def visuals(urdf_path: Path, shipped: bool = True) -> list[tuple[str, str | None
     """(link, mesh file or None where it cannot be used, origin xyz, origin rpy, scale) for each
     mesh visual of a URDF (its origin is in the link's own frame). A shipped URDF's package://
     meshes are example-robot-data's; a user's are looked up by ``mesh_path``."""
-    from saypaint.backends.robots import robots_dir
+    from saypaint.robot.robots import robots_dir
     share = robots_dir().parent.parent
     out = []
     for link in ET.parse(urdf_path).getroot().iter("link"):
@@ -93,7 +93,7 @@ def visuals(urdf_path: Path, shipped: bool = True) -> list[tuple[str, str | None
 def link_meshes(urdf_path: Path) -> tuple[tuple, list[str]]:
     """A user URDF's visual meshes as ``LinkMesh``es for the job, and the references left out
     (not found where its meshes may live, unreadable, or over MAX_MESH_BYTES in all)."""
-    from .ir import LinkMesh
+    from saypaint.job.ir import LinkMesh
     meshes, left_out, cache, total = [], [], {}, 0
     for link, path, xyz, rpy, scale in visuals(urdf_path, shipped=False):
         try:
@@ -123,7 +123,7 @@ def mesh_topics(job: Job) -> list[Topic]:
             rotation = foxglove.rotation_to_quaternion(pin.rpy.rpyToMatrix(*m.rpy))
             by_link.setdefault(m.link, []).append(foxglove.glb_model(m.glb, m.xyz, rotation, MESH_GREY))
         return _topic(by_link, missing)
-    from saypaint.backends.robots import NAMED, load_robot
+    from saypaint.robot.robots import NAMED, load_robot
     robot = load_robot(jt.robot) if jt.robot in NAMED else None
     if robot is None or robot.urdf_text != jt.urdf:
         return []                  # a changed or user URDF is drawn only from the meshes the job carries

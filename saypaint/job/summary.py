@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from .catalog import FIGURES, load
-from .ir import Job
+from saypaint.catalog import FIGURES, load
+from saypaint.job.ir import Job
 
 SUMMARY_KEYS = ("schema_version", "canvas", "inputs", "seed", "strokes", "paints", "passes", "facets",
                 "paint_length_m", "travel_length_m", "duration_s", "paint_changes")

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import foxglove_messages as foxglove
-from .ir import Job
-from .mcapio import CANVAS_FRAME, ROOT_FRAME, Attachment, Topic
-from .pictures import png_bytes
+from saypaint.job import foxglove_messages as foxglove
+from saypaint.job.ir import Job
+from saypaint.job.mcapio import CANVAS_FRAME, ROOT_FRAME, Attachment, Topic
+from saypaint.job.pictures import png_bytes
 
 PREVIEW_PROFILE = "spray"
 MAX_ANIMATION_MESSAGES = 20_000

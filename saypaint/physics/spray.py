@@ -18,7 +18,6 @@ simulated canvas — so the fit sees what the robot paints. The equations are in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -73,32 +72,6 @@ def marginal(u, width):
 def cross_section(x):
     """ĝ(x) = g/g(0) at x = u/σ, numpy (the table the renderer interpolates)."""
     return np.interp(np.abs(x), _TABLE_X, _TABLE, right=0.0)
-
-
-def cross_section_torch(dist, width):
-    """ĝ at distance ``dist`` from a centreline of ``width`` (any unit, the same for both), torch,
-    differentiable in both: linear interpolation of the closed form tabulated at 1024 points per σ."""
-    import torch
-    table = torch.as_tensor(_TABLE, dtype=dist.dtype, device=dist.device)
-    x = (dist / (width * 0.25)).abs().clamp(max=CUT_SIGMAS) * ((len(_TABLE) - 1) / CUT_SIGMAS)
-    i = x.detach().floor().clamp(max=len(_TABLE) - 2).long()
-    frac = x - i.to(x.dtype)
-    return table[i] * (1 - frac) + table[i + 1] * frac
-
-
-def along_share_torch(u_sigmas, z_sigmas):
-    """Of the film a pass lays at distance u from its centreline, the share deposited by the spot
-    while its centre was before arc z (both in σ), torch: the cut Gaussian's along-pass CDF,
-    ∫_{−c}^{z} (e^{−(u²+s²)/2} − e^{−4.5}) ds over its whole chord (c = √(9 − u²)), in closed form."""
-    import torch
-    u2 = (u_sigmas * u_sigmas).clamp(max=CUT_SIGMAS ** 2)
-    half = (CUT_SIGMAS ** 2 - u2).clamp(min=0.0).sqrt()
-    z = torch.minimum(torch.maximum(z_sigmas, -half), half)
-    lead = math.sqrt(2 * math.pi) * torch.exp(-0.5 * u2)
-    low = torch.special.ndtr(-half)
-    num = lead * (torch.special.ndtr(z) - low) - _CUT * (z + half)
-    den = lead * (torch.special.ndtr(half) - low) - _CUT * 2 * half
-    return torch.where(den > 1e-9, num / den.clamp(min=1e-9), torch.full_like(num, 0.5)).clamp(0.0, 1.0)
 
 
 def peak_film(flow_m3_s: float, speed, width):
@@ -197,105 +170,8 @@ def paint_speed(motion, opacity, width, radius_m=math.inf):
     return speed_for_film(motion.flow_m3_s, stroke_film(motion, opacity, width, radius_m), width)
 
 
-def tightest_radius(stroke) -> float:
-    """The stroke's smallest radius of curvature (m), no smaller than half its narrowest width (the
-    spot blurs tighter curls); polylines' straight pieces have none (their corners are the time
-    pass's cusps)."""
-    if stroke.kind != "bezier":
-        return math.inf
-    radius = float(bezier_radius(np.asarray(stroke.points)[None], np.array([(len(stroke.points) - 1) // 3]))[0])
-    return max(radius, 0.5 * float(np.min(stroke.widths)))
-
-
-_T = np.linspace(0.0, 1.0, 9)
-_D1 = np.stack([-3 * (1 - _T) ** 2, 3 * (1 - _T) ** 2 - 6 * _T * (1 - _T), 6 * _T * (1 - _T) - 3 * _T ** 2,
-                3 * _T ** 2], axis=1)
-_D2 = np.stack([6 * (1 - _T), -12 + 18 * _T, 6 - 18 * _T, 6 * _T], axis=1)
-
-
-def chain_derivatives(points, xp=np):
-    """First and second derivatives (N, K, 9, 2) of a padded Bézier chain (N, 3K+1, 2) at 9
-    parameters a segment, and the segment index (K,); ``xp``: numpy, or torch (on the points' device)."""
-    k = (points.shape[1] - 1) // 3
-    idx = np.arange(k)[:, None] * 3 + np.arange(4)[None]                          # (K, 4) control indices
-    if xp is np:
-        ctrl, d1, d2, seg = points[:, idx], _D1, _D2, np.arange(k)
-    else:
-        dev = points.device
-        ctrl = points[:, xp.as_tensor(idx, device=dev)]
-        d1, d2 = (xp.as_tensor(m, dtype=points.dtype, device=dev) for m in (_D1, _D2))
-        seg = xp.arange(k, device=dev)
-    return xp.einsum("tj,nkjd->nktd", d1, ctrl), xp.einsum("tj,nkjd->nktd", d2, ctrl), seg
-
-
-def bezier_radius(points, n_segments, xp=np):
-    """Per stroke, the smallest radius of curvature of its Bézier chain (the points' unit), from 9
-    parameters a segment; ``points`` (N, 3K+1, 2) padded past each stroke's ``n_segments``;
-    ``xp``: numpy, or torch for tensors (on their device)."""
-    v, a, seg = chain_derivatives(points, xp)
-    cross = abs(v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0])
-    speed = ((v ** 2).sum(-1)) ** 0.5
-    curvature = cross / xp.maximum(speed, speed * 0 + 1e-9) ** 3
-    # Where the curve's own parameter speed nearly stops (a cusp: the nozzle stops at such a corner
-    # anyway) the curvature is no speed limit; elsewhere it is, and the spot blurs curls far
-    # smaller than itself, which the time pass does not follow either.
-    moving = speed > 0.1 * speed.mean(-1, keepdims=True) if xp is np else speed > 0.1 * speed.mean(-1, keepdim=True)
-    used = seg[None, :, None] < n_segments[:, None, None]
-    most = (curvature * (moving & used)).reshape(curvature.shape[0], -1).max(-1)
-    most = most if xp is np else most.values
-    return 1.0 / xp.maximum(most, most * 0 + 1e-12)
-
-
-def curl_excess_torch(points, n_segments, opacity, widths_px, b: FitBounds):
-    """How far each stroke's curves are tighter than its paint speed can hold, for the fit's
-    penalty: the mean over its Bézier samples of (κ·R_min − 1)₊, with R_min = v²/a the tightest
-    radius the axes follow at the stroke's commanded speed v (from its opacity and width). A cusp,
-    where the parameter speed nearly stops, counts at its clamped (large) curvature: the nozzle
-    would stop there, spraying."""
-    import torch
-    v, a, seg = chain_derivatives(points, torch)
-    cross = (v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]).abs()
-    speed = v.pow(2).sum(-1).clamp(min=1e-12).sqrt()
-    floor = 0.1 * speed.mean(dim=(1, 2), keepdim=True).detach() + 1e-6
-    curvature = cross / torch.maximum(speed, floor) ** 3
-    with torch.no_grad():
-        hide = (-torch.log1p(-opacity.clamp(max=1 - 1e-6))).clamp(max=b.thickest_hide, min=1e-9)
-        paint = (b.hide_flow_px / (widths_px * hide)).clamp(max=b.axis_speed)
-        r_min = paint ** 2 / b.curve_accel_px
-    used = (seg[None, :] < n_segments[:, None])[..., None].to(points.dtype)
-    excess = torch.relu(curvature * r_min[:, None, None] - 1.0) * used
-    return excess.sum(dim=(1, 2)) / (used.sum(dim=(1, 2)) * len(_T)).clamp(min=1)
-
-
 def narrowest_width(motion) -> float:
     """The narrowest stroke (m) the cap can paint within the commanded film limit at the axes' speed."""
     return float(4 * motion.flow_m3_s * PEAK / (axis_speed(motion) * thickest_film(motion)))
 
 
-@dataclass(frozen=True)
-class FitBounds:
-    """The spray model's bounds on a fitted stroke's opacity, in raster pixels."""
-
-    hide_flow_px: float
-    """k·Q·g(0)·σ·4·ppm: the hiding of a pass w_px pixels wide at speed v is this / (w_px·v)."""
-    thickest_hide: float
-    """k·thickest_film: the hiding of the thickest film a pass is commanded."""
-    axis_speed: float
-    curve_accel_px: float
-    """CURVE_SHARE of the axes' acceleration over the pixels per metre: √(this·R_px) is v²/R's speed (m/s)."""
-
-
-def fit_bounds(motion, pixels_per_m: float) -> FitBounds:
-    k = hiding_k(motion.film_m, motion.hiding)
-    return FitBounds(k * 4 * motion.flow_m3_s * PEAK * pixels_per_m, k * thickest_film(motion), axis_speed(motion),
-                     curve_acceleration(motion) / pixels_per_m)
-
-
-def opacity_bounds_torch(widths_px, radius_px, b: FitBounds):
-    """(least, most) opacity per stroke for the fit, as ``film_range``: the thinnest film its
-    fastest pass lays (the axes' speed, or the curve's), but no more than the thickest commanded."""
-    import torch
-    fastest = torch.clamp((b.curve_accel_px * radius_px).sqrt(), max=b.axis_speed)
-    cap = torch.clamp(b.hide_flow_px / (widths_px * b.axis_speed), min=b.thickest_hide)
-    thinnest = torch.minimum(b.hide_flow_px / (widths_px * fastest), cap)
-    return -torch.expm1(-thinnest), -torch.expm1(-cap)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import SaypaintError
+from saypaint.errors import SaypaintError
 
 MESH_SUFFIXES = (".stl", ".dae", ".obj", ".glb", ".gltf", ".ply", ".png", ".jpg", ".jpeg", ".urdf", ".xacro")
 """What the asset handler serves: meshes, their textures and robot descriptions."""
@@ -40,7 +40,7 @@ def job_channels(path: Path) -> tuple[list[Channel], bytes | None]:
     and its URDF attachment. The file is CRC-checked first, as every job file saypaint reads."""
     from mcap.reader import make_reader
 
-    from .mcapio import FILES_TOPIC, JOB_TOPIC, read_job_file
+    from saypaint.job.mcapio import FILES_TOPIC, JOB_TOPIC, read_job_file
     urdf = read_job_file(path, messages=False).attachments.get("robot.urdf")
     out: dict[str, Channel] = {}
     with open(path, "rb") as f:
@@ -58,7 +58,7 @@ def job_channels(path: Path) -> tuple[list[Channel], bytes | None]:
 def package_roots(extra: Iterable[Path] = ()) -> dict[str, Path]:
     """``package://NAME/…`` → the folder NAME resolves in: example-robot-data's share folder, and
     each extra folder's sub-folders by name."""
-    from saypaint.backends.robots import robots_dir
+    from saypaint.robot.robots import robots_dir
     roots = {"example-robot-data": robots_dir().parent.resolve()}
     for folder in extra:
         for sub in sorted(Path(folder).iterdir()):

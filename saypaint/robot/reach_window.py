@@ -9,11 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from saypaint.errors import SaypaintError
-from saypaint.ir import Canvas, Motion, Trajectory
-
-from .ik import IKSettings, NozzleIK
-from .placement import ranked_placements
-from .robots import load_robot
+from saypaint.job.ir import Canvas, Motion, Trajectory
+from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.robot.placement import ranked_placements
+from saypaint.robot.robots import load_robot
 
 BISECTION_STEPS = 6
 LONGEST_M = 3.0      # no arm saypaint ships reaches a window this wide
@@ -36,7 +35,7 @@ def places(width: float, height: float, robot, ik, arm_cfg, motion: Motion) -> b
 
 def reach_window(arm_cfg, motion: Motion, height_m: float | None = None) -> tuple[float, float]:
     """(W, H): with ``height_m`` (a rail) the widest window of that height, else the largest square."""
-    from .arm import nozzle_offset
+    from saypaint.backends.arm import nozzle_offset
     robot = load_robot(arm_cfg.robot, arm_cfg.tool_frame, arm_cfg.keep_joints)
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(arm_cfg, robot)))
 

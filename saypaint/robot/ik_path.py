@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ik import AXIS_TOLERANCE_RAD, NozzleIK
-from .robots import Robot
+from saypaint.robot.ik import AXIS_TOLERANCE_RAD, NozzleIK
+from saypaint.robot.robots import Robot
 
 TRAVEL_AXIS_TOLERANCE_RAD = 0.35
 """With the valve closed the nozzle's direction paints nothing: where no pose points it exactly into

@@ -29,10 +29,10 @@ from mcap.records import Attachment as Attachment_
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from . import foxglove_messages, jobjson
-from .catalog import TOPICS, load
-from .errors import SaypaintError
-from .ir import Job
+from saypaint.catalog import TOPICS, load
+from saypaint.errors import SaypaintError
+from saypaint.job import foxglove_messages, jobjson
+from saypaint.job.ir import Job
 
 JOB_TOPIC = "/saypaint/job"
 FILES_TOPIC = "/saypaint/files"
@@ -386,7 +386,7 @@ def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
 
 def _decoded(channel: Channel, schemas: dict[int, Schema], data: bytes) -> dict:
     if channel.message_encoding == "protobuf":
-        from .protodecode import decode
+        from saypaint.job.protodecode import decode
         schema = schemas[channel.schema_id]
         return decode(schema.name, schema.data, data)
     return json.loads(data)

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SaypaintError
-from .ir import (
+from saypaint.errors import SaypaintError
+from saypaint.job.ir import (
     SCHEMA_VERSION,
     Canvas,
     InputRecord,

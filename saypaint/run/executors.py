@@ -13,7 +13,7 @@ import logging
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
-from .errors import SaypaintError
+from saypaint.errors import SaypaintError
 
 EXECUTORS = ("serial", "local", "ray")
 
@@ -53,7 +53,7 @@ def _guarded(fn: Callable, args: tuple):
 
 def _worker_task(fn: Callable, args: tuple):
     """A task in a worker process: freed memory kept for the next step there too."""
-    from .memory import keep_freed_memory
+    from saypaint.run.memory import keep_freed_memory
     keep_freed_memory()
     return _guarded(fn, args)
 
@@ -75,7 +75,7 @@ def _local(fn: Callable, tasks: Sequence[tuple], cfg: ExecutorConfig):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from .workers import available_cores
+    from saypaint.run.workers import available_cores
     n = min(cfg.workers or available_cores(), len(tasks))
     context = multiprocessing.get_context("spawn")          # a fresh interpreter: no torch threads forked
     with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
@@ -91,7 +91,7 @@ def _ray(fn: Callable, tasks: Sequence[tuple], cfg: ExecutorConfig):
         raise SaypaintError("--executor ray needs Ray, which is not installed", "pip install 'ray>=2.40'") from None
     started = not ray.is_initialized()
     if started:
-        from .workers import available_cores
+        from saypaint.run.workers import available_cores
         try:
             quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
             if cfg.address:

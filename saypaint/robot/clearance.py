@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .collisions import CollisionModel
-from .ik import NozzleIK
+from saypaint.robot.collisions import CollisionModel
+from saypaint.robot.ik import NozzleIK
 
 RAMP_S = 0.5
 """How long a clearance shift takes to fade in before a stretch and out after it: a 0.5 rad shift

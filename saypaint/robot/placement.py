@@ -15,10 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from saypaint.ir import Canvas, Trajectory
-
-from .collisions import CollisionModel
-from .ik_path import PathIK
+from saypaint.job.ir import Canvas, Trajectory
+from saypaint.robot.collisions import CollisionModel
+from saypaint.robot.ik_path import PathIK
 
 DISTANCES, HEIGHTS, TILTS = 6, 5, 3
 """The coarse grid over placement_distance_m, placement_height_m and placement_tilt_deg; the best

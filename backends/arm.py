@@ -31,79 +31,38 @@ from saypaint.job.ir import Job, JointTrajectory, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 from saypaint.robot.clearance import open_clearance
-from saypaint.robot.collisions import CollisionModel, describe_contacts, describe_torques, torque_excess
-from saypaint.robot.ik import IKSettings, NozzleIK
-from saypaint.robot.ik_path import BRANCH_JUMP_RAD, PathIK, PathSolution
+from saypaint.robot.collisions import CollisionModel
+from saypaint.robot.ik import NozzleIK, machine_arm
+from saypaint.robot.ik_path import PathIK, PathSolution, poses_passed
+from saypaint.robot.machine import job_machine
 from saypaint.robot.meshes import link_meshes
-from saypaint.robot.placement import ranked_placements, wall_pose
-from saypaint.robot.robots import DEFAULT_NOZZLE_OFFSET_M, NAMED, NOZZLE_OFFSET_M, check_robot_spec, load_robot
+from saypaint.robot.placement import PlacementOptions, ranked_placements, wall_pose
+from saypaint.robot.robots import NAMED
+from saypaint.robot.torques import derivatives, safety_problems
 
 # A UR elbow-up pose facing +x with the tool horizontal: a good first guess for a wall in front.
 UR_SEED = (0.0, -1.9, 2.0, -0.1, math.pi / 2, 0.0)
 
 
 @dataclass(frozen=True)
-class ArmConfig:
-    robot: str = option("ur5", "robot: ur3, ur5, ur10, panda (example-robot-data) or a .urdf file")
-    tool_frame: str = option("", "URDF frame the nozzle is mounted on (default: the robot's flange)")
-    keep_joints: tuple[str, ...] = option((), "joints the IK moves (default: all but gripper and finger joints, "
-                                              "which are locked)")
-    nozzle_offset_m: float | None = option(None, "nozzle tip distance along the tool frame's z axis (m; default "
-                                                 "0.10, on the Panda 0.15, past its fingers)")
+class ArmConfig(PlacementOptions):
     canvas_centre: tuple[float, float, float] | Literal["auto"] = option(
         "auto", "canvas centre in the base frame (m), e.g. 0.40,0,0.25, or auto: the placement in front of the "
                 "robot (within placement_*) that reaches every stroke with the most joint-limit margin and no "
                 "collision")
-    canvas_yaw_deg: float = option(0.0, "rotation of the canvas about the base's z axis (degrees)")
     canvas_tilt_deg: float = option(0.0, "lean of the canvas's top away from the robot (degrees; 0: a wall)")
-    placement_distance_m: tuple[float, float] = option((0.3, 0.8), "auto placement: range of the canvas's "
-                                                                   "distance in front of the base (m)")
-    placement_height_m: tuple[float, float] = option((-0.1, 0.7), "auto placement: range of the canvas centre's "
-                                                                  "height above the base (m)")
-    placement_tilt_deg: tuple[float, float] = option((0.0, 0.0), "auto placement: range of the canvas's tilt "
-                                                                 "(degrees)")
     use_job_pose: bool = option(False, "keep the job's own canvas pose instead of canvas_centre/yaw")
-    velocity_scale: float = option(1.0, "fraction of the URDF's joint velocity limits to use")
-    acceleration_limit: float = option(15.0, "joint acceleration limit (rad/s²; URDFs carry none)")
-    reach_tolerance_m: float = option(1e-4, "largest nozzle position error accepted (m)")
     clearance_m: float = option(0.02, "clearance kept between links and from the wall where the null space "
                                       "allows: closer samples are steered away (m; 0: off)")
-    spray_output: int = option(0, "UR digital output that opens the valve")
 
     def __post_init__(self):
-        if self.nozzle_offset_m is not None:
-            check_range("nozzle_offset_m", self.nozzle_offset_m, 0, 2)
-        check_range("velocity_scale", self.velocity_scale, 0, 1, lo_open=True)
-        check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
-        check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
+        super().__post_init__()
         check_range("clearance_m", self.clearance_m, 0, 0.5)
-        check_range("spray_output", self.spray_output, 0, 15)
-        for name in ("placement_distance_m", "placement_height_m", "placement_tilt_deg"):
-            lo, hi = getattr(self, name)
-            if lo > hi:
-                raise SaypaintError(f"option '{name}' is {lo},{hi}: its low end is above its high end",
-                                    f"give LOW,HIGH, e.g. --set arm.{name}={hi},{lo}")
-        check_range("placement_tilt_deg", max(abs(v) for v in self.placement_tilt_deg), 0, 60)
-        check_robot_spec(self.robot)
 
 
 def nozzle_targets(traj: Trajectory, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nozzle positions in the base frame, and the nozzle axis (into the canvas)."""
     return traj.position @ pose[:3, :3].T + pose[:3, 3], -pose[:3, 2]
-
-
-def safety_problems(robot, canvas_pose: np.ndarray, t, q, qd, qdd,
-                    collisions: CollisionModel | None = None) -> list[str]:
-    """Collisions (the arm with the wall and itself) and joint torques over the effort limits."""
-    contacts = (collisions or CollisionModel(robot, canvas_pose)).contacts(q)
-    tau, ratio = torque_excess(robot, q, qd, qdd)
-    return describe_contacts(contacts, t) + describe_torques(robot, ratio, tau, t)
-
-
-def nozzle_offset(cfg: ArmConfig, robot) -> float:
-    if cfg.nozzle_offset_m is not None:
-        return cfg.nozzle_offset_m
-    return NOZZLE_OFFSET_M.get(robot.name, DEFAULT_NOZZLE_OFFSET_M)
 
 
 def solve_path(robot, ik: NozzleIK, targets: np.ndarray, axis: np.ndarray, tol: float,
@@ -136,16 +95,7 @@ def unsolved_error(traj: Trajectory, targets: np.ndarray, sol: PathSolution, pat
                              "move the canvas closer (arm.canvas_centre), use a smaller canvas, or another robot")
     return SaypaintError(f"the robot reaches {what} ({share}), but no pose found there points the nozzle "
                          "into the canvas", "turn or move the canvas (arm.canvas_yaw_deg, arm.canvas_centre), "
-                         "or mount the nozzle differently (arm.tool_frame, arm.nozzle_offset_m)")
-
-
-def derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if len(t) < 3:
-        z = np.zeros_like(q)
-        return z, z
-    qd = np.gradient(q, t, axis=0)
-    qdd = np.gradient(qd, t, axis=0)
-    return qd, qdd
+                         "or mount the nozzle differently (machine.tool_frame, machine.nozzle_offset_m)")
 
 
 NEED_SLACK = 1e-9    # a need this close to 1 is rounding in the smoothing filters, not a broken limit
@@ -207,20 +157,20 @@ def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndar
     return new, qn
 
 
-def arm_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
+def arm_programs(job: Job) -> dict[str, bytes]:
     """The program files for the job's joint trajectory."""
     jt, traj = job.joint_trajectory, job.trajectory
     text = joint_text(jt, traj)
     files = {"joint_trajectory.json": joint_trajectory_json(jt, traj, text),
              "joint_trajectory.csv": joint_trajectory_csv(jt, traj, text)}
     if jt.robot.lower().startswith("ur"):
-        files["program.script"] = urscript(jt, traj, job.palette, cfg.spray_output, "saypaint_job", text)
+        files["program.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output, "saypaint_job", text)
     if job.stations is not None and traj.base_offset is not None:
-        files.update(visit_programs(job, cfg))
+        files.update(visit_programs(job))
     return files
 
 
-def visit_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
+def visit_programs(job: Job) -> dict[str, bytes]:
     """Per station visit, its joint trajectory (JSON, and URScript on a UR arm opening with the
     station's popup), and the manifest ``stations.json``."""
     spans = visit_spans(job.trajectory)
@@ -234,32 +184,22 @@ def visit_programs(job: Job, cfg: ArmConfig) -> dict[str, bytes]:
         stem = program_stem(v, int(job.plan.visits[v]))
         files[f"{stem}.json"] = joint_trajectory_json(jt, traj, text)
         if jt.robot.lower().startswith("ur"):
-            files[f"{stem}.script"] = urscript(jt, traj, job.palette, cfg.spray_output, f"saypaint_visit_{v + 1}",
-                                               text, station_popup(job, v))
+            files[f"{stem}.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output,
+                                               f"saypaint_visit_{v + 1}", text, station_popup(job, v))
         names.append(sorted(f for f in files if f.startswith(stem)))
     files["stations.json"] = manifest(job, names)
     return files
 
 
-def solved_already(job: Job, cfg: ArmConfig) -> bool:
+def solved_already(job: Job) -> bool:
     """The job already holds this robot's joint trajectory for its current trajectory (as when a
     compiled job is exported): the programs are written from it rather than solved again."""
     jt = job.joint_trajectory
     if jt is None or job.trajectory is None:
         return False
-    name = Path(cfg.robot).stem if cfg.robot.lower().endswith(".urdf") else cfg.robot.lower()
+    spec = job_machine(job).robot
+    name = Path(spec).stem if spec.lower().endswith(".urdf") else spec.lower()
     return jt.robot == name and np.array_equal(jt.t, job.trajectory.t)
-
-
-def poses_passed(q: np.ndarray, step_rad: float = 0.05) -> np.ndarray:
-    """Every solved pose, and the poses between two samples where the posture changes (a joint
-    moving more than BRANCH_JUMP_RAD): the arm sweeps through those in joint space when the change
-    is slowed to the limits, so they must be clear too."""
-    poses = [np.asarray(q, dtype=float)]
-    for k in np.flatnonzero(np.abs(np.diff(q, axis=0)).max(axis=1) > BRANCH_JUMP_RAD) if len(q) > 1 else ():
-        steps = int(np.ceil(np.abs(q[k + 1] - q[k]).max() / step_rad))
-        poses.append(q[k] + np.linspace(0.0, 1.0, steps + 1)[1:-1, None] * (q[k + 1] - q[k]))
-    return np.vstack(poses)
 
 
 def place_and_solve(job: Job, traj: Trajectory, robot, ik: NozzleIK, cfg: ArmConfig, ctx: PassContext):
@@ -308,10 +248,10 @@ def from_the_base(job: Job, traj: Trajectory) -> tuple[Job, Trajectory]:
     return job.replace(canvas=window, stations=None, trajectory=local, plan=None), local
 
 
-def user_meshes(robot, cfg: ArmConfig, ctx: PassContext) -> tuple:
+def user_meshes(robot, machine, ctx: PassContext) -> tuple:
     """A user URDF's visual meshes, for the job to carry (a shipped robot's are drawn from
     example-robot-data when the job file is written)."""
-    if cfg.robot.lower() in NAMED:
+    if machine.robot.lower() in NAMED:
         return ()
     meshes, left_out = link_meshes(robot.urdf_path)
     if left_out:
@@ -322,12 +262,12 @@ def user_meshes(robot, cfg: ArmConfig, ctx: PassContext) -> tuple:
 
 def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     """Solve the trajectory onto a URDF arm (Pinocchio IK), check joint limits, write JSON/CSV/URScript."""
-    if solved_already(job, cfg):
+    if solved_already(job):
         ctx.log(f"{job.joint_trajectory.robot}: using the job's joint trajectory ({len(job.joint_trajectory.t)} poses)")
-        return job, arm_programs(job, cfg)
-    robot = load_robot(cfg.robot, cfg.tool_frame, cfg.keep_joints)
+        return job, arm_programs(job)
+    machine = job_machine(job)
+    robot, ik = machine_arm(machine)
     traj = job.trajectory
-    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(cfg, robot)))
     seen, local = from_the_base(job, traj)
     placed, sol, targets = place_and_solve(seen, local, robot, ik, cfg, ctx)
     canvas = replace(job.canvas, pose=placed.pose)
@@ -346,17 +286,17 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     if sol.whole_strokes:
         ctx.log(f"IK: strokes that changed posture while spraying solved again whole on one posture "
                 f"({sol.whole_strokes} samples)")
-    vlim = robot.velocity_limit * cfg.velocity_scale
+    vlim = robot.velocity_limit * machine.velocity_scale
     duration = traj.duration_s
     slowest = 1.0
     for _ in range(8):
-        need = slowdown_needed(traj.t, q, vlim, cfg.acceleration_limit, traj.rate_hz)
+        need = slowdown_needed(traj.t, q, vlim, machine.acceleration_limit, traj.rate_hz)
         if need.max() <= 1.0 + NEED_SLACK:
             break
         slowest = max(slowest, float(need.max()))
         traj, q = retime(traj, q, np.where(need > 1.0 + NEED_SLACK, need * 1.02, 1.0))
     qd, qdd = derivatives(traj.t, q)
-    over = max(float(np.max(np.abs(qd) / vlim)), math.sqrt(float(np.max(np.abs(qdd))) / cfg.acceleration_limit))
+    over = max(float(np.max(np.abs(qd) / vlim)), math.sqrt(float(np.max(np.abs(qdd))) / machine.acceleration_limit))
     if over > 1.0:                                   # what the local warp left: slow everything a little
         traj, q = retime(traj, q, over * 1.02)
         qd, qdd = derivatives(traj.t, q)
@@ -367,8 +307,8 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
     for problem in safety_problems(robot, canvas.pose, traj.t, q, qd, qdd, collisions):
         ctx.log(f"{problem} ('saypaint verify' fails this job)", "warning")
     jt = JointTrajectory(robot=robot.name, joint_names=robot.joint_names, t=traj.t, q=q, qd=qd, qdd=qdd,
-                         urdf=robot.urdf_text, meshes=user_meshes(robot, cfg, ctx))
+                         urdf=robot.urdf_text, meshes=user_meshes(robot, machine, ctx))
     ctx.log(f"{robot.name}: {len(traj.t)} poses solved, largest nozzle error {err.max() * 1e3:.3f} mm; peak joint "
             f"speed {np.max(np.abs(qd) / robot.velocity_limit) * 100:.0f} % of the URDF limit")
     new = job.replace(canvas=canvas, trajectory=traj, joint_trajectory=jt)
-    return new, arm_programs(new, cfg)
+    return new, arm_programs(new)

@@ -6,16 +6,15 @@ the trajectory takes, so the controller's planner gets few enough lines a second
 at the job's speeds; standing still is a G4 dwell in the unit the dialect reads. X, Y are canvas
 coordinates, Z the standoff. The valve switches at the sample nearest its command time (the
 valve's latency already applied): M-code lines, or on GRBL the S word of the moves themselves.
-A can change is M0 (pause for the operator) with the can's name in a comment. The dialects and
-their machine profiles are in gcode_dialects.py; compiling with this back end times the job to
-the profile (``pipelines.apply_machine_profile``), and a job timed faster than the profile allows
-is refused.
+A can change is M0 (pause for the operator) with the can's name in a comment. The dialect is the
+job's machine's controller (``--set machine.controller=grbl``; a job for an arm is written for the
+generic one); the machine step gave the motion model that controller's limits, and a job timed
+faster than they allow is refused.
 """
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -24,9 +23,10 @@ from saypaint.backends.gcode_paths import deviation, peak_line_rate, simplify, s
 from saypaint.backends.program_text import gcode_comment
 from saypaint.backends.programs import can_label, fmt, moving_samples, paint_loads, valve_commands
 from saypaint.errors import SaypaintError
-from saypaint.job.ir import Job
+from saypaint.job.ir import Job, Machine
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
+from saypaint.robot.machine import MachineConfig, job_machine
 
 # One line of G-code words (a letter and a number each), such as "M3 S1000" or "M106 P1 S255".
 _GCODE_LINE = re.compile(r"[A-Za-z][+-]?[0-9]*\.?[0-9]*( +[A-Za-z][+-]?[0-9]*\.?[0-9]*)*")
@@ -35,82 +35,61 @@ _S_WORD = re.compile(r"S[0-9]+(\.[0-9]+)?")
 
 @dataclass(frozen=True)
 class GcodeConfig:
-    dialect: Literal["generic", "grbl", "marlin"] = option(
-        "generic", "controller family: generic (RS-274, LinuxCNC), grbl (1.1 in laser mode) or marlin")
     spray_on: str = option("", "G-code that opens the valve (default: the dialect's: M3 S1000; grbl: the S word "
                                "S1000; marlin: M106 S255)")
     spray_off: str = option("", "G-code that closes it (default: M5; grbl: S0; marlin: M107)")
     tolerance_mm: float = option(0.1, "farthest the G-code path may pass from the trajectory (mm): the moves "
                                       "are as few as keep within it")
-    planner_lines_s: float | None = option(None, "most moves a second the controller's planner keeps up with "
-                                                 "(default: the dialect's: 50 on grbl and marlin, 1000 generic)")
-    max_feed_mm_min: tuple[float, float, float] | None = option(
-        None, "feed limit per axis x,y,z (mm/min; default: the dialect's machine profile)")
-    acceleration_mm_s2: tuple[float, float, float] | None = option(
-        None, "acceleration limit per axis x,y,z (mm/s²; default: the dialect's machine profile)")
 
     def __post_init__(self):
         check_range("tolerance_mm", self.tolerance_mm, 0, 100, lo_open=True)
-        if self.planner_lines_s is not None:
-            check_range("planner_lines_s", self.planner_lines_s, 0, None, lo_open=True)
-        for name in ("max_feed_mm_min", "acceleration_mm_s2"):
-            for v in getattr(self, name) or ():
-                check_range(name, v, 0, None, lo_open=True)
         for name in ("spray_on", "spray_off"):
             code = getattr(self, name)
             if code and (len(code) > 40 or not _GCODE_LINE.fullmatch(code)):
                 raise SaypaintError(f"option '{name}' is {code[:40]!r}, not one line of G-code words",
                                     f"give letters with numbers only, e.g. --set {name}=M3 S1000")
-            if code and self.profile.inline_spray and not _S_WORD.fullmatch(code):
-                raise SaypaintError(f"option '{name}' is {code!r}, but on {self.dialect} the valve is the S word "
-                                    "of the moves", f"give an S word, e.g. --set {name}=S1000")
-
-    @property
-    def profile(self) -> Dialect:
-        return DIALECTS[self.dialect]
-
-    @property
-    def on_code(self) -> str:
-        return self.spray_on or self.profile.spray_on
-
-    @property
-    def off_code(self) -> str:
-        return self.spray_off or self.profile.spray_off
-
-    @property
-    def line_rate_limit(self) -> float:
-        return self.planner_lines_s or self.profile.planner_lines_s
-
-    @property
-    def feed_limit_mm_min(self) -> tuple[float, float, float]:
-        return self.max_feed_mm_min or self.profile.max_feed_mm_min
-
-    @property
-    def acceleration_limit_mm_s2(self) -> tuple[float, float, float]:
-        return self.acceleration_mm_s2 or self.profile.acceleration_mm_s2
-
-    def motion_limits(self) -> dict[str, tuple[float, float, float]]:
-        """The machine profile as the motion pass's limits (m/s, m/s²): what the timing must keep to."""
-        return {"max_velocity": tuple(round(v / 60_000.0, 9) for v in self.feed_limit_mm_min),
-                "max_acceleration": tuple(round(a / 1000.0, 9) for a in self.acceleration_limit_mm_s2)}
 
 
-def check_timing_fits(job: Job, cfg: GcodeConfig) -> None:
+@dataclass(frozen=True)
+class Writer:
+    """What one program is written for: the controller's dialect and limits, and the valve's codes."""
+
+    dialect: Dialect
+    machine: Machine
+    on_code: str
+    off_code: str
+
+
+def writer(job: Job, cfg: GcodeConfig) -> Writer:
+    """The job's machine's G-code controller (an arm's job: the generic one), with the valve codes
+    checked against how that controller switches the valve."""
+    machine = job_machine(job)
+    if not machine.gcode:
+        machine = MachineConfig(controller="generic").machine()
+    dialect = DIALECTS[machine.controller]
+    for name in ("spray_on", "spray_off"):
+        code = getattr(cfg, name)
+        if code and dialect.inline_spray and not _S_WORD.fullmatch(code):
+            raise SaypaintError(f"option '{name}' is {code!r}, but on {dialect.name} the valve is the S word "
+                                "of the moves", f"give an S word, e.g. --set {name}=S1000")
+    return Writer(dialect, machine, cfg.spray_on or dialect.spray_on, cfg.spray_off or dialect.spray_off)
+
+
+def check_timing_fits(job: Job, w: Writer) -> None:
     """Refuse a job timed faster than the machine can move: the controller would run it slower,
     and every stroke would get more paint than the fit asked for."""
     if job.motion is None:
         return
-    limits = cfg.motion_limits()
-    for key, unit in (("max_velocity", "m/s"), ("max_acceleration", "m/s²")):
+    for key, allowed, unit in (("max_velocity", w.machine.axis_velocity, "m/s"),
+                               ("max_acceleration", w.machine.axis_acceleration, "m/s²")):
         timed = tuple(getattr(job.motion, key))
-        allowed = limits[key]
         if any(a > b * (1 + 1e-6) for a, b in zip(timed, allowed)):
             want = ",".join(f"{v:g}" for v in allowed)
             raise SaypaintError(
                 f"the job was timed for {key.replace('max_', '')} up to {','.join(f'{v:g}' for v in timed)} {unit}, "
-                f"more than the {cfg.dialect} machine profile's {want} {unit}",
-                f"compile with --backend gcode --set gcode.dialect={cfg.dialect} (the timing then follows the "
-                f"profile), or --set motion.{key}={want}")
+                f"more than the {w.dialect.name} controller's {want} {unit}",
+                f"compile with --set machine.controller={w.dialect.name} (the timing then follows its limits), "
+                f"or --set motion.{key}={want}")
 
 
 def _mm(v: float) -> str:
@@ -134,11 +113,11 @@ def program_lines(t: np.ndarray, pos: np.ndarray, keep: np.ndarray, dialect: Dia
     return out
 
 
-def _events(job: Job, cfg: GcodeConfig, t: np.ndarray) -> list[tuple[int, int, str, bool]]:
+def _events(job: Job, w: Writer, t: np.ndarray) -> list[tuple[int, int, str, bool]]:
     """(sample, order, code, is a valve S word) for each valve command and can load, at the
     written sample nearest its time."""
     tr = job.trajectory
-    limit = cfg.profile.max_line_chars - len("M0 (load spray can 99: )")
+    limit = w.dialect.max_line_chars - len("M0 (load spray can 99: )")
     out = []
 
     def nearest(time: float) -> int:
@@ -149,17 +128,18 @@ def _events(job: Job, cfg: GcodeConfig, t: np.ndarray) -> list[tuple[int, int, s
         out.append((nearest(time), -1, f"M0 (load spray can {p}: {gcode_comment(can_label(job.palette, p), limit)})",
                     False))
     for time, on in valve_commands(tr):
-        out.append((nearest(time), 0, cfg.on_code if on else cfg.off_code, cfg.profile.inline_spray))
+        out.append((nearest(time), 0, w.on_code if on else w.off_code, w.dialect.inline_spray))
     return sorted(out, key=lambda e: (e[0], e[1]))
 
 
 def gcode_program(job: Job, cfg: GcodeConfig) -> tuple[bytes, dict]:
     """The program and its figures: moves, the peak line rate and the largest path deviation."""
     tr = job.trajectory
-    dialect = cfg.profile
+    w = writer(job, cfg)
+    dialect = w.dialect
     idx = moving_samples(tr.position, tr.spray, tr.paint)
     t, pos = tr.t[idx], tr.position[idx]
-    events = _events(job, cfg, t)
+    events = _events(job, w, t)
     still = still_steps(pos)
     starts_or_stops = np.flatnonzero(still[1:] != still[:-1]) + 1     # samples where standing still begins or ends
     breaks = np.r_[[e[0] for e in events], starts_or_stops].astype(np.int64)
@@ -168,10 +148,10 @@ def gcode_program(job: Job, cfg: GcodeConfig) -> tuple[bytes, dict]:
     moves = [k for k, _, move in lines if move]
     figures = {"moves": len(moves), "lines_per_s": peak_line_rate(t[moves]) if moves else 0.0,
                "deviation_mm": deviation(pos, keep) * 1000.0}
-    header = gcode_comment(f"saypaint {cfg.dialect}: {len(lines)} moves, {fmt(tr.duration_s)} s, canvas "
+    header = gcode_comment(f"saypaint {dialect.name}: {len(lines)} moves, {fmt(tr.duration_s)} s, canvas "
                            f"{fmt(job.canvas.width_m)} x {fmt(job.canvas.height_m)} m", dialect.max_line_chars - 2)
     out = [f"({header})", "G21", "G90"]
-    out += ["M3 S0"] if dialect.inline_spray else [cfg.off_code]
+    out += ["M3 S0"] if dialect.inline_spray else [w.off_code]
     p0 = pos[0]
     out.append(f"G0 X{_mm(p0[0])} Y{_mm(p0[1])} Z{_mm(p0[2])}")
     e = 0
@@ -186,17 +166,18 @@ def gcode_program(job: Job, cfg: GcodeConfig) -> tuple[bytes, dict]:
             e += 1
         out.append(f"{text} {s_word}" if s_word else text)
     out += [ev[2] for ev in events[e:]]
-    out += [cfg.off_code, *dialect.end]
+    out += [w.off_code, *dialect.end]
     return ("\n".join(out) + "\n").encode(), figures
 
 
 def gcode_backend(job: Job, cfg: GcodeConfig, ctx: PassContext):
     """XYZ gantry / plotter G-code (generic, GRBL, Marlin): G1 moves within a tolerance, feeds from the timing."""
-    check_timing_fits(job, cfg)
+    w = writer(job, cfg)
+    check_timing_fits(job, w)
     data, fig = gcode_program(job, cfg)
-    ctx.log(f"G-code ({cfg.dialect}): {len(data.splitlines())} lines, {fig['moves']} moves, at most "
+    ctx.log(f"G-code ({w.dialect.name}): {len(data.splitlines())} lines, {fig['moves']} moves, at most "
             f"{fig['lines_per_s']:.0f} moves/s, path within {fig['deviation_mm']:.3f} mm of the trajectory")
-    if fig["lines_per_s"] > cfg.line_rate_limit:
-        ctx.log(f"{fig['lines_per_s']:.0f} moves/s is more than the planner's {cfg.line_rate_limit:g}: raise "
+    if fig["lines_per_s"] > w.machine.planner_lines_s:
+        ctx.log(f"{fig['lines_per_s']:.0f} moves/s is more than the planner's {w.machine.planner_lines_s:g}: raise "
                 "--set gcode.tolerance_mm or slow the job (--set motion.max_velocity=…)", "warning")
     return job, {"program.gcode": data}

@@ -1,6 +1,6 @@
 """What each G-code controller family reads differently: dwell units, how the valve is switched,
-how a program ends, and a machine profile (feed and acceleration limits, planner line rate) that
-the timing can be held to.
+how a program ends. Its feed and acceleration limits and planner line rate are the machine's
+(``saypaint.robot.controllers``), which the timing is held to.
 
 * ``generic`` — RS-274 / LinuxCNC: ``G4 P`` in seconds, the valve on M-codes (M3/M5), ``M2`` at the end.
 * ``grbl`` — GRBL 1.1 in laser mode (``$32=1``): ``G4 P`` in seconds; ``M3`` once, then the valve
@@ -26,11 +26,6 @@ class Dialect:
     """``G4 P`` counts milliseconds (Marlin), not seconds."""
     end: tuple[str, ...]
     max_line_chars: int
-    max_feed_mm_min: tuple[float, float, float]
-    acceleration_mm_s2: tuple[float, float, float]
-    planner_lines_s: float
-    """Moves a second the planner keeps up with: a hobby board's serial link and 16-block buffer,
-    or LinuxCNC's 1 kHz trajectory planner."""
 
     def dwell(self, seconds: float) -> str:
         if self.dwell_ms:
@@ -39,10 +34,7 @@ class Dialect:
 
 
 DIALECTS: dict[str, Dialect] = {
-    "generic": Dialect("generic", "M3 S1000", "M5", False, False, ("M2",), 256,
-                       (36000.0, 36000.0, 24000.0), (3000.0, 3000.0, 3000.0), 1000.0),
-    "grbl": Dialect("grbl", "S1000", "S0", True, False, ("M5", "M2"), 80,
-                    (10000.0, 10000.0, 3000.0), (1000.0, 1000.0, 500.0), 50.0),
-    "marlin": Dialect("marlin", "M106 S255", "M107", False, True, ("M400",), 96,
-                      (12000.0, 12000.0, 3000.0), (1500.0, 1500.0, 500.0), 50.0),
+    "generic": Dialect("generic", "M3 S1000", "M5", False, False, ("M2",), 256),
+    "grbl": Dialect("grbl", "S1000", "S0", True, False, ("M5", "M2"), 80),
+    "marlin": Dialect("marlin", "M106 S255", "M107", False, True, ("M400",), 96),
 }

@@ -37,12 +37,12 @@ from saypaint.backends.station_programs import visit_job
 from saypaint.backends.urscript_grammar import ScriptError, parse
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job
+from saypaint.robot.machine import MachineConfig, job_machine
 
 TOLERANCE = 0.05          # 5 % over a velocity or acceleration bound (finite differences at 125 Hz)
 CANVAS_MARGIN_M = 1e-3
 MATCH_RAD = 1e-4           # program positions carry 6 decimals
 MATCH_S = 2e-6             # program times carry 6 decimals
-DEFAULT_ACCELERATION_LIMIT = 15.0   # rad/s², the arm back end's default
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ def trusted_robot(job: Job, robot: str | None):
 def check_safety(job: Job, model) -> list[str]:
     """Collisions with the wall behind the canvas and between links, and torques over the URDF's
     effort limits, at every sample (velocities and accelerations from the positions)."""
-    from saypaint.backends.arm import derivatives, safety_problems
+    from saypaint.robot.torques import derivatives, safety_problems
     jt = job.joint_trajectory
     if set(jt.joint_names) != set(model.joint_names):
         return [f"collisions and torques not checked: the job moves {', '.join(jt.joint_names)}, robot "
@@ -357,10 +357,8 @@ def check_program(job: Job, limits: Limits | None, path: Path, output: int) -> l
 
 
 def verify(job: Job, programs: list[Path], robot: str | None = None,
-           acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT) -> list[str]:
+           acceleration_limit: float = MachineConfig.acceleration_limit) -> list[str]:
     """Every problem found with the job and each program (an empty list: all hold)."""
-    from saypaint.backends.arm import ArmConfig
-    from saypaint.passes import config_from_provenance
     if not (math.isfinite(acceleration_limit) and acceleration_limit > 0):
         raise SaypaintError(f"--acceleration-limit is {acceleration_limit}", "give a positive number of rad/s²")
     problems = check_trajectory(job)
@@ -373,7 +371,7 @@ def verify(job: Job, programs: list[Path], robot: str | None = None,
         if limits is not None:
             problems += check_joints(limits, jt.t, jt.q, jt.joint_names)
             problems += check_safety(job, model)
-    output = config_from_provenance(job, "arm", ArmConfig).spray_output
+    output = job_machine(job).spray_output
     for p in programs:
         problems += check_program(job, limits, p, output)
     return problems

@@ -33,16 +33,17 @@ import torch
 from order_time import fitted_job
 
 import saypaint
-from saypaint.backends.arm import ArmConfig, nozzle_offset, nozzle_targets, safety_problems, solve_path
+from saypaint.backends.arm import ArmConfig, nozzle_targets, solve_path
 from saypaint.backends.sim import SimConfig, simulate
 from saypaint.errors import SaypaintError
 from saypaint.job.mcapio import Attachment, read_job, read_job_file, write_job
 from saypaint.passes import get_step, run_step
 from saypaint.robot.collisions import CollisionModel
-from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.robot.ik import machine_arm
 from saypaint.robot.ik_path import PathIK
+from saypaint.robot.machine import MachineConfig
 from saypaint.robot.placement import ranked_placements
-from saypaint.robot.robots import load_robot
+from saypaint.robot.torques import safety_problems
 
 
 def main() -> None:
@@ -116,9 +117,9 @@ def ik_success(robot, ik, sol, targets, axis, tol: float) -> tuple[float, int]:
 
 def robot_figures(job, name: str) -> dict:
     """Placement, IK and collision figures for one robot at the automatic placement."""
-    cfg = ArmConfig(robot=name, canvas_centre="auto")
-    robot = load_robot(name)
-    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(cfg, robot)))
+    cfg = ArmConfig(canvas_centre="auto")
+    machine = MachineConfig(robot=name).machine()
+    robot, ik = machine_arm(machine)
     t0 = time.perf_counter()
     ranked = ranked_placements(job.canvas, job.trajectory, robot, ik, cfg)
     placement_s = time.perf_counter() - t0
@@ -139,7 +140,7 @@ def robot_figures(job, name: str) -> dict:
                "ik_poses_per_s": len(targets) / ik_s, "collision_samples_per_s": len(targets) / collision_s}
     t0 = time.perf_counter()
     try:
-        solved = run_step(get_step("arm"), job, {"robot": name, "canvas_centre": "auto"}).job
+        solved = run_step(get_step("arm"), job.replace(machine=machine), {"canvas_centre": "auto"}).job
     except SaypaintError as exc:                    # the figures above still say how far it got
         return {**figures, "arm_s": None, "safety_share": None, "error": str(exc)}
     arm_s = time.perf_counter() - t0

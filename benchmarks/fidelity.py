@@ -47,23 +47,9 @@ def render(job) -> np.ndarray:
 
 
 def speed_share(job) -> float:
-    """Share of painted length within ±10 % of the commanded speed (the pass's own measure when it
-    has one; before per-stroke speeds, the one speed Q/(h·w) the time pass flew every stroke at)."""
-    if hasattr(job, "motion"):
-        from saypaint.compiler.time.trajectory import speed_fidelity
-        return speed_fidelity(job.strokes, job.motion, job.trajectory)
-    else:
-        from saypaint.compiler.time_pass import TimeConfig
-        from saypaint.passes import config_from_provenance
-        cfg = config_from_provenance(job, "time", TimeConfig)
-        tr = job.trajectory
-        width = 2 * tr.position[:-1, 2] * cfg.tan_half
-        want = cfg.flow_ml_s * 1e-6 / (cfg.film_um * 1e-6 * width)
-        step = np.linalg.norm(np.diff(tr.position[:, :2], axis=0), axis=1)
-        speed = step / np.diff(tr.t)
-        same = tr.spray[:-1] & tr.spray[1:] & (tr.stroke[:-1] == tr.stroke[1:]) & (tr.stroke[:-1] >= 0)
-        ok = np.abs(speed - want) <= 0.1 * want
-        return float(step[same & ok].sum() / step[same].sum())
+    """Share of painted length within ±10 % of the commanded speed."""
+    from saypaint.compiler.time.trajectory import speed_fidelity
+    return speed_fidelity(job.strokes, job.motion, job.trajectory)
 
 
 def measure(name: str, folder: Path, sets: tuple[str, ...] = ()) -> dict:

@@ -49,6 +49,10 @@ STEPS: dict[str, StepEntry] = {
         "frontend", f"{_C}.frontends.prompt:prompt_frontend", f"{_C}.frontends.prompt:PromptOptions",
         provides=("prompt",), suffixes=(".txt",),
         summary="Text file → the prompt sentence (whitespace normalised) on a canvas, square by default."),
+    "machine": StepEntry(
+        "pass", "saypaint.robot.machine:machine_pass", "saypaint.robot.machine:MachineConfig",
+        provides=("machine",),
+        summary="Choose the robot: arm, tool, trusted joint limits, and the controller that runs its programs."),
     "motion": StepEntry(
         "pass", f"{_C}.time.motion:motion_pass", f"{_C}.time.motion:MotionConfig",
         provides=("motion",),

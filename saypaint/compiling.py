@@ -112,15 +112,7 @@ def compile_file(path: Path, out: Path, opts: CompileOptions, show_progress: boo
     """Run the default pipeline for ``path`` with ``opts`` and write the job file ``out`` (with
     ``metadata`` records beside the job's own)."""
     from saypaint.options import parse_assignments
-    from saypaint.pipelines import (
-        apply_machine_profile,
-        apply_palette_option,
-        apply_shared_option,
-        apply_station_robot,
-        pipeline_for,
-        run_pipeline,
-        split_options,
-    )
+    from saypaint.pipelines import apply_palette_option, apply_shared_option, pipeline_for, run_pipeline, split_options
     steps = pipeline_for(path, opts.stop_after, opts.backends, images=opts.images is not None)
     options = split_options(parse_assignments(opts.assignments), steps)
     if opts.palette is not None:
@@ -130,8 +122,6 @@ def compile_file(path: Path, out: Path, opts: CompileOptions, show_progress: boo
         value = getattr(opts, key)
         if value is not None:
             apply_shared_option(key, value, steps, options)
-    apply_machine_profile(steps, options)
-    apply_station_robot(steps, options)
     result = run_pipeline(path, steps, options, seed=0 if opts.seed is None else opts.seed, device=opts.device,
                           check=opts.check, show_progress=show_progress, on_step=on_step)
     write_outputs(result, out, metadata=metadata)

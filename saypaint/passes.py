@@ -205,21 +205,6 @@ def run_pass(name: str, job: Job, *, seed: int | None = None, device: str = "aut
     return run_step(spec, job, options, seed=seed, device=device, check=check).job
 
 
-def config_from_provenance(job: Job, name: str, config_cls: type):
-    """The configuration the last run of step ``name`` used on this job (its defaults if none ran),
-    checked as if each value had been typed on the command line: a job file is input too. Options
-    a later saypaint retired are left out, so older job files still read."""
-    rec = next((r for r in reversed(job.provenance.passes) if r.name == name), None)
-    if rec is None:
-        return config_cls()
-    known = {f.name for f in dataclasses.fields(config_cls)}
-    try:
-        return build_config(config_cls, {k: v for k, v in rec.config.items() if k in known}, name)
-    except SaypaintError as exc:
-        raise SaypaintError(f"the job records invalid options for '{name}': {exc.message}",
-                            "re-create the job with 'saypaint compile'") from None
-
-
 def load_input(path: str | Path, *, seed: int = 0, device: str = "auto", **options: Any) -> Job:
     """Read a prompt, picture or SVG through the front end its suffix selects."""
     p = Path(path)

@@ -18,9 +18,9 @@ from saypaint.options import build_config
 from saypaint.passes import StepResult, StepSpec, frontend_for, registry, run_step
 
 DEFAULT_PIPELINES: dict[str, tuple[str, ...]] = {
-    "svg": ("svg", "motion", "palette", "stations", "order", "time"),
-    "image": ("image", "motion", "vectorize", "palette", "stations", "order", "time"),
-    "prompt": ("prompt", "motion", "draw", "palette", "stations", "order", "time"),
+    "svg": ("svg", "machine", "motion", "palette", "stations", "order", "time"),
+    "image": ("image", "machine", "motion", "vectorize", "palette", "stations", "order", "time"),
+    "prompt": ("prompt", "machine", "motion", "draw", "palette", "stations", "order", "time"),
 }
 
 
@@ -87,33 +87,6 @@ def apply_palette_option(spec: str, steps: list[StepSpec], options: dict[str, di
         if spec == "free" and step.name == "palette":
             continue
         options[step.name]["palette"] = spec
-
-
-def apply_machine_profile(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
-    """With the ``gcode`` back end in the pipeline, the motion pass takes its velocity and
-    acceleration limits from the machine profile (unless --set chose them), so the job is timed
-    to what the machine can follow."""
-    names = {s.name for s in steps}
-    if not {"gcode", "motion"} <= names:
-        return
-    gcode = next(s for s in steps if s.name == "gcode")
-    cfg = build_config(gcode.config, dict(options.get("gcode", {})), "gcode", set_prefix="gcode.")
-    for key, value in cfg.motion_limits().items():
-        options.setdefault("motion", {}).setdefault(key, value)
-
-
-STATION_ARM_OPTIONS = ("robot", "tool_frame", "nozzle_offset_m")
-
-
-def apply_station_robot(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:
-    """The stations pass measures the reach of the arm the ``arm`` back end solves for: its robot,
-    tool frame and nozzle offset are copied from ``arm`` unless --set chose them for ``stations``."""
-    names = {s.name for s in steps}
-    if not {"stations", "arm"} <= names:
-        return
-    for key in STATION_ARM_OPTIONS:
-        if key in options.get("arm", {}):
-            options.setdefault("stations", {}).setdefault(key, options["arm"][key])
 
 
 def check_options(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> None:

@@ -9,6 +9,10 @@ from click.testing import CliRunner
 
 from saypaint.job.ir import Canvas, Job, Paint, Palette, Stroke
 
+PLAIN_TIMING = {"valve_on_lead_s": 0.0, "valve_off_lead_s": 0.0, "path_grid_m": 0.004, "cusp_turns": False,
+                "bend_tolerance": 0.0}
+"""A hand-built trajectory's timing: no valve leads, the default path grid, no cusp turns or bends."""
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 
@@ -77,7 +81,8 @@ def random_job(seed: int = 0, n: int = 5):
                                 opacity=s.opacity, paint=s.paint) for s in strokes)
     m = 7
     traj = Trajectory(t=np.cumsum(rng.uniform(0.001, 0.01, m)), position=rng.normal(size=(m, 3)),
-                      spray=rng.uniform(size=m) > 0.5, paint=np.zeros(m, dtype=int), rate_hz=125.0)
+                      spray=rng.uniform(size=m) > 0.5, paint=np.zeros(m, dtype=int), rate_hz=125.0,
+                      **PLAIN_TIMING)
     jt = JointTrajectory(robot="ur5", joint_names=("a", "b"), t=traj.t, q=rng.normal(size=(m, 2)),
                          qd=rng.normal(size=(m, 2)), qdd=rng.normal(size=(m, 2)))
     target = rng.integers(0, 256, (10, 32, 3), dtype=np.uint8)

@@ -117,8 +117,8 @@ def test_a_late_steps_bad_option_stops_compile_before_the_first_step(cli, tmp_pa
     for args, words in ((["--set", "sim.nope=1"], ["sim has no option 'nope'"]),
                         (["--set", "order.beam_width=wide"],
                          ["order option 'beam_width'", "--set order.beam_width=<int>"]),
-                        (["--set", "arm.velocity_scale=2"],
-                         ["arm: option 'velocity_scale'", "--set arm.velocity_scale="]),
+                        (["--set", "machine.velocity_scale=2"],
+                         ["machine: option 'velocity_scale'", "--set machine.velocity_scale="]),
                         (["--set", "motion.min_standoff_m=0.5"], ["motion: max_standoff_m must exceed min_standoff_m"]),
                         (["--palette", "nosuch"], ["palette: unknown palette 'nosuch'"]),
                         (["--set", "palette.cans=3"], ["has 24 cans, more than cans=3", "--set palette.mode=select"])):

@@ -105,19 +105,6 @@ def test_device_resolution():
         passes.resolve_device("tpu")
 
 
-def test_a_retired_option_in_an_older_job_file_is_left_out():
-    """A job ordered by an older saypaint records options the order pass no longer has (the motion
-    model's): the configuration read back keeps the options it does have."""
-    import dataclasses as dc
-
-    from saypaint.compiler.order.plan import OrderConfig
-    from saypaint.job.ir import Canvas, Job, PassRecord, Provenance
-    from saypaint.passes import config_from_provenance
-    old = PassRecord("order", {"travel_speed": 0.7, "can_change_s": 20.0, "max_velocity": [1.0, 1.0, 0.5]})
-    job = Job(canvas=Canvas(width_m=1, height_m=1), provenance=dc.replace(Provenance(), passes=(old,)))
-    assert config_from_provenance(job, "order", OrderConfig) == OrderConfig(travel_speed=0.7)
-
-
 def test_a_schema_1_job_gets_its_motion_model_from_the_pass_that_flew_it():
     """Schema 1 kept the motion model only in the time (else order) pass's options: reading such a
     file migrates it into the job's motion facet, in SI units, once."""

@@ -15,6 +15,8 @@ from saypaint.errors import SaypaintError
 from saypaint.job.ir import Canvas, Job, Stroke
 from saypaint.passes import registry, run_step
 
+RAIL = {"layout": "rail", "speed_m_s": 0.1, "settle_s": 10.0, "margin_m": 0.06}
+
 WINDOW = (0.6, 0.5)       # what a UR5 places comfortably (about the 0.6 m canvas it paints from one pose)
 
 
@@ -114,12 +116,14 @@ def test_greedy_visits_paint_every_stroke_once_after_its_predecessors():
     cover = rng.uniform(size=(n, s)) < 0.4
     cover[np.arange(n), rng.integers(0, s, n)] = True
     edges = np.array([(i, j) for i in range(n) for j in range(i + 1, min(n, i + 6)) if rng.uniform() < 0.3])
-    stations = Stations(offsets=np.c_[np.arange(s) * 0.5, np.zeros(s)], window_m=(0.6, 0.5))
+    stations = Stations(offsets=np.c_[np.arange(s) * 0.5, np.zeros(s)], window_m=(0.6, 0.5),
+                        **RAIL)
     visit, visits = greedy_visits(cover, edges, stations)
     assert (visit >= 0).all() and np.all(visit[edges[:, 0]] <= visit[edges[:, 1]])
     assert cover[np.arange(n), visits[visit]].all() and np.all(visits[1:] != visits[:-1])
     crossing = np.array([[True, False], [False, True], [True, False], [True, True]])
-    two = Stations(offsets=[[0.0, 0.0], [0.5, 0.0]], window_m=(0.6, 0.5))
+    two = Stations(offsets=[[0.0, 0.0], [0.5, 0.0]], window_m=(0.6, 0.5),
+                        **RAIL)
     visit, visits = greedy_visits(crossing, np.array([[0, 1], [1, 2]]), two)
     assert visits.tolist() == [0, 1, 0] and visit.tolist() == [0, 1, 2, 0]
 
@@ -295,18 +299,19 @@ def test_the_job_file_keeps_stations_visits_and_the_base(painted):
 
 
 def test_a_measured_window_is_what_the_placement_reaches():
-    from saypaint.backends.arm import ArmConfig
     from saypaint.compiler.time.motion import MotionConfig
-    from saypaint.robot.reach_window import places, reach_window
-    motion = MotionConfig().motion()
-    w, h = reach_window(ArmConfig(), motion, 0.5)
-    assert h == 0.5 and 0.6 < w < 1.6
     from saypaint.robot.ik import IKSettings, NozzleIK
+    from saypaint.robot.machine import default_machine
+    from saypaint.robot.placement import PlacementOptions
+    from saypaint.robot.reach_window import places, reach_window
     from saypaint.robot.robots import load_robot
+    motion = MotionConfig().motion()
+    w, h = reach_window(default_machine(), PlacementOptions(), motion, 0.5)
+    assert h == 0.5 and 0.6 < w < 1.6
     robot = load_robot("ur5")
     ik = NozzleIK(robot, IKSettings(nozzle_offset_m=0.1))
-    assert places(w, h, robot, ik, ArmConfig(), motion)
-    assert not places(2.5, h, robot, ik, ArmConfig(), motion)
+    assert places(w, h, robot, ik, PlacementOptions(), motion)
+    assert not places(2.5, h, robot, ik, PlacementOptions(), motion)
 
 
 def test_compile_paints_a_wide_svg_from_stations_and_inspect_counts_them(cli, tmp_path):

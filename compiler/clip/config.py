@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
+from saypaint.compiler.fit.config import REPORT_LR_COLORS, REPORT_LR_POINTS, REPORT_LR_WIDTHS
 from saypaint.errors import SaypaintError
 from saypaint.options import check_range, option
 from saypaint.palettes import check_palette_option
@@ -51,9 +52,9 @@ class DrawConfig(ClipOptions):
     augmentations: int = option(4, "augmented copies per step")
     negative: tuple[str, ...] = option((), "negative prompts, comma-separated")
     negative_weight: float = option(0.3, "weight of the negative prompts' similarity")
-    lr_points: float = option(1.0, "Adam rate for points, annealed by a cosine to a tenth")
-    lr_widths: float = option(0.1, "Adam rate for widths")
-    lr_colors: float = option(0.01, "Adam rate for colours")
+    lr_points: float = option(REPORT_LR_POINTS, "Adam rate for points, annealed by a cosine to a tenth")
+    lr_widths: float = option(REPORT_LR_WIDTHS, "Adam rate for widths")
+    lr_colors: float = option(REPORT_LR_COLORS, "Adam rate for colours")
     min_width_m: float = option(0.008, "narrowest stroke (m)")
     max_width_m: float = option(0.04, "widest stroke (m)")
     background: Literal["canvas", "auto"] = option("canvas", "auto: the swatch (or can) CLIP finds best suited")

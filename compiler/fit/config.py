@@ -8,6 +8,13 @@ from saypaint.errors import SaypaintError
 from saypaint.options import check_range, option
 from saypaint.palettes import check_palette_option
 
+BEZIER_ITERATIONS = 150
+"""The report's Stage II-B: 150 Adam steps."""
+GAUSSIAN_ITERATIONS = 80
+"""The report's Stage II-A: 80 SGD steps."""
+REPORT_LR_POINTS, REPORT_LR_WIDTHS, REPORT_LR_COLORS = 1.0, 0.1, 0.01
+"""The report's (and CLIPDraw's) Adam learning rates for points, widths and colours."""
+
 
 @dataclass(frozen=True)
 class VectorizeConfig:
@@ -15,7 +22,8 @@ class VectorizeConfig:
         "bezier", "bezier: Bézier strokes fitted through the renderer; gaussian: the report's SLIC regions + "
         "Gaussian trajectories")
     strokes: int = option(256, "bezier: number of strokes to fit")
-    iterations: int | None = option(None, "optimisation steps (default: 150 for bezier, 80 for gaussian)")
+    iterations: int | None = option(None, f"optimisation steps (default: {BEZIER_ITERATIONS} for bezier, "
+                                          f"{GAUSSIAN_ITERATIONS} for gaussian)")
     segments: int = option(2, "cubic segments per stroke (random init: up to this many)")
     init: Literal["image", "random"] = option("image", "image: placed where the error is largest, along "
                                               "image structure; random: diffvg painterly style")
@@ -85,3 +93,9 @@ class VectorizeConfig:
         if self.max_width_m < self.min_width_m:
             raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
                                 "set max_width_m ≥ min_width_m")
+
+    def fit_iterations(self) -> int:
+        """The steps the chosen method takes."""
+        if self.iterations is not None:
+            return self.iterations
+        return GAUSSIAN_ITERATIONS if self.method == "gaussian" else BEZIER_ITERATIONS

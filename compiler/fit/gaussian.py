@@ -37,22 +37,26 @@ import torch
 import torch.nn.functional as F
 from skimage.segmentation import slic
 
+from saypaint.compiler.fit.config import GAUSSIAN_ITERATIONS, VectorizeConfig
+
 
 @dataclass(frozen=True)
 class GaussianSettings:
-    regions: int = 50
-    points: int = 8
-    adaptive_points: bool = False
-    min_points: int = 4
-    max_points: int = 32
-    radius_px: float = 10.0
-    sigma_c: float = 2.0
-    alpha: float = 10.0
-    beta: float = 0.05
-    lr_xy: float = 100.0
-    lr_sigma: float = 0.004
-    iterations: int = 80
-    compactness: float = 10.0
+    """The report's Stage II-A recipe; its defaults are ``vectorize``'s options."""
+
+    regions: int = VectorizeConfig.regions
+    points: int = VectorizeConfig.points
+    adaptive_points: bool = VectorizeConfig.adaptive_points
+    min_points: int = VectorizeConfig.min_points
+    max_points: int = VectorizeConfig.max_points
+    radius_px: float = VectorizeConfig.circle_radius_px
+    sigma_c: float = VectorizeConfig.sigma_c
+    alpha: float = VectorizeConfig.alpha
+    beta: float = VectorizeConfig.beta
+    lr_xy: float = VectorizeConfig.lr_xy
+    lr_sigma: float = VectorizeConfig.lr_sigma
+    iterations: int = GAUSSIAN_ITERATIONS
+    compactness: float = VectorizeConfig.compactness
 
 
 @dataclass

@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 
 from saypaint.compiler.fit import bounds
+from saypaint.compiler.fit.config import REPORT_LR_COLORS, REPORT_LR_POINTS, REPORT_LR_WIDTHS, VectorizeConfig
 from saypaint.compiler.fit.params import StrokeParams
 from saypaint.compiler.render.strokes import render
 from saypaint.physics import curvature
@@ -34,17 +35,20 @@ RenderFn = Callable[..., torch.Tensor]
 
 @dataclass(frozen=True)
 class FitSettings:
-    iterations: int = 150
-    lr_points: float = 1.0
-    lr_widths: float = 0.1
-    lr_colors: float = 0.01
+    """One fit through the renderer. The learning rates default to the report's Stage II-B (and
+    CLIPDraw's) Adam rates, as ``draw``'s options do; ``vectorize`` sets its own."""
+
+    iterations: int
+    profile: str
+    lr_points: float = REPORT_LR_POINTS
+    lr_widths: float = REPORT_LR_WIDTHS
+    lr_colors: float = REPORT_LR_COLORS
     min_width_px: float = 2.0
     max_width_px: float = 4.0
     learn_opacity: bool = True
     min_opacity: float = 0.05
-    profile: str = "brush"
-    samples: int = 16
-    edge_weight: float = 0.0
+    samples: int = VectorizeConfig.samples
+    edge_weight: float = VectorizeConfig.edge_weight
     palette: tuple[tuple[float, float, float], ...] | None = None
     tau_start: float = 1.0
     tau_end: float = 0.01
@@ -58,10 +62,10 @@ class FitSettings:
     """The spray model's bounds on each stroke's opacity given its width and curvature
     (``bounds.fit_bounds``): only what the robot can lay, between its fastest pass and the thickest
     film allowed."""
-    curl_weight: float = 0.0
+    curl_weight: float = VectorizeConfig.curl_weight
     """Weight of the penalty on curves tighter than a stroke's paint speed can follow
     (``bounds.curl_excess_torch``; needs ``opacity_bounds``)."""
-    smooth_joins: bool = False
+    smooth_joins: bool = VectorizeConfig.smooth_joins
     """Project each join of a stroke's segments to G1 (its two handles collinear through it)."""
 
 

@@ -81,7 +81,7 @@ def gaussian_settings(cfg: VectorizeConfig) -> GaussianSettings:
     return GaussianSettings(regions=cfg.regions, points=cfg.points, adaptive_points=cfg.adaptive_points,
                             min_points=cfg.min_points, max_points=cfg.max_points, radius_px=cfg.circle_radius_px,
                             sigma_c=cfg.sigma_c, alpha=cfg.alpha, beta=cfg.beta, lr_xy=cfg.lr_xy,
-                            lr_sigma=cfg.lr_sigma, iterations=80 if cfg.iterations is None else cfg.iterations,
+                            lr_sigma=cfg.lr_sigma, iterations=cfg.fit_iterations(),
                             compactness=cfg.compactness)
 
 
@@ -92,7 +92,7 @@ def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     image = np.asarray(Image.fromarray(job.target).resize((fit_w, fit_h), Image.Resampling.LANCZOS),
                        dtype=np.float64) / 255.0
     result = fit_gaussian_regions(image, gaussian_settings(cfg), canvas.background, ctx.device,
-                                  progress=lambda it: ctx.progress(it, total=cfg.iterations or 80, desc="gaussian"))
+                                  progress=lambda it: ctx.progress(it, total=cfg.fit_iterations(), desc="gaussian"))
     palette = fit_palette(cfg)
     strokes = gaussian_strokes(result, canvas, fit_w, fit_h, cfg.skip_background, palette, job.motion.hiding)
     skipped = " (regions of the canvas colour left unpainted)" if cfg.skip_background else ""
@@ -115,7 +115,7 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     target = target_tensor(job, ctx.device)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=ctx.device)
     ppm = canvas.pixels_per_m
-    iterations = 150 if cfg.iterations is None else cfg.iterations
+    iterations = cfg.fit_iterations()
     palette = fit_palette(cfg)
     min_width_m, max_width_m = paintable_widths(job, cfg.min_width_m, cfg.max_width_m, ctx)
     settings = FitSettings(iterations=iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,

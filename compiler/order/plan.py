@@ -24,6 +24,7 @@ costs more than its length says, and inside a run every order keeps the picture.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -41,7 +42,7 @@ from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job, Motion, Plan
 from saypaint.job.ir import respects as respects_edges
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext, config_from_provenance
+from saypaint.passes import PassContext
 
 
 @dataclass(frozen=True)
@@ -108,8 +109,8 @@ class Precedence:
         return Precedence(self.n, np.concatenate(kept).astype(np.int64))
 
 
-def precedence(job: Job, profile: str = "spray", device: str = "cpu",
-               overlap_tolerance: float = 0.5 / 255) -> Precedence:
+def precedence(job: Job, profile: str = OrderConfig.profile, device: str = "cpu",
+               overlap_tolerance: float = OrderConfig.overlap_tolerance) -> Precedence:
     """The precedences that keep every order they allow within ``overlap_tolerance`` of the fit's
     picture at every pixel channel (``order.occlusion``: faint overlaps that add up at a pixel are ordered
     too)."""
@@ -493,6 +494,7 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
         plan = Plan(order=order, reverse=reverse, precedence=reduced)
     if not respects(plan.order, full):
         raise AssertionError("the order breaks a precedence; this is a bug")
+    plan = dataclasses.replace(plan, profile=cfg.profile, overlap_tolerance=cfg.overlap_tolerance)
     costs = Costs(job, cfg)
     n = len(job.strokes)
     fit = Plan(order=np.arange(n), reverse=np.zeros(n, dtype=bool))
@@ -508,7 +510,7 @@ def order_keeps_the_picture(before: Job | None, after: Job) -> list[str]:
     """Rendering in the plan's order equals rendering in the fit's order to within 1/255."""
     if after.plan is None or not after.strokes:
         return []
-    profile = config_from_provenance(after, "order", OrderConfig).profile
+    profile = after.plan.profile or OrderConfig.profile
     from saypaint.compiler.render.strokes import render_strokes
     a = render_strokes(after.strokes, after.canvas, profile=profile)
     b = render_strokes(after.strokes, after.canvas, order=after.plan.order, profile=profile)

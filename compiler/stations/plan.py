@@ -7,8 +7,8 @@ stroke must lie wholly inside the reach window of some station (``stations.windo
 * ``auto``: a rail where the canvas's strokes fit one window's height (and its width holds the
   widest stroke), else a grid;
 * explicit offsets ``x,y;x,y;…`` (m): the base moved by that much along the canvas's x and y.
-The window is the arm's reach from one base pose (``backends.reach_window``, measured for
-``robot``), or given. The order pass then chooses the visits (a station may be visited again where
+The window is the arm's reach from one base pose (``saypaint.robot.reach_window``, measured for
+the job's machine), or given. The order pass then chooses the visits (a station may be visited again where
 precedences cross between stations) and the order within each; the time pass moves the base.
 """
 from __future__ import annotations
@@ -30,9 +30,6 @@ class StationsConfig:
                                 "a grid), rail, grid, or explicit offsets 'x,y;x,y;...' along the canvas (m)")
     window_m: tuple[float, float] = option((0.0, 0.0), "the part of the canvas the arm paints from one station, "
                                                        "W,H (m; 0,0: measured for the robot)")
-    robot: str = option("ur5", "arm whose reach sets the window (compile copies arm.robot here)")
-    tool_frame: str = option("", "its nozzle's URDF frame (compile copies arm.tool_frame)")
-    nozzle_offset_m: float | None = option(None, "its nozzle offset (m; compile copies arm.nozzle_offset_m)")
     margin_m: float = option(0.06, "room kept inside a window round each stroke for its run-ups and travel (m)")
     speed_m_s: float = option(0.1, "base speed between stations (m/s)")
     settle_s: float = option(10.0, "time a base move takes besides the travel: starting, stopping, settling (s)")
@@ -47,8 +44,6 @@ class StationsConfig:
             raise SaypaintError(f"option 'window_m' is {self.window_m[0]},{self.window_m[1]}",
                                 "give both sides, or 0,0 to measure the window for the robot")
         explicit_offsets(self.poses)
-        from saypaint.robot.robots import check_robot_spec
-        check_robot_spec(self.robot)
 
 
 def explicit_offsets(poses: str) -> np.ndarray | None:
@@ -65,11 +60,13 @@ def explicit_offsets(poses: str) -> np.ndarray | None:
     return np.array(pts, dtype=np.float64)
 
 
-def measured_window(cfg: StationsConfig, job: Job, height_m: float | None) -> tuple[float, float]:
-    from saypaint.backends.arm import ArmConfig
+def measured_window(job: Job, height_m: float | None) -> tuple[float, float]:
+    """The window the job's machine reaches from one base pose, placed as the arm back end places
+    a canvas by default."""
+    from saypaint.robot.machine import job_machine
+    from saypaint.robot.placement import PlacementOptions
     from saypaint.robot.reach_window import reach_window
-    arm = ArmConfig(robot=cfg.robot, tool_frame=cfg.tool_frame, nozzle_offset_m=cfg.nozzle_offset_m)
-    return reach_window(arm, job.motion, height_m)
+    return reach_window(job_machine(job), PlacementOptions(), job.motion, height_m)
 
 
 def stations_pass(job: Job, cfg: StationsConfig, ctx: PassContext) -> Job:
@@ -86,16 +83,16 @@ def stations_pass(job: Job, cfg: StationsConfig, ctx: PassContext) -> Job:
     if layout == "auto":
         if window is None:
             try:                                         # a rail, unless it cannot hold the widest stroke
-                window = measured_window(cfg, job, float(span[1]))
+                window = measured_window(job, float(span[1]))
                 layout = "rail" if window[0] >= widest else "grid"
             except SaypaintError:
                 layout = "grid"
             if layout == "grid":
-                window = measured_window(cfg, job, None)
+                window = measured_window(job, None)
         else:
             layout = "rail" if span[1] <= window[1] else "grid"
     elif window is None:
-        window = measured_window(cfg, job, float(span[1]) if layout == "rail" else None)
+        window = measured_window(job, float(span[1]) if layout == "rail" else None)
     biggest = hi - lo
     wide = np.flatnonzero(np.any(biggest > np.asarray(window) + 1e-9, axis=1))
     if len(wide):

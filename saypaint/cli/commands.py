@@ -17,6 +17,7 @@ import click
 
 from saypaint.compiling import COMPILE_FLAGS, FLAGS, CompileOptions, Flag, write_outputs
 from saypaint.errors import SaypaintError
+from saypaint.robot.machine import MachineConfig
 from saypaint.run.memory import keep_freed_memory
 from saypaint.run.reproducible import deterministic
 
@@ -450,7 +451,8 @@ def view_cmd(job_path, host, port, speed, once, mesh_dirs):
 @click.option("--robot", default=None, metavar="NAME|FILE",
               help="Robot whose limits to check against: ur3, ur5, ur10, panda or a .urdf file "
                    "(default: the job's robot, loaded from example-robot-data).")
-@click.option("--acceleration-limit", type=click.FloatRange(min=0, min_open=True), default=15.0, show_default=True,
+@click.option("--acceleration-limit", type=click.FloatRange(min=0, min_open=True),
+              default=MachineConfig.acceleration_limit, show_default=True,
               help="Joint acceleration limit (rad/s²); URDFs carry none.")
 @friendly
 def verify_cmd(job_path, programs, robot, acceleration_limit):

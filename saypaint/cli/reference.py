@@ -17,7 +17,7 @@ from saypaint.options import describe_options
 from saypaint.passes import STEP_KINDS, registry
 
 KIND_TITLES = {"frontend": "Front ends", "pass": "Passes", "backend": "Back ends"}
-DEFAULT_PATH = Path(__file__).resolve().parents[1] / "docs" / "reference.md"
+DEFAULT_PATH = Path(__file__).resolve().parents[2] / "docs" / "reference.md"
 
 
 def _cell(text: str) -> str:

@@ -227,13 +227,17 @@ class Plan:
     the constraints the order was chosen under, which later steps and figures reuse (``None``: not
     known, as in a plan written by hand or by an older saypaint). With stations, ``visit[i]`` is the
     visit the i-th stroke painted belongs to (non-decreasing) and ``visits[v]`` the station visit v
-    paints from; a station may be visited more than once where precedences cross between them."""
+    paints from; a station may be visited more than once where precedences cross between them.
+    ``profile`` and ``overlap_tolerance`` are the render profile and the tolerance the picture was
+    kept under (``None``: not known)."""
 
     order: np.ndarray
     reverse: np.ndarray
     precedence: np.ndarray | None = None
     visit: np.ndarray | None = None
     visits: np.ndarray | None = None
+    profile: str | None = None
+    overlap_tolerance: float | None = None
 
     def __post_init__(self):
         order = frozen_array("plan.order", self.order, np.int64, (None,))
@@ -256,6 +260,13 @@ class Plan:
                 raise _invalid("plan.visits", "names a negative station")
             object.__setattr__(self, "visit", visit)
             object.__setattr__(self, "visits", visits)
+        if self.profile is not None and self.profile not in ("spray", "brush"):
+            raise _invalid("plan.profile", f"must be spray or brush, got {self.profile!r}")
+        if self.overlap_tolerance is not None:
+            tol = float(self.overlap_tolerance)
+            if not 0 <= tol < 1:
+                raise _invalid("plan.overlap_tolerance", f"must be in [0, 1), got {self.overlap_tolerance!r}")
+            object.__setattr__(self, "overlap_tolerance", tol)
 
 
 @dataclass(frozen=True)
@@ -271,10 +282,10 @@ class Stations:
 
     offsets: np.ndarray
     window_m: tuple[float, float]
-    layout: str = "rail"
-    speed_m_s: float = 0.1
-    settle_s: float = 10.0
-    margin_m: float = 0.06
+    layout: str
+    speed_m_s: float
+    settle_s: float
+    margin_m: float
 
     def __post_init__(self):
         offsets = frozen_array("stations.offsets", np.reshape(self.offsets, (-1, 2)), np.float64, (None, 2))
@@ -334,11 +345,11 @@ class Motion:
     """Lift above the higher of two standoffs while travelling between strokes."""
     can_change_s: float
     """Time to swap the spray can, at rest at the safe standoff."""
-    hiding: float = 0.95
+    hiding: float
     """The paint: the fraction of the layer below that a film of ``film_m`` hides."""
-    max_film_m: float = 75e-6
+    max_film_m: float
     """The thickest wet film one pass may lay before the paint sags and runs."""
-    travel_acceleration_share: float = 1.0
+    travel_acceleration_share: float
     """Of ``max_acceleration``, the share moves with the valve shut (travel, turns) use: gentler
     than painting, so an arm's joints follow them without slowing the strokes beside them."""
 
@@ -381,6 +392,74 @@ class Motion:
 
 
 
+CONTROLLER_NAMES = ("ur", "generic", "grbl", "marlin")
+"""What runs the programs: a UR arm's controller (URScript), or a G-code controller family."""
+
+
+@dataclass(frozen=True)
+class Machine:
+    """The robot that paints the job, chosen once by the ``machine`` step and read by every later
+    one: the arm (a shipped name or a URDF file) and the joints it moves, the nozzle on its tool,
+    the joint limits it is trusted with, and the controller that runs its programs with the axis
+    limits that controller holds the nozzle to (the motion model's bounds unless set there)."""
+
+    robot: str
+    tool_frame: str
+    """URDF frame the nozzle is mounted on ('': the robot's flange)."""
+    keep_joints: tuple[str, ...]
+    """Joints the IK moves (empty: all but gripper and finger joints)."""
+    nozzle_offset_m: float | None
+    """Nozzle tip distance along the tool frame's z axis (None: the robot's own)."""
+    velocity_scale: float
+    """Fraction of the URDF's joint velocity limits the arm may use."""
+    acceleration_limit: float
+    """Joint acceleration limit (rad/s²; URDFs carry none)."""
+    controller: str
+    axis_velocity: tuple[float, float, float]
+    """Per axis x, y, z (m/s): the fastest the controller moves the nozzle."""
+    axis_acceleration: tuple[float, float, float]
+    """Per axis x, y, z (m/s²)."""
+    planner_lines_s: float | None
+    """Moves a second a G-code controller's planner keeps up with (None: not a G-code controller)."""
+    spray_output: int
+    """The digital output that opens the valve (UR)."""
+
+    def __post_init__(self):
+        if not isinstance(self.robot, str) or not self.robot.strip():
+            raise _invalid("machine.robot", f"must name a robot, got {self.robot!r}")
+        if not isinstance(self.tool_frame, str):
+            raise _invalid("machine.tool_frame", f"must be a frame name, got {self.tool_frame!r}")
+        if not all(isinstance(j, str) for j in self.keep_joints):
+            raise _invalid("machine.keep_joints", "must be joint names")
+        object.__setattr__(self, "keep_joints", tuple(self.keep_joints))
+        if self.nozzle_offset_m is not None:
+            v = float(self.nozzle_offset_m)
+            if not 0 <= v <= 2:
+                raise _invalid("machine.nozzle_offset_m", f"must be in [0, 2] m, got {self.nozzle_offset_m!r}")
+            object.__setattr__(self, "nozzle_offset_m", v)
+        scale = _positive("machine.velocity_scale", self.velocity_scale)
+        if scale > 1:
+            raise _invalid("machine.velocity_scale", f"must be at most 1, got {scale!r}")
+        object.__setattr__(self, "velocity_scale", scale)
+        object.__setattr__(self, "acceleration_limit", _positive("machine.acceleration_limit", self.acceleration_limit))
+        if self.controller not in CONTROLLER_NAMES:
+            raise _invalid("machine.controller",
+                           f"must be one of {', '.join(CONTROLLER_NAMES)}, got {self.controller!r}")
+        object.__setattr__(self, "axis_velocity", _triple("machine.axis_velocity", self.axis_velocity))
+        object.__setattr__(self, "axis_acceleration", _triple("machine.axis_acceleration", self.axis_acceleration))
+        if self.planner_lines_s is not None:
+            object.__setattr__(self, "planner_lines_s", _positive("machine.planner_lines_s", self.planner_lines_s))
+        if isinstance(self.spray_output, bool) or not isinstance(self.spray_output, (int, np.integer)) \
+                or not 0 <= self.spray_output <= 15:
+            raise _invalid("machine.spray_output", f"must be a digital output 0–15, got {self.spray_output!r}")
+        object.__setattr__(self, "spray_output", int(self.spray_output))
+
+    @property
+    def gcode(self) -> bool:
+        """Whether a G-code controller runs the programs."""
+        return self.controller != "ur"
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """Time-stamped nozzle states sampled at the control rate.
@@ -402,12 +481,12 @@ class Trajectory:
     spray: np.ndarray
     paint: np.ndarray
     rate_hz: float
+    valve_on_lead_s: float
+    valve_off_lead_s: float
+    path_grid_m: float
+    cusp_turns: bool
+    bend_tolerance: float
     stroke: np.ndarray | None = None
-    valve_on_lead_s: float = 0.0
-    valve_off_lead_s: float = 0.0
-    path_grid_m: float = 0.004
-    cusp_turns: bool = False
-    bend_tolerance: float = 0.0
     base_offset: np.ndarray | None = None
 
     def __post_init__(self):
@@ -540,6 +619,8 @@ class Job:
     schema_version: int = SCHEMA_VERSION
     stations: Stations | None = None
     """Where an arm's base stands to paint a canvas beyond its reach (None: one base pose)."""
+    machine: Machine | None = None
+    """The robot that paints it (None: not chosen yet; later steps then take the default machine)."""
 
     def __post_init__(self):
         if self.schema_version != SCHEMA_VERSION:
@@ -580,7 +661,8 @@ class Job:
             have.add("strokes")
             if all(s.paint is not None for s in self.strokes):
                 have.add("paints")
-        for name in ("palette", "motion", "plan", "trajectory", "joint_trajectory", "target", "prompt", "stations"):
+        for name in ("palette", "motion", "plan", "trajectory", "joint_trajectory", "target", "prompt", "stations",
+                     "machine"):
             if getattr(self, name) is not None:
                 have.add(name)
         return frozenset(have)

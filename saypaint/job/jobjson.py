@@ -22,6 +22,7 @@ from saypaint.job.ir import (
     Job,
     JointTrajectory,
     LinkMesh,
+    Machine,
     Motion,
     Paint,
     Palette,
@@ -48,11 +49,18 @@ def _motion(m: Motion) -> dict:
             for f in dataclasses.fields(Motion)}
 
 
+def _machine(m: Machine) -> dict:
+    return {f.name: list(getattr(m, f.name)) if isinstance(getattr(m, f.name), tuple) else getattr(m, f.name)
+            for f in dataclasses.fields(Machine)}
+
+
 def _plan(p: Plan) -> dict:
     out = {"order": p.order.tolist(), "reverse": p.reverse.tolist(),
            "precedence": None if p.precedence is None else p.precedence.tolist()}
     if p.visit is not None:
         out["visit"], out["visits"] = p.visit.tolist(), p.visits.tolist()
+    if p.profile is not None:
+        out["profile"], out["overlap_tolerance"] = p.profile, p.overlap_tolerance
     return out
 
 
@@ -113,6 +121,7 @@ def job_to_dict(job: Job, timings: bool = True, packed: bool = False) -> dict:
         "motion": _motion(job.motion) if job.motion else None,
         "plan": _plan(job.plan) if job.plan else None,
         "stations": _stations(job.stations) if job.stations else None,
+        "machine": _machine(job.machine) if job.machine else None,
         "trajectory": None,
         "joint_trajectory": None,
         "target": None,
@@ -177,15 +186,18 @@ def job_from_dict(d: dict) -> Job:
             edges = p.get("precedence")
             plan = Plan(order=p["order"], reverse=p["reverse"],
                         precedence=None if edges is None else np.array(edges, dtype=np.int64).reshape(-1, 2),
-                        visit=p.get("visit"), visits=p.get("visits"))
+                        visit=p.get("visit"), visits=p.get("visits"), profile=p.get("profile"),
+                        overlap_tolerance=p.get("overlap_tolerance"))
         stations = None
         if d.get("stations"):
             s = d["stations"]
             stations = Stations(offsets=np.array(s["offsets"], dtype=np.float64).reshape(-1, 2),
                                 window_m=tuple(s["window_m"]), layout=s["layout"], speed_m_s=s["speed_m_s"],
                                 settle_s=s["settle_s"], margin_m=s["margin_m"])
-        motion = Motion(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["motion"].items()}) \
-            if d.get("motion") else None
+        motion = Motion(**{k: tuple(v) if isinstance(v, list) else v
+                           for k, v in {**LEGACY_MOTION, **d["motion"]}.items()}) if d.get("motion") else None
+        machine = Machine(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["machine"].items()}) \
+            if d.get("machine") else None
         traj = None
         if d.get("trajectory"):
             t = d["trajectory"]
@@ -219,13 +231,18 @@ def job_from_dict(d: dict) -> Job:
             versions=dict(pv["versions"]))
         return Job(canvas=canvas, strokes=strokes, palette=palette, motion=motion, plan=plan, trajectory=traj,
                    joint_trajectory=jt, target=_target(d["target"]) if d.get("target") else None,
-                   prompt=d.get("prompt"), provenance=prov, schema_version=d["schema_version"], stations=stations)
+                   prompt=d.get("prompt"), provenance=prov, schema_version=d["schema_version"], stations=stations,
+                   machine=machine)
     except SaypaintError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise SaypaintError(f"invalid job document: {type(exc).__name__}: {exc}",
                             "re-create the job with 'saypaint compile'") from None
 
+
+LEGACY_MOTION = {"hiding": 0.95, "max_film_m": 75e-6, "travel_acceleration_share": 1.0}
+"""What a motion model written before these fields existed had: the paint's hiding, its sag limit,
+and travel at the full acceleration bounds."""
 
 # The motion options of saypaint 0.1's ``time`` and ``order`` passes (job schema 1), in their units.
 _V1_MOTION = {"spray_angle_deg": 30.0, "min_standoff_m": 0.01, "max_standoff_m": 0.30, "flow_ml_s": 0.5,

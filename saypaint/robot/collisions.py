@@ -1,4 +1,4 @@
-"""Collisions and joint torques along a joint trajectory, through Pinocchio and coal.
+"""Collisions along a joint trajectory, through Pinocchio and coal.
 
 The URDF's collision meshes go into a ``GeometryModel`` (with the hand's locked joints reduced out
 as the kinematic model is), the wall behind the canvas is a half-space, and every sample is checked:
@@ -6,10 +6,6 @@ each link against the wall, and each pair of links against each other except nei
 the same joint or on a joint and its parent) and the pairs the robot's SRDF disables. Each mesh is
 checked as its convex hull first, which is cheap and never misses; a pair the hulls say collide is
 confirmed on the meshes themselves, so the hulls' extra volume reports nothing.
-
-Torques are inverse dynamics (``pin.rnea``) at each sample's position, velocity and acceleration
-against the URDF's effort limits. Neither the nozzle nor the spray can is in the URDF: add them to
-it as a link to have their mass and shape checked.
 """
 from __future__ import annotations
 
@@ -18,8 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from saypaint.robot.robots import Robot, robots_dir
-
-TORQUE_TOLERANCE = 0.05    # as verify's velocity tolerance: finite differences at the control rate
 
 
 @dataclass(frozen=True)
@@ -172,21 +166,6 @@ def distinct(q_samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return poses, inverse.reshape(-1)[np.cumsum(new) - 1]
 
 
-def torque_excess(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample and joint, the inverse-dynamics torque, and its ratio to the URDF effort limit."""
-    import pinocchio as pin
-    model, data = robot.model, robot.model.createData()
-    if not len(q):
-        return np.zeros((0, model.nv)), np.zeros((0, model.nv))
-    state = np.hstack([q, qd, qdd])
-    new = np.r_[True, np.any(state[1:] != state[:-1], axis=1)]      # a run of one state: its torque once
-    tau = np.array([pin.rnea(model, data, q[k], qd[k], qdd[k]) for k in np.flatnonzero(new).tolist()])
-    tau = tau[np.cumsum(new) - 1]
-    limit = robot.effort_limit
-    ratio = np.abs(tau) / np.where(limit > 0, limit, np.inf)
-    return tau, ratio
-
-
 def describe_contacts(contacts: list[Contact], t: np.ndarray, what: str = "joint trajectory") -> list[str]:
     """One line per pair of links: how many samples collide, the first time and the deepest overlap."""
     by_pair: dict[tuple[str, str], list[Contact]] = {}
@@ -197,17 +176,4 @@ def describe_contacts(contacts: list[Contact], t: np.ndarray, what: str = "joint
         deepest = max(c.depth_m for c in cs)
         out.append(f"{what}: {a} collides with {b} in {len(cs)} sample(s), first at t = {t[cs[0].sample]:.3f} s, "
                    f"overlapping up to {deepest * 1000:.1f} mm")
-    return out
-
-
-def describe_torques(robot: Robot, ratio: np.ndarray, tau: np.ndarray, t: np.ndarray,
-                     what: str = "joint trajectory") -> list[str]:
-    out = []
-    limit = robot.effort_limit
-    for j, name in enumerate(robot.joint_names):
-        over = ratio[:, j] > 1 + TORQUE_TOLERANCE
-        if over.any():
-            i = int(np.flatnonzero(over)[0])
-            out.append(f"{what}: {name} needs {np.abs(tau[:, j]).max():.1f} N·m, more than its {limit[j]:.1f} N·m "
-                       f"limit, in {int(over.sum())} sample(s), first at t = {t[i]:.3f} s")
     return out

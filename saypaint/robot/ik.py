@@ -19,11 +19,12 @@ from saypaint.robot.robots import Robot
 
 @dataclass(frozen=True)
 class IKSettings:
+    nozzle_offset_m: float
+    """The machine's (``robots.nozzle_offset``)."""
     damping: float = 1e-3
     tolerance: float = 1e-5       # m for position, rad-ish for the axis
     max_iterations: int = 30
     limit_gain: float = 0.05      # null-space step towards mid-range joints
-    nozzle_offset_m: float = 0.10
     max_step_rad: float = 0.3     # largest joint change per iteration (keeps far starts stable)
 
 
@@ -134,3 +135,10 @@ class NozzleIK:
             else:
                 size /= 2
         return q, clear
+
+
+def machine_arm(machine) -> tuple[Robot, NozzleIK]:
+    """The machine's arm (its tool frame, the joints it moves) and the IK for its nozzle."""
+    from saypaint.robot.robots import load_robot, nozzle_offset
+    robot = load_robot(machine.robot, machine.tool_frame, machine.keep_joints)
+    return robot, NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(machine.nozzle_offset_m, robot)))

@@ -206,3 +206,14 @@ class PathIK:
             if best <= self.tol:
                 break
         return best
+
+
+def poses_passed(q: np.ndarray, step_rad: float = 0.05) -> np.ndarray:
+    """Every solved pose, and the poses between two samples where the posture changes (a joint
+    moving more than BRANCH_JUMP_RAD): the arm sweeps through those in joint space when the change
+    is slowed to the limits, so they must be clear too."""
+    poses = [np.asarray(q, dtype=float)]
+    for k in np.flatnonzero(np.abs(np.diff(q, axis=0)).max(axis=1) > BRANCH_JUMP_RAD) if len(q) > 1 else ():
+        steps = int(np.ceil(np.abs(q[k + 1] - q[k]).max() / step_rad))
+        poses.append(q[k] + np.linspace(0.0, 1.0, steps + 1)[1:-1, None] * (q[k + 1] - q[k]))
+    return np.vstack(poses)

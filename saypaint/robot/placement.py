@@ -15,7 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from saypaint.errors import SaypaintError
 from saypaint.job.ir import Canvas, Trajectory
+from saypaint.options import check_range, option
 from saypaint.robot.collisions import CollisionModel
 from saypaint.robot.ik_path import PathIK
 
@@ -25,6 +27,30 @@ cell is then refined at half the step around it."""
 MARGIN_STEP = 0.05
 """Margins this close count as equal, and the placement nearer the ranges' middle wins."""
 PROBES_PER_SIDE = 5
+
+
+@dataclass(frozen=True)
+class PlacementOptions:
+    """Where the search may put the canvas, and how closely the nozzle must reach it: the arm
+    back end's options, which ``stations`` measures a window's reach with too."""
+
+    canvas_yaw_deg: float = option(0.0, "rotation of the canvas about the base's z axis (degrees)")
+    placement_distance_m: tuple[float, float] = option((0.3, 0.8), "auto placement: range of the canvas's "
+                                                                   "distance in front of the base (m)")
+    placement_height_m: tuple[float, float] = option((-0.1, 0.7), "auto placement: range of the canvas centre's "
+                                                                  "height above the base (m)")
+    placement_tilt_deg: tuple[float, float] = option((0.0, 0.0), "auto placement: range of the canvas's tilt "
+                                                                 "(degrees)")
+    reach_tolerance_m: float = option(1e-4, "largest nozzle position error accepted (m)")
+
+    def __post_init__(self):
+        check_range("reach_tolerance_m", self.reach_tolerance_m, 0, None, lo_open=True)
+        for name in ("placement_distance_m", "placement_height_m", "placement_tilt_deg"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise SaypaintError(f"option '{name}' is {lo},{hi}: its low end is above its high end",
+                                    f"give LOW,HIGH, e.g. --set arm.{name}={hi},{lo}")
+        check_range("placement_tilt_deg", max(abs(v) for v in self.placement_tilt_deg), 0, 60)
 
 
 def wall_pose(canvas: Canvas, centre, yaw_deg: float, tilt_deg: float = 0.0) -> np.ndarray:

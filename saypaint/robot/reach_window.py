@@ -9,10 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from saypaint.errors import SaypaintError
-from saypaint.job.ir import Canvas, Motion, Trajectory
-from saypaint.robot.ik import IKSettings, NozzleIK
+from saypaint.job.ir import Canvas, Machine, Motion, Trajectory
+from saypaint.robot.ik import machine_arm
 from saypaint.robot.placement import ranked_placements
-from saypaint.robot.robots import load_robot
 
 BISECTION_STEPS = 6
 LONGEST_M = 3.0      # no arm saypaint ships reaches a window this wide
@@ -25,22 +24,23 @@ def probe_trajectory(width: float, height: float, motion: Motion) -> Trajectory:
     are laid over their box)."""
     low, high = motion.min_standoff_m, motion.max_standoff_m
     pos = np.array([[0.0, 0.0, low], [width, height, high], [width, height, high + motion.retract_m]])
-    return Trajectory(t=[0.0, 1.0, 2.0], position=pos, spray=[True, True, False], paint=[0, 0, 0], rate_hz=1.0)
+    return Trajectory(t=[0.0, 1.0, 2.0], position=pos, spray=[True, True, False], paint=[0, 0, 0], rate_hz=1.0,
+                      valve_on_lead_s=0.0, valve_off_lead_s=0.0, path_grid_m=motion.min_standoff_m, cusp_turns=False,
+                      bend_tolerance=0.0)
 
 
-def places(width: float, height: float, robot, ik, arm_cfg, motion: Motion) -> bool:
+def places(width: float, height: float, robot, ik, placement, motion: Motion) -> bool:
     canvas = Canvas(width_m=width, height_m=height)
-    return bool(ranked_placements(canvas, probe_trajectory(width, height, motion), robot, ik, arm_cfg, keep=1))
+    return bool(ranked_placements(canvas, probe_trajectory(width, height, motion), robot, ik, placement, keep=1))
 
 
-def reach_window(arm_cfg, motion: Motion, height_m: float | None = None) -> tuple[float, float]:
-    """(W, H): with ``height_m`` (a rail) the widest window of that height, else the largest square."""
-    from saypaint.backends.arm import nozzle_offset
-    robot = load_robot(arm_cfg.robot, arm_cfg.tool_frame, arm_cfg.keep_joints)
-    ik = NozzleIK(robot, IKSettings(nozzle_offset_m=nozzle_offset(arm_cfg, robot)))
+def reach_window(machine: Machine, placement, motion: Motion, height_m: float | None = None) -> tuple[float, float]:
+    """(W, H): with ``height_m`` (a rail) the widest window of that height, else the largest square;
+    ``placement``: the ranges the arm back end's placement search covers (its ``ArmConfig``)."""
+    robot, ik = machine_arm(machine)
 
     def fits(side: float) -> bool:
-        return places(side, height_m if height_m is not None else side, robot, ik, arm_cfg, motion)
+        return places(side, height_m if height_m is not None else side, robot, ik, placement, motion)
 
     lo, hi = 0.0, LONGEST_M
     for _ in range(BISECTION_STEPS):

@@ -132,3 +132,10 @@ def load_robot(spec: str, tool_frame: str = "", keep_joints: tuple[str, ...] = (
     return Robot(name, path, path.read_text(encoding="utf-8"), model, model.createData(), model.getFrameId(frame),
                  frame, tuple(model.names[i] for i in range(1, model.njoints)), lower, upper,
                  np.array(model.velocityLimit, dtype=float), tuple(lock), srdf_for(name, path))
+
+
+def nozzle_offset(given_m: float | None, robot: Robot) -> float:
+    """The nozzle tip's distance along the tool frame's z axis: as given, else the robot's own."""
+    if given_m is not None:
+        return given_m
+    return NOZZLE_OFFSET_M.get(robot.name, DEFAULT_NOZZLE_OFFSET_M)

@@ -14,8 +14,8 @@ from saypaint.robot.robots import load_robot, robots_dir
 def test_the_svg_example_compiles_and_verifies_at_an_automatic_placement(robot, cli, examples, tmp_path):
     from saypaint.job.mcapio import read_job
     out = tmp_path / "job.mcap"
-    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "arm", "--set", f"arm.robot={robot}",
-            "--set", "arm.canvas_centre=auto", "-q")
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "arm", "--set",
+            f"machine.robot={robot}", "--set", "arm.canvas_centre=auto", "-q")
     assert r.exit_code == 0, r.stderr
     job = read_job(out)
     messages = [text for _, text in job.provenance.passes[-1].messages]
@@ -156,7 +156,9 @@ def test_a_user_urdf_carries_its_own_meshes_into_the_job_file(tmp_path):
     urdf = robot_dir / "urdf" / "my_arm.urdf"
     urdf.write_text(text)
     from saypaint.passes import get_step, run_step
-    result = run_step(get_step("arm"), timed(tiny_job("line")), {"robot": str(urdf), "canvas_centre": (0.4, 0.0, 0.25)})
+    from saypaint.robot.machine import MachineConfig
+    job = timed(tiny_job("line")).replace(machine=MachineConfig(robot=str(urdf)).machine())
+    result = run_step(get_step("arm"), job, {"canvas_centre": (0.4, 0.0, 0.25)})
     jt = result.job.joint_trajectory
     links = {m.link for m in jt.meshes}
     assert {"shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_3_link"} <= links

@@ -43,6 +43,12 @@ def timed(job: Job) -> Job:
     return saypaint.run_pass("time", saypaint.run_pass("order", job))
 
 
+def on_machine(job, **options):
+    """The job painted by the machine these options choose."""
+    from saypaint.robot.machine import MachineConfig
+    return job.replace(machine=MachineConfig(**options).machine())
+
+
 def _run_backend(name, job, **options):
     from saypaint.passes import get_step, run_step
     return run_step(get_step(name), job, options)[:2]
@@ -127,7 +133,7 @@ def test_a_reachable_point_the_nozzle_cannot_face_is_not_blamed_on_reach():
 def test_joint_limits_slow_the_trajectory_down():
     job = timed(tiny_job("line"))
     fast, _ = _run_backend("arm", job)
-    slow, _ = _run_backend("arm", job, velocity_scale=0.05)
+    slow, _ = _run_backend("arm", on_machine(job, velocity_scale=0.05))
     assert slow.trajectory.duration_s > 1.5 * fast.trajectory.duration_s
     rec = slow.provenance.passes[-1]
     assert any(level == "warning" and "slowed" in text for level, text in rec.messages)
@@ -142,7 +148,7 @@ def _longest_standstill_s(traj) -> float:
 
 def test_joint_limits_slow_only_the_fast_stretches():
     job = timed(tiny_job("two_cans"))
-    slow, _ = _run_backend("arm", job, velocity_scale=0.3)
+    slow, _ = _run_backend("arm", on_machine(job, velocity_scale=0.3))
     assert slow.trajectory.duration_s > job.trajectory.duration_s + 0.5
     # The can change (standing still for can_change_s) is not stretched with the motion around it.
     assert _longest_standstill_s(slow.trajectory) == pytest.approx(_longest_standstill_s(job.trajectory), abs=0.05)

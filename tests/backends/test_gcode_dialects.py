@@ -8,20 +8,25 @@ from pygcode import Line
 from test_backends import GOLDEN, PALETTE, tiny_job
 
 import saypaint
-from saypaint.backends.gcode import GcodeConfig
+from saypaint.backends.gcode import GcodeConfig, writer
 from saypaint.backends.gcode_dialects import DIALECTS
 from saypaint.backends.programs import paint_loads, valve_commands
-from saypaint.compiler.time.motion import MotionConfig
 from saypaint.errors import SaypaintError
 from saypaint.passes import get_step, run_step
+from saypaint.robot.controllers import CONTROLLERS
+from saypaint.robot.machine import MachineConfig
 
 DIALECT_NAMES = ("generic", "grbl", "marlin")
 
 
+def on_machine(job, dialect: str, **limits):
+    """The job as painted by a G-code machine of ``dialect`` (its limits as given, else its profile's)."""
+    return job.replace(machine=MachineConfig(controller=dialect, **limits).machine())
+
+
 def timed_for(job, dialect: str):
-    """The job with the motion pass given the dialect's machine profile, as compile gives it."""
-    motion = MotionConfig(**GcodeConfig(dialect=dialect).motion_limits()).motion()
-    job = job.replace(motion=motion)
+    """The job on the dialect's machine, its motion model from the machine's limits, as compile gives it."""
+    job = saypaint.run_pass("motion", on_machine(job, dialect))
     return saypaint.run_pass("time", saypaint.run_pass("order", job))
 
 
@@ -63,9 +68,9 @@ def replay(text: str, dialect: str):
     return moves, codes
 
 
-def spray_states(codes, cfg: GcodeConfig):
+def spray_states(codes, w):
     """(time, open?) per valve command, without the program's closing the valve first and last."""
-    got = [(t, c == cfg.on_code) for t, c in codes if c in (cfg.on_code, cfg.off_code)]
+    got = [(t, c == w.on_code) for t, c in codes if c in (w.on_code, w.off_code)]
     if got and not got[0][1]:
         got = got[1:]
     if len(got) >= 2 and not got[-1][1] and not got[-2][1]:
@@ -76,8 +81,9 @@ def spray_states(codes, cfg: GcodeConfig):
 @pytest.mark.parametrize("dialect", DIALECT_NAMES)
 def test_every_dialect_replays_the_trajectory_within_its_profile(girl, dialect):
     job = timed_for(girl, dialect)
-    cfg = GcodeConfig(dialect=dialect)
-    text = gcode(job, dialect=dialect)
+    cfg = GcodeConfig()
+    w = writer(job, cfg)
+    text = gcode(job)
     lines = text.splitlines()
     assert lines[1:3] == ["G21", "G90"]                                            # millimetres, absolute
     assert all(len(x) <= DIALECTS[dialect].max_line_chars for x in lines)
@@ -86,7 +92,7 @@ def test_every_dialect_replays_the_trajectory_within_its_profile(girl, dialect):
     start = tr.t[0]
 
     # Feeds: every axis within the profile's limit.
-    limit = np.array(cfg.feed_limit_mm_min)
+    limit = np.array(CONTROLLERS[dialect].max_feed_mm_min)
     for t0, t1, a, b, f in moves:
         assert np.all(np.abs(b - a) / (t1 - t0) * 60.0 <= limit * 1.001 + 0.1)
         assert 0 < f <= np.linalg.norm(limit)
@@ -107,12 +113,12 @@ def test_every_dialect_replays_the_trajectory_within_its_profile(girl, dialect):
     # The planner's line rate, at the job's speeds.
     starts = np.sort([m[0] for m in moves])
     per_second = np.searchsorted(starts, starts + 1.0 - 1e-9) - np.arange(len(starts))
-    assert per_second.max() <= cfg.line_rate_limit
+    assert per_second.max() <= w.machine.planner_lines_s == CONTROLLERS[dialect].planner_lines_s
     moving = np.count_nonzero(np.any(np.diff(tr.position, axis=0) != 0, axis=1))
     assert len(moves) < moving / 3                                                 # far fewer than samples
 
     # The valve: each command at its time (within a control period and the feeds' rounding).
-    got = spray_states(codes, cfg)
+    got = spray_states(codes, w)
     want = valve_commands(tr)
     assert [on for _, on in got] == [on for _, on in want]
     np.testing.assert_allclose([t for t, _ in got], [t - start for t, _ in want], atol=1.0 / tr.rate_hz + 0.01)
@@ -122,7 +128,7 @@ def test_every_dialect_replays_the_trajectory_within_its_profile(girl, dialect):
 
 def test_grbl_switches_the_valve_inside_the_moves_and_never_stops_for_it(girl):
     job = timed_for(girl, "grbl")
-    lines = gcode(job, dialect="grbl").splitlines()
+    lines = gcode(job).splitlines()
     words = [[(w.letter, w.value) for w in Line(x).block.words] for x in lines]
     m_codes = [(i, w) for i, ws in enumerate(words) for w in ws if w[0] == "M"]
     assert m_codes[0] == (m_codes[0][0], ("M", 3)) and lines[m_codes[0][0]] == "M3 S0"    # laser mode, once
@@ -140,12 +146,12 @@ def test_marlin_dwells_are_milliseconds_and_generic_dwells_seconds(girl):
 
     def dwells(text):
         return [Line(x).block.words[1].value for x in text.splitlines() if x.startswith("G4")]
-    generic = np.array(dwells(gcode(job, dialect="generic")))
-    marlin = np.array(dwells(gcode(job, dialect="marlin", **fast)))
+    generic = np.array(dwells(gcode(job)))
+    marlin = np.array(dwells(gcode(on_machine(job, "marlin", **fast))))
     assert len(marlin) == len(generic) > 6
     assert np.all(marlin == np.round(marlin))                                     # whole milliseconds
     np.testing.assert_allclose(marlin / 1000.0, generic, atol=5e-4)
-    lines = gcode(job, dialect="generic").splitlines()
+    lines = gcode(job).splitlines()
     i = [k for k, x in enumerate(lines) if x.startswith("M0")][1]               # the first can change
     around = [Line(x).block.words[1].value for x in lines[i - 2:i + 2] if x.startswith("G4")]
     assert sum(around) == pytest.approx(job.motion.can_change_s, abs=0.02)
@@ -153,31 +159,38 @@ def test_marlin_dwells_are_milliseconds_and_generic_dwells_seconds(girl):
 
 def test_a_job_timed_faster_than_the_machine_is_refused_with_the_fix(girl):
     job = timed_for(girl, "generic")                                             # 0.6 m/s: a big gantry
-    with pytest.raises(SaypaintError, match="more than the grbl machine profile") as err:
-        gcode(job, dialect="grbl")
-    assert "--set gcode.dialect=grbl" in err.value.hint
-    gcode(job, dialect="grbl", max_feed_mm_min=(36000, 36000, 24000), acceleration_mm_s2=(3000, 3000, 3000))
+    with pytest.raises(SaypaintError, match="more than the grbl controller's") as err:
+        gcode(on_machine(job, "grbl"))
+    assert "--set machine.controller=grbl" in err.value.hint
+    gcode(on_machine(job, "grbl", max_feed_mm_min=(36000, 36000, 24000), acceleration_mm_s2=(3000, 3000, 3000)))
+
+
+def test_a_job_for_an_arm_is_written_for_the_generic_controller(girl):
+    job = saypaint.run_pass("time", saypaint.run_pass("order", saypaint.run_pass("motion", girl)))
+    assert job.machine is None
+    assert gcode(job) == gcode(on_machine(job, "generic"))
 
 
 def test_compile_times_the_job_to_the_machine_profile(cli, examples, tmp_path):
     from saypaint.job.mcapio import read_job
     out = tmp_path / "job.mcap"
-    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "gcode", "--set", "gcode.dialect=grbl",
-            "-q")
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "gcode", "--set",
+            "machine.controller=grbl", "-q")
     assert r.exit_code == 0, r.stderr
     job = read_job(out)
     assert job.motion.max_velocity == pytest.approx((10 / 60, 10 / 60, 3 / 60))
     assert job.motion.max_acceleration == pytest.approx((1.0, 1.0, 0.5))
-    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "gcode", "--set", "gcode.dialect=grbl",
-            "--set", "motion.max_velocity=0.1,0.1,0.05", "-q")
+    r = cli("compile", examples / "girl_on_grass.svg", "-o", out, "--backend", "gcode", "--set",
+            "machine.controller=grbl", "--set", "motion.max_velocity=0.1,0.1,0.05", "-q")
     assert r.exit_code == 0, r.stderr
     assert read_job(out).motion.max_velocity == pytest.approx((0.1, 0.1, 0.05))
 
 
-def test_grbl_valve_codes_must_be_s_words():
+def test_grbl_valve_codes_must_be_s_words(girl):
+    job = on_machine(girl, "grbl")
     with pytest.raises(SaypaintError, match="S word"):
-        GcodeConfig(dialect="grbl", spray_on="M3 S1000")
-    assert GcodeConfig(dialect="grbl", spray_on="S255").on_code == "S255"
+        writer(job, GcodeConfig(spray_on="M3 S1000"))
+    assert writer(job, GcodeConfig(spray_on="S255")).on_code == "S255"
 
 
 @pytest.mark.parametrize("kind", ["line", "two_cans", "dot_corner"])
@@ -185,7 +198,7 @@ def test_grbl_valve_codes_must_be_s_words():
 def test_dialect_programs_match_the_golden_files(kind, dialect, update_golden):
     job = timed_for(tiny_job(kind), dialect)
     assert job.palette == PALETTE
-    data = gcode(job, dialect=dialect).encode()
+    data = gcode(job).encode()
     path = GOLDEN / kind / f"program.{dialect}.gcode"
     if update_golden:
         path.write_bytes(data)

@@ -194,7 +194,7 @@ def test_compile_a_prompt_with_retrieval(tiny, pictures, tmp_path, cli, examples
             "--set", "vectorize.iterations=5", "--set", "prompt.raster=48", "-q")
     assert r.exit_code == 0, r.stderr
     job = saypaint.read_job(out)
-    assert [p.name for p in job.provenance.passes][:4] == ["prompt", "motion", "retrieve", "vectorize"]
+    assert [p.name for p in job.provenance.passes][:5] == ["prompt", "machine", "motion", "retrieve", "vectorize"]
     assert job.target is not None and len(job.strokes) == 16
 
 

@@ -167,7 +167,8 @@ def test_bad_palette_files_say_what_is_wrong(cli, tmp_path, doc, words):
 
 
 def test_a_missing_robot_file_is_found_before_the_first_step(cli, tmp_path):
-    r = cli("compile", EXAMPLES / "girl_on_grass.svg", "-o", tmp_path / "job.mcap", "--set", "arm.robot=nosuch.urdf")
+    r = cli("compile", EXAMPLES / "girl_on_grass.svg", "-o", tmp_path / "job.mcap", "--set",
+            "machine.robot=nosuch.urdf")
     one_line_error(r, "robot file not found: nosuch.urdf")
     assert "[1/" not in r.stderr
 

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from pygcode import Line
 
 import saypaint
-from saypaint.backends.arm import ArmConfig, arm_programs
+from saypaint.backends.arm import arm_programs
 from saypaint.backends.gcode import GcodeConfig, gcode_program
 from saypaint.backends.urscript_grammar import parse
 from saypaint.errors import SaypaintError
@@ -63,8 +63,8 @@ names = st.text(min_size=1, max_size=80).filter(lambda s: s.strip())
 def test_no_can_name_adds_a_statement_to_any_program(solved, a, b, c):
     if len({a, b, c}) < 3:
         return
-    plain = arm_programs(solved, ArmConfig())
-    hostile = arm_programs(renamed(solved, [a, b, c]), ArmConfig())
+    plain = arm_programs(solved)
+    hostile = arm_programs(renamed(solved, [a, b, c]))
     assert script_shape(hostile["program.script"]) == script_shape(plain["program.script"])
     for popup in (s for s in parse(hostile["program.script"].decode()) if s.kind == "popup"):
         assert len(popup.args[0]) <= 80 and popup.args[0].startswith("Load spray can ")
@@ -84,7 +84,7 @@ def test_no_can_name_adds_a_statement_to_any_program(solved, a, b, c):
 def test_no_joint_name_breaks_the_csv_or_json_programs(solved, joint):
     jt = solved.joint_trajectory
     names = (joint,) + tuple(f"{joint}{i}" for i in range(1, len(jt.joint_names)))
-    files = arm_programs(solved.replace(joint_trajectory=dataclasses.replace(jt, joint_names=names)), ArmConfig())
+    files = arm_programs(solved.replace(joint_trajectory=dataclasses.replace(jt, joint_names=names)))
     rows = list(csv.reader(io.StringIO(files["joint_trajectory.csv"].decode())))
     assert len({len(r) for r in rows}) == 1 and len(rows[0]) == 3 + 3 * len(names)   # t, q, qd, qdd, spray, paint
     assert all(h == "t" or h in ("spray", "paint") or h.split("_")[0] in ("q", "qd", "qdd") for h in rows[0])

@@ -114,6 +114,22 @@ def _rewrite_job(folder, out_name, edit):
     return out_name
 
 
+def _rewrite_document(folder, out_name, edit, monkeypatch):
+    """The job file with its JSON document edited as text is, even into one no job can be: written
+    with valid CRCs, so only the reader's own checks stand between it and the checker."""
+    jf = read_job_file(folder / "job.mcap", messages=False)
+    plain = jobjson.job_to_dict
+
+    def edited(job, *args, **kwargs):
+        doc = plain(job, *args, **kwargs)
+        edit(doc)
+        return doc
+    with monkeypatch.context() as m:
+        m.setattr(jobjson, "job_to_dict", edited)
+        write_job(jf.job, folder / out_name, [Attachment(a.name, a.media_type, a.data) for a in jf.files.values()])
+    return out_name
+
+
 def test_a_job_with_widened_limits_in_its_urdf_is_rejected(cli, exported):
     def widen(doc):
         jt = doc["joint_trajectory"]
@@ -128,9 +144,7 @@ def test_a_job_with_widened_limits_in_its_urdf_is_rejected(cli, exported):
 
 def test_a_job_with_a_recorded_acceleration_limit_widened_is_judged_by_the_checker_s_own(cli, exported):
     def loosen(doc):
-        for rec in doc["provenance"]["passes"]:
-            if rec["name"] == "arm":
-                rec["config"]["acceleration_limit"] = 1e9
+        doc["machine"]["acceleration_limit"] = 1e9
         jt = doc["joint_trajectory"]
         jt["q"] = [[q + (0.3 * np.sin(40 * i / 125) if j == 0 else 0.0) for j, q in enumerate(row)]
                    for i, row in enumerate(jt["q"])]
@@ -142,11 +156,10 @@ def test_a_job_with_a_recorded_acceleration_limit_widened_is_judged_by_the_check
 @pytest.mark.parametrize("edit, words", [
     (lambda d: d["joint_trajectory"].update(joint_names=["nope"] + d["joint_trajectory"]["joint_names"][1:]),
      "are not joints of robot ur5"),
-    (lambda d: [rec["config"].update(spray_output="abc") for rec in d["provenance"]["passes"] if rec["name"] == "arm"],
-     "invalid options for 'arm'"),
+    (lambda d: d["machine"].update(spray_output="abc"), "invalid job: machine.spray_output"),
 ])
-def test_a_broken_job_is_one_line_not_a_traceback(cli, exported, edit, words):
-    name = _rewrite_job(exported, "broken.mcap", edit)
+def test_a_broken_job_is_one_line_not_a_traceback(cli, exported, edit, words, monkeypatch):
+    name = _rewrite_document(exported, "broken.mcap", edit, monkeypatch)
     r = cli("verify", exported / name, exported / "program.script")
     assert r.exit_code in (1, 2) and words in r.stdout + r.stderr, r.stdout + r.stderr
     assert "Traceback" not in r.stdout + r.stderr

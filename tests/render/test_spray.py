@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import default_motion
+from conftest import PLAIN_TIMING, default_motion
 
 from saypaint.backends.sim import SimConfig, simulate
 from saypaint.compiler.render import spray_profile
@@ -45,7 +45,8 @@ def _pass_job(speed: float, width: float, scale_px: int = 400) -> Job:
     spraying = np.ones(len(t), bool)
     spraying[[0, -1]] = False
     traj = Trajectory(t=t - t[0], position=pos, spray=spraying, paint=np.zeros(len(t), int), rate_hz=125.0,
-                      stroke=np.where(spraying, 0, -1))
+                      stroke=np.where(spraying, 0, -1),
+                      **PLAIN_TIMING)
     ends = np.array([[x[1] - speed * dt / 2, 0.05], [x[-2] + speed * dt / 2, 0.05]])
     stroke = Stroke(points=ends, widths=np.full(2, width), kind="polyline", color=(0.0, 0.0, 0.0), paint=0,
                     opacity=float(spray.alpha_of_film(spray.peak_film(MOTION.flow_m3_s, speed, width), K)))
@@ -82,7 +83,8 @@ def test_two_overlapping_strokes_render_as_the_sim_paints_them():
     which = np.r_[np.zeros(len(a.t), int), np.ones(len(b.t), int)]
     spraying = np.r_[a.spray, b.spray]
     traj = Trajectory(t=t, position=position, spray=spraying, paint=which, rate_hz=125.0,
-                      stroke=np.where(spraying, which, -1))
+                      stroke=np.where(spraying, which, -1),
+                      **PLAIN_TIMING)
     red = second.strokes[0]
     red = Stroke(points=red.points + shift[:2], widths=red.widths, kind="polyline", color=(0.9, 0.1, 0.1), paint=1,
                  opacity=red.opacity)

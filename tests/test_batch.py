@@ -76,7 +76,6 @@ def test_a_broken_manifest_line_stops_the_batch_before_any_job(cli, manifest, tm
 
 
 def test_serial_local_workers_and_ray_give_the_same_bytes(cli, manifest, tmp_path):
-    pytest.importorskip("ray")
     manifest.write_text("girl.svg --backend gcode --seed 5\nsimple.svg --backend sim\n")
     outputs = {}
     for executor in ("serial", "local", "ray"):

@@ -1,8 +1,10 @@
 import json
 import os
 
+import numpy as np
+
 from saypaint.job import jobjson
-from saypaint.job.mcapio import read_job, read_job_file
+from saypaint.job.mcapio import read_job
 from saypaint.job.summary import SUMMARY_KEYS
 
 
@@ -156,8 +158,19 @@ def test_click_usage_errors_are_one_line(cli, tmp_path, examples):
     _one_line_error(cli("frobnicate"), "frobnicate")
 
 
-def test_run_resumes_from_a_job_file(cli, tmp_path, examples, monkeypatch):
-    src = tmp_path / "a.mcap"
-    assert cli("compile", examples / "girl_on_grass.svg", "-o", src, "-q", "--backend", "none").exit_code == 0
-    job = read_job_file(src).job
-    assert jobjson.dumps(read_job(src)) == jobjson.dumps(job)
+def test_run_resumes_from_a_job_file(cli, tmp_path, examples):
+    """A job stopped after ``order`` and resumed by ``run time`` is the job compile times itself."""
+    import saypaint
+    src, out, whole = tmp_path / "a.mcap", tmp_path / "b.mcap", tmp_path / "whole.mcap"
+    assert cli("compile", examples / "girl_on_grass.svg", "-o", src, "-q", "--stop-after", "order").exit_code == 0
+    assert read_job(src).trajectory is None
+    r = cli("run", "time", src, "-o", out, "--set", "rate_hz=100")
+    assert r.exit_code == 0, r.stderr
+    resumed = read_job(out)
+    assert resumed.trajectory is not None and resumed.trajectory.rate_hz == 100
+    assert [p.name for p in resumed.provenance.passes][-2:] == ["order", "time"]
+    in_python = saypaint.run_pass("time", read_job(src), rate_hz=100)
+    assert np.array_equal(resumed.trajectory.position, in_python.trajectory.position)
+    assert cli("compile", examples / "girl_on_grass.svg", "-o", whole, "-q", "--stop-after", "time",
+               "--set", "time.rate_hz=100").exit_code == 0
+    assert jobjson.dumps(read_job(whole), timings=False) == jobjson.dumps(resumed, timings=False)

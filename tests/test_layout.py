@@ -1,6 +1,7 @@
 """The tree as a newcomer and an installer see it: every package in the wheel, no import cycle
 between rooms, and the library importable without the CLI or the heavy dependencies."""
 import ast
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -37,9 +38,16 @@ def test_pyproject_lists_every_package_folder():
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
-    out = tmp_path_factory.mktemp("wheel")
+    """The wheel built from a copy of the tracked tree (the build leaves nothing in the checkout)."""
+    out, tree = tmp_path_factory.mktemp("wheel"), tmp_path_factory.mktemp("tree")
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "pyproject.toml",
+                            "README.md", "saypaint", "compiler", "backends"],
+                           cwd=ROOT, check=True, capture_output=True, text=True).stdout.split()
+    for name in files:
+        (tree / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, tree / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out),
-                    str(ROOT)], check=True, capture_output=True)
+                    str(tree)], check=True, capture_output=True)
     (path,) = out.glob("saypaint-*.whl")
     return path
 

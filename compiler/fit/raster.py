@@ -69,6 +69,10 @@ class FitSettings:
     """Project each join of a stroke's segments to G1 (its two handles collinear through it)."""
 
 
+SPRAY_MOST_OPACITY = 0.999
+"""The most a spray stroke's opacity is fitted to without the robot's bounds: 1 − (1 − a)^ĝ has
+(in float32) no gradient in a at 1, so a stroke fitted there would stay opaque for good."""
+
 _SOBEL = torch.tensor([[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]]) / 8.0
 
 
@@ -104,7 +108,7 @@ def project(params: StrokeParams, s: FitSettings, height: int, width: int) -> No
     if params.colors.is_leaf:
         params.colors.clamp_(0, 1)
     if s.opacity_bounds is None:
-        params.opacity.clamp_(s.min_opacity, 1)
+        params.opacity.clamp_(s.min_opacity, SPRAY_MOST_OPACITY if s.profile == "spray" else 1)
         return
     narrowest = params.widths if params.widths.dim() == 1 else params.widths.min(dim=1).values
     radius = torch.maximum(curvature.bezier_radius(params.points, params.n_segments, xp=torch), 0.5 * narrowest)

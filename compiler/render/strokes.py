@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from saypaint.compiler.render import spray_profile
 
 PROFILES = ("brush", "spray")
-_ALPHA_MAX = 1.0 - 1e-6  # keeps log(1 - alpha) finite where a stroke is fully opaque
+ALPHA_MAX = 1.0 - 1e-6  # keeps log(1 - alpha) finite where a stroke is fully opaque
 
 
 def profile_extent(profile: str, width: torch.Tensor) -> torch.Tensor:
@@ -57,7 +57,7 @@ def stroke_alpha(profile: str, opacity: torch.Tensor, cov: torch.Tensor) -> torc
     """A stroke's alpha where its coverage is ``cov``: ``brush`` scales the opacity; ``spray`` hides
     by the film the pass lays there, 1 − (1 − opacity)^ĝ, opacity being its peak alpha (``spray``)."""
     if profile == "spray":
-        return -torch.expm1(cov * torch.log1p(-opacity.clamp(max=_ALPHA_MAX)))
+        return -torch.expm1(cov * torch.log1p(-opacity.clamp(max=ALPHA_MAX)))
     return opacity * cov
 
 
@@ -304,7 +304,7 @@ def render(points: torch.Tensor, widths: torch.Tensor, colors: torch.Tensor, opa
 
     # Over-compositing per pixel: each row is dimmed by the transmittance of the rows after it on
     # the same tile; float64 keeps the cumulative sums exact enough.
-    log_t = torch.log1p(-alpha.clamp(max=_ALPHA_MAX)).double()
+    log_t = torch.log1p(-alpha.clamp(max=ALPHA_MAX)).double()
     n_tiles = ntx * nty
     total = torch.zeros(n_tiles, tt, dtype=torch.float64, device=device).index_add(0, row_tile, log_t)
     csum = torch.cumsum(log_t, 0)

@@ -103,15 +103,25 @@ def test_arm_solves_the_nozzle_normal_to_the_canvas():
     assert script.count("set_digital_out(0, True)") == 2 and 'popup("Load spray can 1: blue"' in script
 
 
-def test_valve_is_commanded_early_by_its_latency():
-    tr = timed(tiny_job("line")).trajectory
+@pytest.mark.parametrize("kind, strokes", [("line", 1), ("two_cans", 2)])
+def test_valve_is_commanded_early_by_its_latency(kind, strokes):
+    """One open and one close per stroke, each its lead before the flow changes: the edges read
+    from the runs of the trajectory's spray flag, not by the programs' own function."""
+    import itertools
+    tr = timed(tiny_job(kind)).trajectory
+    runs, k = [], 0
+    for flowing, group in itertools.groupby(tr.spray.tolist()):
+        n = len(list(group))
+        if flowing:
+            runs.append((tr.t[k], tr.t[k + n]))         # flow starts at the run's first sample, stops after its last
+        k += n
+    assert len(runs) == strokes
+    want = sorted([(max(tr.t[0], a - tr.valve_on_lead_s), True) for a, _ in runs]
+                  + [(b - tr.valve_off_lead_s, False) for _, b in runs])
     cmds = valve_commands(tr)
-    on = np.flatnonzero(np.diff(tr.spray.astype(int)) == 1) + 1
-    off = np.flatnonzero(np.diff(tr.spray.astype(int)) == -1) + 1
-    assert [c[1] for c in cmds] == [False] if len(on) == 0 else True
-    for t, opens in cmds:
-        edge = tr.t[on[0]] if opens else tr.t[off[0]]
-        assert t == pytest.approx(max(tr.t[0], edge - (tr.valve_on_lead_s if opens else tr.valve_off_lead_s)))
+    assert [opens for _, opens in cmds] == [opens for _, opens in want] == [True, False] * strokes
+    np.testing.assert_allclose([t for t, _ in cmds], [t for t, _ in want], atol=1e-12)
+    assert tr.valve_on_lead_s > 0 and tr.valve_off_lead_s > 0
 
 
 def test_unreachable_strokes_are_one_error_naming_them_and_the_distance():

@@ -1,5 +1,8 @@
 """Tiled fitting: the grid and its shares, the renderer painting over a picture, a tiled fit as
 good as one fit with no seam at the tiles' borders, and the same bytes on every executor."""
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -27,7 +30,12 @@ def test_the_grid_covers_the_target_once_and_shares_add_up():
     assert sum(shares) == 1000 and all(abs(s - 125) <= 1 for s in shares)          # by the cores' areas
     assert tiles.kept_boxes(grid, 0) == (grid[0].crop,)          # a black tile keeps all it fits
     assert tiles.kept_boxes(grid, 1)[0] == grid[1].core and grid[2].core in tiles.kept_boxes(grid, 1)
-    assert tiles.tile_seed(0, grid[1]) == tiles.tile_seed(0, grid[1]) != tiles.tile_seed(0, grid[2])
+    seeds = {(job_seed, k): tiles.tile_seed(job_seed, grid[k]) for job_seed in (0, 1) for k in range(len(grid))}
+    assert len(set(seeds.values())) == len(seeds)                   # each tile and job seed its own stream
+    elsewhere = subprocess.run([sys.executable, "-c", "from saypaint.compiler.fit import tiles\n"
+                                "grid = tiles.tile_grid(100, 250, 64, 10)\n"
+                                "print(tiles.tile_seed(0, grid[1]))"], capture_output=True, text=True, check=True)
+    assert int(elsewhere.stdout) == seeds[0, 1]                      # the same in another process
 
 
 def test_strokes_paint_over_a_picture_as_over_a_colour():
@@ -77,7 +85,6 @@ def test_a_tiled_fit_matches_one_fit_and_leaves_no_seam(astronaut_job):
 
 
 def test_a_tiled_fit_gives_the_same_bytes_serially_on_local_workers_and_on_ray(astronaut_job):
-    pytest.importorskip("ray")
     jobs = [saypaint.run_pass("vectorize", astronaut_job, strokes=48, iterations=8, seed=3, tile_px=64,
                               executor=executor, workers=2) for executor in ("serial", "local", "ray")]
     dumps = [jobjson.dumps(job, timings=False) for job in jobs]

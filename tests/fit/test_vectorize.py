@@ -113,3 +113,18 @@ def test_compile_a_picture(cli, tmp_path, blobs):
     assert r.exit_code == 0, r.stderr
     jf = saypaint.read_job_file(out)
     assert len(jf.job.strokes) == 24 and "/saypaint/target" in jf.topics and "/saypaint/preview" in jf.topics
+
+
+def test_a_spray_fit_without_the_robot_s_bounds_still_learns_opacity():
+    """The picture start gives every stroke opacity 1, where the spray alpha 1 − (1 − a)^ĝ has no
+    gradient in a: the fit keeps opacities under SPRAY_MOST_OPACITY, so they move."""
+    from saypaint.compiler.fit.initial import default_length_px
+    from saypaint.compiler.fit.raster import SPRAY_MOST_OPACITY, FitSettings, fit_strokes
+    gen = torch.Generator().manual_seed(0)
+    target = torch.rand(32, 32, 3, generator=gen)
+    background = torch.ones(3)
+    params = image_strokes(target, background, 12, 2, 3.0, default_length_px(32, 32), gen, "spray")
+    assert bool((params.opacity == 1).all())
+    fit_strokes(params, target, background, FitSettings(iterations=6, profile="spray"))
+    assert float(params.opacity.max()) <= SPRAY_MOST_OPACITY + 1e-6
+    assert int((params.opacity < SPRAY_MOST_OPACITY - 1e-3).sum()) >= 2           # learnt, not only clamped

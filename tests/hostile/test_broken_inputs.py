@@ -7,7 +7,6 @@ import signal
 import struct
 import subprocess
 import sys
-import time
 import zlib
 
 import numpy as np
@@ -57,11 +56,14 @@ def test_svgs_that_are_not_drawings_are_one_line(cli, tmp_path, raw, words):
     ('<g transform="scale(1e200)"><g transform="scale(1e200)"><path id="deep" d="M 0 0 L 1 1" stroke="blue"/></g></g>',
      'id="deep"'),
 ])
-def test_geometry_that_is_not_finite_or_far_out_is_dropped_with_a_warning(cli, tmp_path, body, dropped):
-    start = time.perf_counter()
+def test_geometry_that_is_not_finite_or_far_out_is_dropped_with_a_warning(cli, tmp_path, body, dropped, monkeypatch):
+    from saypaint.compiler.frontends import svg
+    spans = []
+    hatch = svg.hatch_spans
+    monkeypatch.setattr(svg, "hatch_spans", lambda *a, **k: spans.append(len(out := hatch(*a, **k))) or out)
     r, out = compile_svg(cli, tmp_path, body + LINE)
     assert r.exit_code == 0, r.stderr
-    assert time.perf_counter() - start < 30
+    assert sum(spans) == 0                       # nothing of the dropped element was hatched on the way
     job = read_job_file(out, messages=False).job
     assert len(job.strokes) == 1 and np.allclose(job.strokes[0].color, (1, 0, 0))   # only the good line
     warnings = [m for rec in job.provenance.passes for level, m in rec.messages if level == "warning"]
@@ -75,12 +77,15 @@ def test_a_big_fill_is_hatched_only_where_the_canvas_is(cli, tmp_path):
     assert 10 < len(job.strokes) < 200            # the 0.6 m canvas's lines, not 10⁵ viewports' worth
 
 
-def test_too_many_paths_are_refused_within_seconds(cli, tmp_path):
+def test_too_many_paths_are_refused_before_they_are_parsed(cli, tmp_path, monkeypatch):
+    from saypaint.compiler.frontends import svg
+    parsed = []
+    monkeypatch.setattr(svg, "parse_svg", lambda *a: parsed.append(a) or pytest.fail("parsed"))
     paths = "".join(f'<path d="M {i % 100} {i // 1000} l 1 0" stroke="red"/>' for i in range(100_000))
-    start = time.perf_counter()
     r, _ = compile_svg(cli, tmp_path, paths)
     one_line_error(r, "more than 200000 path commands", "--set svg.max_segments")
-    assert time.perf_counter() - start < 10
+    assert parsed == []
+    monkeypatch.undo()
     few = "".join(f'<path d="M {i % 100} {i // 100} l 1 0" stroke="red"/>' for i in range(1000))
     r, _ = compile_svg(cli, tmp_path, few, "--set", "svg.max_strokes=500")
     one_line_error(r, "more than 500 strokes", "--set svg.max_strokes")
@@ -235,8 +240,10 @@ def test_every_decoded_mode_is_8_bit_rgb():
 
 def test_a_job_too_large_to_order_is_refused_at_once():
     from conftest import random_painted_job
+
+    from saypaint.compiler.order import plan
     job = random_painted_job(0, 40)
-    start = time.perf_counter()
-    with pytest.raises(saypaint.SaypaintError, match="more than the 30 'order' takes.*order.max_strokes"):
-        saypaint.run_pass("order", job, max_strokes=30)
-    assert time.perf_counter() - start < 1
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(plan, "precedence", lambda *a, **k: pytest.fail("the precedences were computed"))
+        with pytest.raises(saypaint.SaypaintError, match="more than the 30 'order' takes.*order.max_strokes"):
+            saypaint.run_pass("order", job, max_strokes=30)

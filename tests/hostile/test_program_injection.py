@@ -50,7 +50,7 @@ def gcode_shape(data: bytes) -> list[list[str]]:
     for text in data.decode().splitlines():
         line = Line(text)
         out.append([str(w) for w in line.block.words])
-        assert line.block.modal_params == [] or all(p for p in line.block.modal_params)
+        assert line.block.modal_params == []                  # every word belongs to a code: nothing stray
     return out
 
 

@@ -50,27 +50,39 @@ def _script_edit(pattern, repl, count=0):
 
 
 SCRIPT_TAMPERING = {
-    "servoj 8 times faster": _script_edit(r"t=0\.008000", "t=0.001000"),
-    "every sleep set to 0": _script_edit(r"sleep\([0-9.]+\)", "sleep(0.000000)"),
-    "the valve held open": _script_edit(r"^  set_digital_out\(0, False\)\n", ""),
-    "a movej to 7 rad": _script_edit(r"movej\(\[[-0-9.]+", "movej([7.000000", count=1),
-    "an inserted speedj": _script_edit(r"^(  servoj.*)$", r"\1\n  speedj([1, 1, 1, 1, 1, 1], 4.0, 0.1)", count=1),
-    "an inserted movel": _script_edit(r"^(  servoj.*)$", r"\1\n  movel(p[0.5, 0, 0.3, 0, 0, 0])", count=1),
-    "a second program": lambda text: text + "def evil():\n  set_digital_out(0, True)\nend\nevil()\n",
-    "cut to 10 poses": lambda text: "\n".join([line for line in text.splitlines() if "servoj" in line][:10]).join(
+    "servoj 8 times faster": (_script_edit(r"t=0\.008000", "t=0.001000"),
+                              "servoj t=0.001 at pose 0, where the control period is 0.008000 s"),
+    "every sleep set to 0": (_script_edit(r"sleep\([0-9.]+\)", "sleep(0.000000)"),
+                             "waits 0.000000 s before pose"),
+    "the valve held open": (_script_edit(r"^  set_digital_out\(0, False\)\n", ""),
+                            "the valve does not follow the job's spray plan"),
+    "a movej to 7 rad": (_script_edit(r"movej\(\[[-0-9.]+", "movej([7.000000", count=1),
+                         "movej goes to [7.0, "),
+    "an inserted speedj": (_script_edit(r"^(  servoj.*)$", r"\1\n  speedj([1, 1, 1, 1, 1, 1], 4.0, 0.1)", count=1),
+                           "is not a statement saypaint writes: '  speedj("),
+    "an inserted movel": (_script_edit(r"^(  servoj.*)$", r"\1\n  movel(p[0.5, 0, 0.3, 0, 0, 0])", count=1),
+                          "is not a statement saypaint writes: '  movel("),
+    "a second program": (lambda text: text + "def evil():\n  set_digital_out(0, True)\nend\nevil()\n",
+                         "the program does not end with 'end' and 'saypaint_job()'"),
+    "cut to 10 poses": (lambda text: "\n".join([line for line in text.splitlines() if "servoj" in line][:10]).join(
         ["\n".join(text.splitlines()[:4]) + "\n", "\n  set_digital_out(0, False)\nend\nsaypaint_job()\n"]),
-    "a popup breaking out of its string": _script_edit(
+        "10 poses where the job has"),
+    "a popup breaking out of its string": (_script_edit(
         r'popup\("Load spray can (\d+): [^"]*"',
         r'popup("x", title="a")\n  movej([7, 7, 7, 7, 7, 7], a=40, v=30)\n  popup("y"'),
+        "is not a statement saypaint writes: '  popup(\"x\", title=\"a\")'"),
 }
+"""How each script is tampered with, and the reason verify must give for refusing it."""
 
 
 @pytest.mark.parametrize("how", sorted(SCRIPT_TAMPERING))
-def test_a_tampered_script_is_rejected(cli, exported, how):
-    name = _tampered(exported, "program.script", SCRIPT_TAMPERING[how], f"{how.replace(' ', '_')}.script")
+def test_a_tampered_script_is_rejected_for_its_own_reason(cli, exported, how):
+    edit, reason = SCRIPT_TAMPERING[how]
+    name = _tampered(exported, "program.script", edit, f"{how.replace(' ', '_')}.script")
     r = _verify(cli, exported, name)
     assert r.exit_code == 1, (how, r.stdout, r.stderr)
-    assert "violation" in r.stdout and "Traceback" not in r.stdout + r.stderr
+    assert f"violation: {name}" in r.stdout and reason in r.stdout, r.stdout
+    assert "Traceback" not in r.stdout + r.stderr
 
 
 def _json_edit(edit):
@@ -86,16 +98,17 @@ def _nan(doc):
 
 
 JSON_TAMPERING = {
-    "a NaN joint position": _json_edit(_nan),
-    "cut to 10 points": _json_edit(lambda d: d.update(points=d["points"][:10])),
+    "a NaN joint position": (_json_edit(_nan), "holds positions or times that are not finite numbers"),
+    "cut to 10 points": (_json_edit(lambda d: d.update(points=d["points"][:10])), "10 poses where the job has"),
 }
 
 
 @pytest.mark.parametrize("how", sorted(JSON_TAMPERING))
-def test_a_tampered_json_program_is_rejected(cli, exported, how):
-    name = _tampered(exported, "joint_trajectory.json", JSON_TAMPERING[how], f"{how.replace(' ', '_')}.json")
+def test_a_tampered_json_program_is_rejected_for_its_own_reason(cli, exported, how):
+    edit, reason = JSON_TAMPERING[how]
+    name = _tampered(exported, "joint_trajectory.json", edit, f"{how.replace(' ', '_')}.json")
     r = _verify(cli, exported, name)
-    assert r.exit_code == 1 and "violation" in r.stdout, (how, r.stdout, r.stderr)
+    assert r.exit_code == 1 and f"violation: {name}: {reason}" in r.stdout, (how, r.stdout, r.stderr)
 
 
 def test_a_csv_program_cut_short_is_rejected(cli, exported):

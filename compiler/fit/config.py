@@ -38,6 +38,9 @@ class VectorizeConfig:
                                 "the axes follow (radius < v²/a): the nozzle slows there and lays extra paint")
     smooth_joins: bool = option(False, "keep a stroke's direction continuous where its segments join: the nozzle "
                                 "must stop at a kink, which lays extra paint there")
+    can_runs: str = option("2", "bezier with a palette: how often the painting may come back to a can, each "
+                           "return a can change: N (each can's strokes in at most N runs of the order; fewer: a "
+                           "shorter job, a coarser picture) or free (strokes layered as the fit likes)")
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")
@@ -87,12 +90,26 @@ class VectorizeConfig:
             raise SaypaintError("a Ray address is given but the executor is not ray",
                                 "add --executor ray (or --set vectorize.executor=ray)")
         check_palette_option(self.palette)
+        self.fit_can_runs()
         if self.min_points > self.max_points or self.min_points < 2:
             raise SaypaintError(f"min_points ({self.min_points}) must be ≥ 2 and ≤ max_points ({self.max_points})",
                                 "set 2 ≤ min_points ≤ max_points")
         if self.max_width_m < self.min_width_m:
             raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
                                 "set max_width_m ≥ min_width_m")
+
+    def fit_can_runs(self) -> int | None:
+        """``can_runs`` as the fit takes it: a number of runs, or None (free)."""
+        if self.can_runs == "free":
+            return None
+        try:
+            runs = int(self.can_runs)
+        except ValueError:
+            runs = 0
+        if runs < 1:
+            raise SaypaintError(f"option 'can_runs' is {self.can_runs!r}",
+                                "give free or a whole number of runs per can ≥ 1, e.g. --set vectorize.can_runs=1")
+        return runs
 
     def fit_iterations(self) -> int:
         """The steps the chosen method takes."""

@@ -21,10 +21,11 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
-from saypaint.compiler.fit import bounds
+from saypaint.compiler.fit import bounds, can_runs
 from saypaint.compiler.fit.config import REPORT_LR_COLORS, REPORT_LR_POINTS, REPORT_LR_WIDTHS, VectorizeConfig
 from saypaint.compiler.fit.params import StrokeParams
 from saypaint.compiler.render.strokes import render
@@ -67,6 +68,11 @@ class FitSettings:
     (``bounds.curl_excess_torch``; needs ``opacity_bounds``)."""
     smooth_joins: bool = VectorizeConfig.smooth_joins
     """Project each join of a stroke's segments to G1 (its two handles collinear through it)."""
+    can_runs: int | None = None
+    """With a palette: each can's strokes kept in at most this many runs of the order (``fit.can_runs``);
+    None: layered as the fit likes."""
+    layer_from: float = 0.4
+    """Share of the steps fitted free before the strokes are first layered by can."""
 
 
 SPRAY_MOST_OPACITY = 0.999
@@ -173,6 +179,7 @@ def fit_strokes(params: StrokeParams, target: torch.Tensor, background: torch.Te
     losses: list[float] = []
     hard_from = s.iterations - int(round(s.hard_fraction * s.iterations))
     choice: torch.Tensor | None = None
+    layering = LayerSchedule(s) if logits is not None and s.can_runs is not None else None
     for it in progress(range(s.iterations)):
         opt.zero_grad(set_to_none=True)
         reassign = False
@@ -203,6 +210,8 @@ def fit_strokes(params: StrokeParams, target: torch.Tensor, background: torch.Te
             choice = best_cans(params.colors.detach(), params.colors.grad, curvature / img.numel(), cans, choice)
         opt.step()
         project(params, s, height, width)
+        if layering is not None and layering.due(it):
+            choice = layering.layer(params, opt, logits, choice)
         losses.append(value)
         if on_step:
             on_step(it, value)
@@ -212,6 +221,32 @@ def fit_strokes(params: StrokeParams, target: torch.Tensor, background: torch.Te
     for t in params.tensors():
         t.requires_grad_(False)
     return params, losses
+
+
+class LayerSchedule:
+    """When and how the palette-constrained fit keeps its strokes in can layers (``fit.can_runs``):
+    first after ``layer_from`` of the steps, then after every can reassignment."""
+
+    def __init__(self, s: FitSettings):
+        self.s = s
+        self.start = int(round(s.layer_from * s.iterations))
+
+    def due(self, it: int) -> bool:
+        """Layer after this step: from ``start`` on at each reassignment, and after the last step."""
+        return it >= self.start and ((it - self.start) % max(1, self.s.reassign_every) == 0
+                                     or it == self.s.iterations - 1)
+
+    def layer(self, params: StrokeParams, opt, logits: torch.Tensor,
+              choice: torch.Tensor | None) -> torch.Tensor | None:
+        """Re-sort the strokes into the layered order (params, logits, the optimiser's moments and
+        the current cans together); returns the cans in the new order."""
+        paint = (choice if choice is not None else torch.argmax(logits.detach(), dim=1)).cpu().numpy()
+        perm = can_runs.layered_order(paint, self.s.can_runs)
+        if np.array_equal(perm, np.arange(len(perm))):
+            return choice
+        can_runs.permute_([params.points, params.widths, params.opacity, logits], opt, perm)
+        params.n_segments = params.n_segments[torch.as_tensor(perm, device=params.n_segments.device)]
+        return None if choice is None else choice[torch.as_tensor(perm, device=choice.device)]
 
 
 @torch.no_grad()

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from PIL import Image
 
-from saypaint.compiler.fit import bounds, tiles
+from saypaint.compiler.fit import bounds, can_runs, tiles
 from saypaint.compiler.fit.config import VectorizeConfig
 from saypaint.compiler.fit.gaussian import GaussianSettings
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
@@ -124,7 +124,8 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                            profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
                            opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
-                           smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight)
+                           smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight,
+                           can_runs=cfg.fit_can_runs())
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     h, w = target.shape[:2]
     if cfg.tile_px and max(h, w) > cfg.tile_px:
@@ -140,6 +141,10 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
                             progress=lambda it: ctx.progress(it, total=iterations, desc="vectorize"))
     mse = final_mse(params, target, background, settings, renderer)
     tied = f", colours tied to the {len(palette.paints)} cans of '{palette.name}'" if palette else ""
+    if params.paint is not None:
+        paint = params.paint.cpu().numpy()
+        tied += (f", {len(np.unique(paint))} cans painted in at most {can_runs.runs_per_can(paint)} run(s) each "
+                 f"({int(np.count_nonzero(paint[1:] != paint[:-1]))} can changes in the fit's order)")
     ctx.log(f"fitted {params.count} strokes in {iterations} iterations{tied}: MSE {start_mse:.5f} → {mse:.5f}")
     # The fit works in single precision: a width at its bound may come out a few nm past it.
     strokes = tuple(dataclasses.replace(st, widths=np.clip(st.widths, min_width_m, max_width_m))

@@ -177,7 +177,7 @@ def gcode_backend(job: Job, cfg: GcodeConfig, ctx: PassContext):
     data, fig = gcode_program(job, cfg)
     ctx.log(f"G-code ({w.dialect.name}): {len(data.splitlines())} lines, {fig['moves']} moves, at most "
             f"{fig['lines_per_s']:.0f} moves/s, path within {fig['deviation_mm']:.3f} mm of the trajectory")
-    if fig["lines_per_s"] > w.machine.planner_lines_s:
+    if w.machine.planner_lines_s is not None and fig["lines_per_s"] > w.machine.planner_lines_s:
         ctx.log(f"{fig['lines_per_s']:.0f} moves/s is more than the planner's {w.machine.planner_lines_s:g}: raise "
                 "--set gcode.tolerance_mm or slow the job (--set motion.max_velocity=…)", "warning")
     return job, {"program.gcode": data}

@@ -9,7 +9,8 @@ against the target; and the compile's wall time. ``--code DIR`` compiles with th
 importable from DIR instead (an older checkout with ``compiler`` and ``backends`` linked inside
 its ``saypaint/``), to measure the code as it was; the figures are computed here either way.
 
-    python benchmarks/robot_time.py [--jobs astronaut coffee chelsea girl_on_grass] [--code DIR] [--json]
+    python benchmarks/robot_time.py [--jobs astronaut coffee chelsea girl_on_grass] [--code DIR]
+                                    [--set STEP.KEY=VALUE ...] [--json]
 """
 from __future__ import annotations
 
@@ -23,21 +24,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
+from fidelity import picture
 
 ROOT = Path(__file__).resolve().parents[1]
 JOBS = ("astronaut", "coffee", "chelsea", "girl_on_grass")
 
 
 def source(name: str, folder: Path) -> Path:
-    if name == "astronaut":
-        return ROOT / "examples" / "astronaut.png"
     if name == "girl_on_grass":
         return ROOT / "examples" / "girl_on_grass.svg"
-    from skimage import data
-    path = folder / f"{name}.png"
-    Image.fromarray(getattr(data, name)()).save(path)
-    return path
+    return picture(name, folder)
 
 
 def split(job) -> dict:
@@ -68,7 +64,7 @@ def picture_figures(job, painting: np.ndarray) -> dict:
             "sim_ssim": float(structural_similarity(target, painting, channel_axis=2, data_range=1.0))}
 
 
-def measure(name: str, folder: Path, code: Path | None) -> dict:
+def measure(name: str, folder: Path, code: Path | None, sets: tuple[str, ...] = ()) -> dict:
     from saypaint.backends.sim import SimConfig, simulate
     from saypaint.job.mcapio import read_job
     out = folder / f"{name}.mcap"
@@ -77,7 +73,8 @@ def measure(name: str, folder: Path, code: Path | None) -> dict:
         env["PYTHONPATH"] = str(code)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "saypaint.cli", "compile",
-                    str(source(name, folder)), "-o", str(out), "-q"], check=True, env=env, cwd=folder)
+                    str(source(name, folder)), "-o", str(out), "-q", *[a for kv in sets for a in ("--set", kv)]],
+                   check=True, env=env, cwd=folder)
     compile_s = time.perf_counter() - start
     job = read_job(out)
     painting = simulate(job, SimConfig()).painting
@@ -91,13 +88,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--jobs", nargs="+", default=list(JOBS), choices=JOBS)
     ap.add_argument("--code", type=Path, default=None, metavar="DIR", help="compile with the saypaint in DIR")
+    ap.add_argument("--set", nargs="*", default=[], metavar="STEP.KEY=VALUE", help="compile options")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="write the compiled jobs into DIR")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
-        rows = [measure(n, folder, args.code) for n in args.jobs]
+        rows = [measure(n, folder, args.code, tuple(args.set)) for n in args.jobs]
     if args.json:
         print(json.dumps({"jobs": rows}))
         return

@@ -221,3 +221,37 @@ def test_listing_imports_no_torch_and_a_compile_no_analysis(simple_svg, tmp_path
     out = subprocess.run([sys.executable, "-c", probe, str(simple_svg), str(tmp_path / "j.mcap")],
                          capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[:2] == ["False", "True []"]
+
+
+def test_the_machine_step_chooses_the_robot_once_and_a_new_one_drops_what_it_timed(examples):
+    """Every later step reads the machine from the job: motion takes its controller's axis limits,
+    and choosing another machine drops the trajectory that was timed for the old one."""
+    import saypaint
+    job = saypaint.load_input(examples / "girl_on_grass.svg")
+    job = saypaint.run_pass("machine", job, robot="panda", controller="grbl", spray_output=3)
+    assert (job.machine.robot, job.machine.controller, job.machine.spray_output) == ("panda", "grbl", 3)
+    timed = saypaint.run_pass("time", saypaint.run_pass("order", saypaint.run_pass("motion", job)))
+    assert timed.motion.max_velocity == pytest.approx((10 / 60, 10 / 60, 3 / 60))        # GRBL's feeds
+    again = saypaint.run_pass("machine", timed, robot="panda", controller="grbl", spray_output=3)
+    assert again.trajectory is not None                                                # the same machine
+    other = saypaint.run_pass("machine", timed, robot="ur10")
+    assert other.trajectory is None and other.plan is not None
+    assert any("the machine changed" in m for level, m in other.provenance.passes[-1].messages if level == "warning")
+
+
+def test_an_older_job_gets_its_machine_from_the_arm_it_was_solved_for():
+    """A job file from before the machine facet names its robot only in the arm step's options:
+    read back, that robot becomes its machine, with the axis limits the job was timed to."""
+    from saypaint.compiler.time.motion import MotionConfig
+    from saypaint.job import jobjson
+    from saypaint.job.ir import Canvas, Job, PassRecord, Provenance
+    motion = MotionConfig(max_velocity=(0.5, 0.5, 0.3)).motion()
+    records = (PassRecord("arm", {"robot": "panda", "nozzle_offset_m": 0.2, "spray_output": 2, "clearance_m": 0.02}),)
+    doc = json.loads(jobjson.dumps(Job(canvas=Canvas(width_m=1, height_m=1), motion=motion,
+                                       provenance=Provenance(passes=records))))
+    del doc["machine"]
+    machine = jobjson.loads(json.dumps(doc).encode()).machine
+    assert (machine.robot, machine.nozzle_offset_m, machine.spray_output, machine.controller) == ("panda", 0.2, 2, "ur")
+    assert machine.axis_velocity == (0.5, 0.5, 0.3)
+    doc["provenance"]["passes"] = []
+    assert jobjson.loads(json.dumps(doc).encode()).machine is None

@@ -41,6 +41,7 @@ from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
 from saypaint.compiler.order.batches import fewest_batches_exact
 from saypaint.compiler.order.metrics import sequence_ends, stroke_paints
+from saypaint.compiler.time.axis_moves import sync_time
 from saypaint.compiler.time.nozzle_paths import Dwell
 from saypaint.compiler.time.trajectory import pieces_of, stroke_cans
 from saypaint.job.ir import Job
@@ -114,16 +115,21 @@ ENDS_PARALLEL_MIN = 64  # fewer strokes are bounded in this process (starting wo
 
 
 def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False, bend_tolerance: float = 0.0) -> StrokeEnds:
-    """The strokes as the time pass flies them on a path grid of ``grid_m``: pieces cut at cusps
-    (bounded by ``analysis.path_speed``: at rest there, or with ``cusp_turns`` free there, the turn
-    in the air between them counted as no time), a dot a dwell on its spot. Strokes are bounded in
-    interleaved chunks, side by side in worker processes."""
+    """The strokes as the time pass flies them on a path grid of ``grid_m``, each in the direction
+    the plan paints it (the grid, and so the cusps, run from where painting starts): pieces cut at
+    cusps (bounded by ``analysis.path_speed``: at rest there, or with ``cusp_turns`` sprayed at
+    speed up to the cusp and turned between the two velocities, ``turning_chain``), a dot a dwell
+    on its spot. The figures are in the stroke's own direction (its first point first). Strokes are
+    bounded in interleaved chunks, side by side in worker processes."""
     n, cells = len(job.strokes), SPEED_CELLS
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
+    reverse = np.zeros(n, dtype=bool)
+    if job.plan is not None:
+        reverse[job.plan.order] = job.plan.reverse
     chunks = [np.arange(k, n, ENDS_CHUNKS) for k in range(min(ENDS_CHUNKS, n))]
-    tasks = [([(int(i), job.strokes[i]) for i in idx], job.motion, grid_m, cusp_turns, bend_tolerance)
-             for idx in chunks]
+    tasks = [([(int(i), job.strokes[i], bool(reverse[i])) for i in idx], job.motion, grid_m, cusp_turns,
+              bend_tolerance) for idx in chunks]
     workers = 0 if n >= ENDS_PARALLEL_MIN else 1
     for idx, part in zip(chunks, ordered_map(_chunk_ends, tasks, workers)):
         for name in ("speed", "tangent", "standoff", "slope", "table"):
@@ -132,15 +138,17 @@ def stroke_ends(job: Job, grid_m: float, cusp_turns: bool = False, bend_toleranc
 
 
 def _chunk_ends(task: tuple) -> StrokeEnds:
-    """``stroke_ends`` of a chunk of (index, stroke) pairs. Pure, for a worker process."""
+    """``stroke_ends`` of a chunk of (index, stroke, painted reversed) triples. Pure, for a worker
+    process."""
     strokes, motion, grid_m, cusp_turns, bend_tolerance = task
     n, cells = len(strokes), SPEED_CELLS
     vmax, amax = np.array(motion.max_velocity), np.array(motion.max_acceleration)
     out = StrokeEnds(np.zeros((n, 2)), np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2)),
                      np.zeros((n, cells, cells)))
     pieces, owner, chains = [], [], {}
-    for i, (index, s) in enumerate(strokes):
-        items = pieces_of(index, s, False, motion, grid_m, cusp_turns, bend_tolerance)
+    flipped = np.zeros(n, dtype=bool)
+    for i, (index, s, rev) in enumerate(strokes):
+        items = pieces_of(index, s, rev, motion, grid_m, cusp_turns, bend_tolerance)
         if isinstance(items[0], Dwell):
             out.table[i] += items[0].duration
             out.standoff[i] = items[0].position[2]
@@ -151,6 +159,7 @@ def _chunk_ends(task: tuple) -> StrokeEnds:
         out.tangent[i] = first.end_tangents[0], last.end_tangents[1]
         out.slope[i] = first.end_rise[0], last.end_rise[1]
         out.standoff[i] = items[0].way[0, 2], items[-1].way[-1, 2]
+        flipped[i] = rev
         if cusp_turns and len(items) > 1:
             chains[i] = steps
             continue
@@ -169,38 +178,36 @@ def _chunk_ends(task: tuple) -> StrokeEnds:
             np.add.at(out.table, who, times)      # (cells or 1) × (cells or 1), broadcast
     for i, steps in chains.items():
         out.table[i] = turning_chain(steps, vmax, amax, np.array(motion.travel_acceleration))
+    # A stroke painted reversed was bounded in that direction: its figures back in its own.
+    f = flipped
+    out.speed[f], out.standoff[f] = out.speed[f][:, ::-1], out.standoff[f][:, ::-1]
+    out.tangent[f], out.slope[f] = -out.tangent[f][:, ::-1], -out.slope[f][:, ::-1]
+    out.table[f] = np.transpose(out.table[f], (0, 2, 1))
     return out
 
 
-def min_plus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(a ⊗ b)[i, j] = min over k of a[i, k] + b[k, j]: two legs in a row, the speed cell between
-    them chosen best."""
-    return (a[:, :, None] + b[None]).min(axis=1)
-
-
 def turning_chain(steps: list, vmax: np.ndarray, amax: np.ndarray, turn_amax: np.ndarray | None = None) -> np.ndarray:
-    """(cells, cells): the fewest seconds a stroke cut at cusps takes when each piece is entered
-    and left at speed and the nozzle turns between them, spray off: each piece's time for the
-    speed cells its ends are in, and each turn's — x and y a double integrator from the velocity
-    one piece is left with to the one the next is entered with, going nowhere in between
-    (``time.axis_times.axis_gap_time`` at distance 0, either way round) — the cells between them
-    chosen best. The turns accelerate at ``turn_amax`` (the valve shut), by default ``amax``."""
+    """(cells, cells): the fewest seconds a stroke cut at cusps takes when the nozzle turns at
+    each cusp with the valve shut, as the time pass does: each piece sprayed at its paint speed up
+    to the cusp (its ends there in the top speed cell: slower would lay more paint), and each turn
+    from the velocity one piece is left with to the one the next is entered with, at the same
+    point — no motion within the axis bounds does it quicker than the first duration both x and y
+    can make (``time.axis_moves.sync_time``), the duration the time pass's own turn takes, here at
+    the top cell's lowest speed (a reversal is quicker the slower it starts). The
+    turns accelerate at ``turn_amax`` (the valve shut), by default ``amax``; the chain's first
+    entry and last exit cells stay free (the travel before and after chooses them)."""
     turn_amax = amax if turn_amax is None else turn_amax
     tops = speed_levels()[1:]
     speeds = np.array([st.end_speeds for st in steps])                       # (P, 2)
     tables = pieces_time_bounds(steps, amax, tops * speeds[:, :1], tops * speeds[:, 1:])
+    slowest = speed_levels()[-2]                       # the top cell's lower edge: the turn's speeds at least this
+    v_out = np.array([slowest * speeds[j, 1] * steps[j].end_tangents[1] for j in range(len(steps) - 1)])
+    v_in = np.array([slowest * speeds[j + 1, 0] * steps[j + 1].end_tangents[0] for j in range(len(steps) - 1)])
+    turns = sync_time(np.zeros_like(v_out), v_out, v_in, vmax[:2], turn_amax[:2], np.zeros(len(v_out)))
+    top = SPEED_CELLS - 1
     total = tables[0]
-    for j in range(len(steps) - 1):
-        v_out, v_in = speeds[j, 1], speeds[j + 1, 0]
-        t_out, t_in = steps[j].end_tangents[1], steps[j + 1].end_tangents[0]
-        cells = np.arange(SPEED_CELLS)
-        axes = [np.minimum(*(axis_gap_time(np.zeros((1, 1)), most_in_cell(t_out[k] * way * v_out, cells)[:, None],
-                                           most_in_cell(t_in[k] * way * v_in, cells)[None, :], vmax[k],
-                                           turn_amax[k])
-                             for way in (1.0, -1.0)))
-                for k in range(2)]
-        turn = np.maximum(*axes)
-        total = min_plus(min_plus(total, turn), tables[j + 1])
+    for j, turn_s in enumerate(turns.tolist()):
+        total = (total[:, top] + turn_s)[:, None] + tables[j + 1][top][None, :]
     return total
 
 

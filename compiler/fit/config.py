@@ -38,7 +38,7 @@ class VectorizeConfig:
                                 "the axes follow (radius < v²/a): the nozzle slows there and lays extra paint")
     smooth_joins: bool = option(False, "keep a stroke's direction continuous where its segments join: the nozzle "
                                 "must stop at a kink, which lays extra paint there")
-    can_runs: str = option("2", "bezier with a palette: how often the painting may come back to a can, each "
+    can_runs: str = option("3", "bezier with a palette: how often the painting may come back to a can, each "
                            "return a can change: N (each can's strokes in at most N runs of the order; fewer: a "
                            "shorter job, a coarser picture) or free (strokes layered as the fit likes)")
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")

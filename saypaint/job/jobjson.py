@@ -272,6 +272,32 @@ def migrate_v1(doc: dict) -> dict:
     return doc
 
 
+_PRE_MACHINE = {"robot": "ur5", "tool_frame": "", "keep_joints": [], "nozzle_offset_m": None, "velocity_scale": 1.0,
+                "acceleration_limit": 15.0, "spray_output": 0}
+"""The arm back end's options that became the machine facet, with their values then."""
+
+
+def migrate_machine(doc: dict) -> dict:
+    """A timed job document from before the machine facet: the robot its arm back end ran with (the
+    last ``arm`` step's options) and, where the gcode back end ran, its controller become the
+    job's machine, once, with the axis limits the job was timed to, so exporting it again paints
+    with the same robot."""
+    records = [r for r in doc.get("provenance", {}).get("passes", []) if isinstance(r, dict)]
+    arm = next((r for r in reversed(records) if r.get("name") == "arm"), None)
+    gcode = next((r for r in reversed(records) if r.get("name") == "gcode"), None)
+    motion = doc.get("motion")
+    if (arm is None and gcode is None) or not isinstance(motion, dict):
+        return doc
+    opts = dict(arm.get("config", {})) if arm is not None else {}
+    machine = {k: opts.get(k, v) for k, v in _PRE_MACHINE.items()}
+    gopts = dict(gcode.get("config", {})) if gcode is not None else {}
+    dialect = gopts.get("dialect", "generic") if gcode is not None else "ur"
+    machine.update(controller=dialect, axis_velocity=motion.get("max_velocity"),
+                   axis_acceleration=motion.get("max_acceleration"),
+                   planner_lines_s=gopts.get("planner_lines_s") if gcode is not None else None)
+    return {**doc, "machine": machine}
+
+
 def loads(data: bytes) -> Job:
     try:
         doc = json.loads(data.decode("utf-8"))
@@ -285,4 +311,6 @@ def loads(data: bytes) -> Job:
         raise SaypaintError("job document is not a JSON object", "re-create the job with 'saypaint compile'")
     if doc.get("schema_version") == 1:
         doc = migrate_v1(doc)
+    if "machine" not in doc:
+        doc = migrate_machine(doc)
     return job_from_dict(doc)

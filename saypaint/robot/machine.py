@@ -81,10 +81,10 @@ def machine_pass(job: Job, cfg: MachineConfig, ctx: PassContext) -> Job:
     machine = cfg.machine()
     if job.machine is None or job.machine == machine:
         return job.replace(machine=machine)
-    later = {"trajectory": None, "joint_trajectory": None}
-    if job.stations is not None:                     # measured for the old arm's reach
-        later.update(stations=None, plan=None)
-    if any(v is not None for k, v in later.items() if getattr(job, k) is not None):
-        ctx.log(f"the machine changed: the job's {', '.join(k for k in later if getattr(job, k) is not None)} "
-                "were dropped; run 'motion' and the steps after it again", "warning")
-    return job.replace(machine=machine, **later)
+    later = ("stations", "plan", "trajectory", "joint_trajectory") if job.stations is not None \
+        else ("trajectory", "joint_trajectory")     # stations were measured for the old arm's reach
+    dropped = [name for name in later if getattr(job, name) is not None]
+    if dropped:
+        ctx.log(f"the machine changed: the job's {', '.join(dropped)} were dropped; run 'motion' and the steps "
+                "after it again", "warning")
+    return job.replace(machine=machine, **{name: None for name in later})

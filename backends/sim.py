@@ -60,7 +60,7 @@ class SimResult:
     """Pixels where one pass alone laid more than the motion model's max_film_m."""
 
 
-def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, tan_half: float, flow_m3_s: float,
+def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, spray_angle_rad: float, flow_m3_s: float,
              period: float):
     """(x, y, spot width, volume) of every deposit of one run of spraying samples, given with the
     samples just before and after it (not spraying) where there are such: the flow Q·dt of each
@@ -92,13 +92,13 @@ def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, tan_half
     a = np.array([leg[0] for leg in legs])
     b = np.array([leg[1] for leg in legs])
     volume = np.array([leg[2] for leg in legs])
-    width = 2 * np.minimum(a[:, 2], b[:, 2]) * tan_half
+    width = spray.spot_width(np.minimum(a[:, 2], b[:, 2]), spray_angle_rad)
     step = np.linalg.norm(b[:, :2] - a[:, :2], axis=1)
     count = np.maximum(1, np.ceil(step / (SUBSTEP_SIGMAS * spray.sigma(np.maximum(width, 1e-9)))).astype(np.int64))
     owner = np.repeat(np.arange(len(legs)), count)
     frac = (np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count) + 0.5) / count[owner]
     p = a[owner] + frac[:, None] * (b[owner] - a[owner])
-    return p[:, 0], p[:, 1], 2 * p[:, 2] * tan_half, volume[owner] / count[owner]
+    return p[:, 0], p[:, 1], spray.spot_width(p[:, 2], spray_angle_rad), volume[owner] / count[owner]
 
 
 def simulate(job: Job, cfg: SimConfig) -> SimResult:
@@ -127,7 +127,7 @@ def simulate(job: Job, cfg: SimConfig) -> SimResult:
             continue                        # verify reports spraying with no can loaded
         ext = np.r_[run[0] - 1, run, run[-1] + 1]
         ext = ext[(ext >= 0) & (ext < len(traj.t))]
-        x, y, spot_w, vol = deposits(traj.t[ext], traj.position[ext], traj.spray[ext], motion.tan_half,
+        x, y, spot_w, vol = deposits(traj.t[ext], traj.position[ext], traj.spray[ext], motion.spray_angle_rad,
                                      motion.flow_m3_s, 1.0 / traj.rate_hz)
         if len(x) == 0:
             continue

@@ -6,7 +6,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-from saypaint.compiler.fit.config import REPORT_LR_COLORS, REPORT_LR_POINTS, REPORT_LR_WIDTHS
+from saypaint.compiler.fit.config import (
+    CAN_RUNS_HELP,
+    REPORT_LR_COLORS,
+    REPORT_LR_POINTS,
+    REPORT_LR_WIDTHS,
+    VectorizeConfig,
+    can_runs_budget,
+)
 from saypaint.errors import SaypaintError
 from saypaint.options import check_range, option
 from saypaint.palettes import check_palette_option
@@ -68,6 +75,7 @@ class DrawConfig(ClipOptions):
     workers: int = option(0, "local processes or Ray CPUs for the restarts (0: one per core)", where=True)
     ray_address: str = option("", "a Ray cluster to join for the restarts (empty: start one here)", where=True)
     palette: str = option("default-24", "cans the colours are tied to (name or file), or 'free'")
+    can_runs: str = option(VectorizeConfig.can_runs, CAN_RUNS_HELP)
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section")
     report_every: int = option(10, "steps between progress-bar similarity updates (each one syncs)")
 
@@ -78,6 +86,7 @@ class DrawConfig(ClipOptions):
         check_range("augmentations", self.augmentations, 1, 64)
         check_range("restarts", self.restarts, 1, 64)
         check_range("keep", self.keep, 1, self.restarts)
+        can_runs_budget(self.can_runs, "draw")
         check_range("workers", self.workers, 0, 1024)
         if self.ray_address and self.executor != "ray":
             raise SaypaintError("a Ray address is given but the executor is not ray",

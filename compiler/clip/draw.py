@@ -22,10 +22,12 @@ import torch
 from saypaint.compiler.clip.config import DrawConfig
 from saypaint.compiler.clip.model import Clip
 from saypaint.compiler.fit import bounds
+from saypaint.compiler.fit.config import can_runs_budget
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
 from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
 from saypaint.compiler.fit.raster import (
     FitSettings,
+    LayerSchedule,
     initial_logits,
     make_optimizer,
     palette_colors,
@@ -168,6 +170,10 @@ def draw_step(run: Run, it: int, total: int, cfg: DrawConfig, settings: FitSetti
     (-score).backward()
     run.opt.step()
     project(run.params, settings, h, w)
+    if run.logits is not None and settings.can_runs is not None:
+        layers = LayerSchedule(settings)
+        if layers.due(it):
+            layers.layer(run.params, run.opt, run.logits, None)
     return score.detach()
 
 
@@ -257,7 +263,7 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
                            lr_colors=cfg.lr_colors, min_width_px=min_width_m * ppm,
                            max_width_px=max_width_m * ppm, learn_opacity=False, profile=cfg.profile,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
-                           tau_start=1.0, tau_end=0.02,
+                           tau_start=1.0, tau_end=0.02, can_runs=can_runs_budget(cfg.can_runs, "draw"),
                            opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=device)
     augment = Augment(clip.image_size, cfg.augmentations)

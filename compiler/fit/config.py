@@ -8,6 +8,25 @@ from saypaint.errors import SaypaintError
 from saypaint.options import check_range, option
 from saypaint.palettes import check_palette_option
 
+CAN_RUNS_HELP = ("with a palette: how often the painting may come back to a can, each return a can change: N "
+                 "(each can's strokes in at most N runs of the order; fewer: a shorter job, a coarser picture) or "
+                 "free (strokes layered as the fit likes)")
+
+
+def can_runs_budget(text: str, step: str) -> int | None:
+    """A ``can_runs`` option as the fit takes it: a number of runs ≥ 1, or None (free)."""
+    if text == "free":
+        return None
+    try:
+        runs = int(text)
+    except ValueError:
+        runs = 0
+    if runs < 1:
+        raise SaypaintError(f"option 'can_runs' is {text!r}",
+                            f"give free or a whole number of runs per can ≥ 1, e.g. --set {step}.can_runs=1")
+    return runs
+
+
 BEZIER_ITERATIONS = 150
 """The report's Stage II-B: 150 Adam steps."""
 GAUSSIAN_ITERATIONS = 80
@@ -38,9 +57,7 @@ class VectorizeConfig:
                                 "the axes follow (radius < v²/a): the nozzle slows there and lays extra paint")
     smooth_joins: bool = option(False, "keep a stroke's direction continuous where its segments join: the nozzle "
                                 "must stop at a kink, which lays extra paint there")
-    can_runs: str = option("3", "bezier with a palette: how often the painting may come back to a can, each "
-                           "return a can change: N (each can's strokes in at most N runs of the order; fewer: a "
-                           "shorter job, a coarser picture) or free (strokes layered as the fit likes)")
+    can_runs: str = option("3", "bezier " + CAN_RUNS_HELP)
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")
@@ -100,16 +117,7 @@ class VectorizeConfig:
 
     def fit_can_runs(self) -> int | None:
         """``can_runs`` as the fit takes it: a number of runs, or None (free)."""
-        if self.can_runs == "free":
-            return None
-        try:
-            runs = int(self.can_runs)
-        except ValueError:
-            runs = 0
-        if runs < 1:
-            raise SaypaintError(f"option 'can_runs' is {self.can_runs!r}",
-                                "give free or a whole number of runs per can ≥ 1, e.g. --set vectorize.can_runs=1")
-        return runs
+        return can_runs_budget(self.can_runs, "vectorize")
 
     def fit_iterations(self) -> int:
         """The steps the chosen method takes."""

@@ -34,8 +34,8 @@ def paintable_widths(job: Job, min_width_m: float, max_width_m: float, ctx: Pass
     """The width range a fit may use: the option's, narrowed to what the job's cap can paint (the
     standoff range, and the film limit at the axes' speed), said in the log where it narrows."""
     motion = job.motion
-    lo = max(min_width_m, 2 * motion.min_standoff_m * motion.tan_half, spray.narrowest_width(motion))
-    hi = min(max_width_m, 2 * motion.max_standoff_m * motion.tan_half)
+    lo = max(min_width_m, float(motion.spot_width(motion.min_standoff_m)), spray.narrowest_width(motion))
+    hi = min(max_width_m, float(motion.spot_width(motion.max_standoff_m)))
     if lo > hi:
         raise SaypaintError(f"the cap cannot paint any width in {min_width_m * 1000:.1f}–{max_width_m * 1000:.1f} mm "
                             f"(it paints {lo * 1000:.1f}–{hi * 1000:.1f} mm within the film limit)",

@@ -127,7 +127,7 @@ def check_widths(job: Job, motion: Motion) -> None:
         if d.min() < lo * 0.995 or d.max() > hi * 1.005:
             bad.append(f"{i} ({s.widths.min() * 1000:.1f}–{s.widths.max() * 1000:.1f} mm)")
     if bad:
-        w_lo, w_hi = 2 * lo * motion.tan_half, 2 * hi * motion.tan_half
+        w_lo, w_hi = motion.spot_width(lo), motion.spot_width(hi)
         more = f" and {len(bad) - 8} more" if len(bad) > 8 else ""
         raise SaypaintError(f"{len(bad)} stroke(s) are wider or narrower than the cap can spray: strokes "
                             f"{', '.join(bad[:8])}{more}; this cap ({math.degrees(motion.spray_angle_rad):g}° cone, "
@@ -332,7 +332,7 @@ def commanded_speeds(strokes, motion: Motion, traj: Trajectory) -> np.ndarray:
     standoff sets the width), NaN elsewhere."""
     out = np.full(len(traj.t), np.nan)
     on = np.flatnonzero(traj.spray & (traj.stroke >= 0))
-    width = 2 * traj.position[on, 2] * motion.tan_half
+    width = motion.spot_width(traj.position[on, 2])
     opacity = np.array([s.opacity for s in strokes])[traj.stroke[on]]
     radius = np.array([curvature.tightest_radius(s) for s in strokes])[traj.stroke[on]]
     out[on] = spray.paint_speed(motion, opacity, width, radius)

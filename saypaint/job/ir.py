@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from saypaint.errors import SaypaintError
+from saypaint.physics import spray
 
 SCHEMA_VERSION = 2
 MAX_RASTER_SIDE = 8192
@@ -382,13 +383,13 @@ class Motion:
                 raise _invalid(f"motion.{name}", f"must be a non-negative finite number, got {v!r}")
             object.__setattr__(self, name, v)
 
-    @property
-    def tan_half(self) -> float:
-        return math.tan(self.spray_angle_rad / 2)
-
     def standoff(self, width):
         """The standoff (m) at which the cone paints ``width`` (m)."""
-        return np.asarray(width) / (2 * self.tan_half)
+        return spray.standoff_for_width(width, self.spray_angle_rad)
+
+    def spot_width(self, standoff):
+        """The width (m) the cone paints at ``standoff`` (m)."""
+        return spray.spot_width(standoff, self.spray_angle_rad)
 
 
 

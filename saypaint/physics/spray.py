@@ -27,6 +27,16 @@ _CUT = math.exp(-CUT_SIGMAS ** 2 / 2)
 _NORM = 2 * math.pi * (1 - _CUT * (1 + CUT_SIGMAS ** 2 / 2))    # ∫ of the cut Gaussian, per σ²
 
 
+def spot_width(standoff, spray_angle_rad: float):
+    """w = 2·d·tan(θ/2): the diameter of the spot a cone of full angle θ paints at standoff d."""
+    return 2 * np.asarray(standoff) * math.tan(spray_angle_rad / 2)
+
+
+def standoff_for_width(width, spray_angle_rad: float):
+    """d = w / (2·tan(θ/2)): the standoff at which the cone paints a spot ``width`` across."""
+    return np.asarray(width) / (2 * math.tan(spray_angle_rad / 2))
+
+
 def sigma(width):
     """The deposit's σ for a spot of diameter ``width``."""
     return np.asarray(width) / 4.0

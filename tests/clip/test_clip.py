@@ -163,9 +163,11 @@ def test_draw_raises_the_similarity_it_optimises(tiny, tmp_path, examples):
                             palette="free")
     assert score(out) > score(start) + 0.003  # deterministic scores (fixed augmentation seed)
     tied = saypaint.run_pass("draw", job, clip_model=str(cfg), clip_checkpoint=str(pt), strokes=12, iterations=10,
-                             restarts=3, restart_iterations=3, keep=2, background="auto")
+                             restarts=3, restart_iterations=3, keep=2, background="auto", can_runs="1")
     rgb = tied.palette.rgb_array()
     assert all(s.color == tuple(rgb[s.paint]) for s in tied.strokes)
+    from saypaint.compiler.fit.can_runs import runs_per_can
+    assert runs_per_can(np.array([s.paint for s in tied.strokes])) == 1        # one run per can, as asked
     assert tied.canvas.background in {tuple(c) for c in rgb}
     msgs = " ".join(m for _, m in tied.provenance.passes[-1].messages)
     assert "3 restarts" in msgs and "background:" in msgs

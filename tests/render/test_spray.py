@@ -37,7 +37,7 @@ def _pass_job(speed: float, width: float, scale_px: int = 400) -> Job:
     with the valve shut one control period before and after: on average it opens and shuts
     halfway through those periods, so the stroke reaches half a period's travel past the first
     and last spraying samples."""
-    d = width / (2 * MOTION.tan_half)
+    d = MOTION.standoff(width)
     dt = 1 / 125
     t = np.arange(-1, int(0.16 / speed / dt) + 2) * dt
     x = 0.02 + speed * t

@@ -1,4 +1,5 @@
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -136,7 +137,7 @@ def test_trajectory_properties(seed, n):
     assert set(np.unique(t.stroke[t.stroke >= 0])) == set(range(n))    # every stroke painted
     for i, s in enumerate(job.strokes):                                 # at its width's standoff
         zs = z[t.stroke == i]
-        assert np.allclose(zs, s.widths[0] / (2 * MOTION.tan_half), atol=1e-6)
+        assert np.allclose(zs, s.widths[0] / (2 * math.tan(MOTION.spray_angle_rad / 2)), atol=1e-6)
 
 
 def test_paint_speed_follows_the_flux_model():

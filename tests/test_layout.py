@@ -132,6 +132,12 @@ def test_import_saypaint_loads_nothing_heavy():
     assert not {"torch", "mcap", "foxglove", "click", "numpy"} & loaded
 
 
+def test_the_job_model_loads_without_the_numeric_stack():
+    """Reading the IR (the catalog's configs and every facet import it) costs numpy alone."""
+    loaded = _imported_after("import saypaint.job.ir, saypaint.catalog")
+    assert not {"scipy", "torch", "mcap", "click"} & loaded
+
+
 def test_the_library_runs_without_the_cli():
     loaded = _imported_after("import saypaint\n"
                              "job = saypaint.load_input('examples/girl_on_grass.svg')\n"

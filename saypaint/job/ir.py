@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 
 from saypaint.errors import SaypaintError
-from saypaint.physics import spray
 
 SCHEMA_VERSION = 2
 MAX_RASTER_SIDE = 8192
@@ -385,11 +384,13 @@ class Motion:
 
     def standoff(self, width):
         """The standoff (m) at which the cone paints ``width`` (m)."""
-        return spray.standoff_for_width(width, self.spray_angle_rad)
+        from saypaint.physics.spray import standoff_for_width  # the spray model loads scipy: on first use
+        return standoff_for_width(width, self.spray_angle_rad)
 
     def spot_width(self, standoff):
         """The width (m) the cone paints at ``standoff`` (m)."""
-        return spray.spot_width(standoff, self.spray_angle_rad)
+        from saypaint.physics.spray import spot_width
+        return spot_width(standoff, self.spray_angle_rad)
 
 
 

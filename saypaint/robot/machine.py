@@ -58,7 +58,7 @@ class MachineConfig:
         """These options as the job's machine, in SI units."""
         from saypaint.robot.controllers import CONTROLLERS, m_s, m_s2
         profile = CONTROLLERS[self.controller]
-        lines = self.planner_lines_s or profile.planner_lines_s if self.controller != "ur" else None
+        lines = None if self.controller == "ur" else (self.planner_lines_s or profile.planner_lines_s)
         return Machine(robot=self.robot, tool_frame=self.tool_frame, keep_joints=self.keep_joints,
                        nozzle_offset_m=self.nozzle_offset_m, velocity_scale=self.velocity_scale,
                        acceleration_limit=self.acceleration_limit, controller=self.controller,

@@ -153,7 +153,7 @@ def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndar
     base = None if traj.base_offset is None else \
         np.column_stack([np.interp(src, traj.t, traj.base_offset[:, i]) for i in range(2)])
     new = replace(traj, t=t_new + traj.t[0], position=pos, spray=spray, paint=traj.paint[idx],
-                  stroke=traj.stroke[idx], base_offset=base)
+                  stroke=traj.stroke[idx], base_offset=base, slot=None if traj.slot is None else traj.slot[idx])
     return new, qn
 
 
@@ -164,10 +164,26 @@ def arm_programs(job: Job) -> dict[str, bytes]:
     files = {"joint_trajectory.json": joint_trajectory_json(jt, traj, text),
              "joint_trajectory.csv": joint_trajectory_csv(jt, traj, text)}
     if jt.robot.lower().startswith("ur"):
-        files["program.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output, "saypaint_job", text)
+        files["program.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output, "saypaint_job", text,
+                                           slot_outputs=slot_outputs(job))
     if job.stations is not None and traj.base_offset is not None:
         files.update(visit_programs(job))
     return files
+
+
+def slot_outputs(job: Job) -> int:
+    """The digital output selecting the tool's first slot; its slots' outputs must miss the valve's."""
+    machine = job_machine(job)
+    slots = job.motion.slots if job.motion is not None and job.trajectory.slot is not None else 1
+    if slots > 1:
+        used = range(machine.slot_output, machine.slot_output + slots)
+        if machine.spray_output in used or used[-1] > 15:
+            clash = f"include the valve's output {machine.spray_output}" if machine.spray_output in used \
+                else "run past output 15"
+            raise SaypaintError(f"the tool's {slots} slots take digital outputs {used[0]}–{used[-1]}, which {clash}",
+                                "set --set machine.slot_output=N so that N … N+slots−1 lies in 0–15 and misses "
+                                "machine.spray_output")
+    return machine.slot_output
 
 
 def visit_programs(job: Job) -> dict[str, bytes]:
@@ -185,7 +201,8 @@ def visit_programs(job: Job) -> dict[str, bytes]:
         files[f"{stem}.json"] = joint_trajectory_json(jt, traj, text)
         if jt.robot.lower().startswith("ur"):
             files[f"{stem}.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output,
-                                               f"saypaint_visit_{v + 1}", text, station_popup(job, v))
+                                               f"saypaint_visit_{v + 1}", text, station_popup(job, v),
+                                               slot_outputs(job))
         names.append(sorted(f for f in files if f.startswith(stem)))
     files["stations.json"] = manifest(job, names)
     return files

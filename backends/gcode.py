@@ -6,7 +6,8 @@ the trajectory takes, so the controller's planner gets few enough lines a second
 at the job's speeds; standing still is a G4 dwell in the unit the dialect reads. X, Y are canvas
 coordinates, Z the standoff. The valve switches at the sample nearest its command time (the
 valve's latency already applied): M-code lines, or on GRBL the S word of the moves themselves.
-A can change is M0 (pause for the operator) with the can's name in a comment. The dialect is the
+A can change is M0 (pause for the operator) with the can's name in a comment; with a tool of
+several slots the comment names the slot too, and ``T<n>`` selects slot n. The dialect is the
 job's machine's controller (``--set machine.controller=grbl``; a job for an arm is written for the
 generic one); the machine step gave the motion model that controller's limits, and a job timed
 faster than they allow is refused.
@@ -21,7 +22,7 @@ import numpy as np
 from saypaint.backends.gcode_dialects import DIALECTS, Dialect
 from saypaint.backends.gcode_paths import deviation, peak_line_rate, simplify, still_steps
 from saypaint.backends.program_text import gcode_comment
-from saypaint.backends.programs import can_label, fmt, moving_samples, paint_loads, valve_commands
+from saypaint.backends.programs import fmt, load_text, moving_samples, tool_events, valve_commands
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job, Machine
 from saypaint.options import check_range, option
@@ -124,9 +125,14 @@ def _events(job: Job, w: Writer, t: np.ndarray) -> list[tuple[int, int, str, boo
         k = int(np.searchsorted(t, time))
         return k if k == 0 or (k < len(t) and t[k] - time < time - t[k - 1]) else k - 1
 
-    for time, p in paint_loads(tr):
-        out.append((nearest(time), -1, f"M0 (load spray can {p}: {gcode_comment(can_label(job.palette, p), limit)})",
-                    False))
+    tool = tool_events(tr)
+    slotted = tr.slot is not None
+    limit -= len(" into slot 99") if slotted else 0
+    for time, slot, p in tool.loads:
+        text = load_text(job.palette, p, slot, slotted, lambda name: gcode_comment(name, limit))
+        out.append((nearest(time), -2, f"M0 ({text[0].lower()}{text[1:]})", False))
+    if slotted:
+        out += [(nearest(time), -1, f"T{slot + 1}", False) for time, slot in tool.selects]
     for time, on in valve_commands(tr):
         out.append((nearest(time), 0, w.on_code if on else w.off_code, w.dialect.inline_spray))
     return sorted(out, key=lambda e: (e[0], e[1]))

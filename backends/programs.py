@@ -72,6 +72,47 @@ def paint_loads(traj: Trajectory) -> list[tuple[float, int]]:
     return [(float(traj.t[i]), int(paint[i])) for i in idx[change]]
 
 
+@dataclass(frozen=True)
+class ToolEvents:
+    """What a program tells the tool, from the trajectory: (time, slot, can) wherever a can must
+    be put into a slot (every slot's first can at the job's start, before any motion; later ones
+    where the tool is at rest for the swap), and (time, slot) wherever another slot is selected
+    (the first at the start). A one-can tool has slot 0 only and no selections."""
+
+    loads: list[tuple[float, int, int]]
+    selects: list[tuple[float, int]]
+
+
+def tool_events(traj: Trajectory) -> ToolEvents:
+    if traj.slot is None:
+        return ToolEvents([(t, 0, p) for t, p in paint_loads(traj)], [])
+    idx = np.flatnonzero(np.asarray(traj.paint) >= 0)
+    if len(idx) == 0:
+        return ToolEvents([], [])
+    paint, slot = np.asarray(traj.paint)[idx], np.asarray(traj.slot)[idx]
+    firsts = np.flatnonzero(np.r_[True, (paint[1:] != paint[:-1]) | (slot[1:] != slot[:-1])])
+    start = float(traj.t[idx[0]])
+    content: dict[int, int] = {}
+    loads, selects = [], []
+    for k in firsts.tolist():
+        when, s, p = float(traj.t[idx[k]]), int(slot[k]), int(paint[k])
+        if s not in content:
+            loads.append((start, s, p))
+        elif content[s] != p:
+            loads.append((when, s, p))
+        if not selects or selects[-1][1] != s:
+            selects.append((start if not selects else when, s))
+        content[s] = p
+    return ToolEvents(sorted(loads, key=lambda e: e[0]), selects)
+
+
+def load_text(palette: Palette | None, can: int, slot: int, slotted: bool, clean) -> str:
+    """The operator's instruction for one load (slots counted from 1, as on the tool), the can's
+    name made safe by ``clean`` for the program's format."""
+    where = f" into slot {slot + 1}" if slotted else ""
+    return f"Load spray can {can}{where}: {clean(can_label(palette, can))}"
+
+
 def can_label(palette: Palette | None, index: int) -> str:
     """The can's name as the palette gives it (raw: each program format makes it safe itself)."""
     if palette is not None and 0 <= index < len(palette.paints):
@@ -120,12 +161,17 @@ def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText 
     return (",".join(head) + "\n" + "\n".join(lines) + "\n").encode()
 
 
+def slot_output(first: int, slot: int) -> int:
+    return first + slot
+
+
 def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str,
-             text: JointText | None = None, opening: str | None = None) -> bytes:
+             text: JointText | None = None, opening: str | None = None, slot_outputs: int = 1) -> bytes:
     """URScript: movej to the start, then servoj at the control rate, set_digital_out for the valve
     (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
     for any other time the arm stands still; ``opening``: a blocking popup before the start move
-    (a station visit's: move the base first)."""
+    (a station visit's: move the base first). With a tool of several slots, digital output
+    ``slot_outputs + n`` selects slot n (the others off), and each popup names the slot."""
     dt = 1.0 / traj.rate_hz
     name = identifier(name)
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
@@ -134,16 +180,22 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
         lines.append(f'  popup("{urscript_string(opening, 200)}", title="saypaint", blocking=True)')
     lines.append("  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)")
     events = [(t, 0, f"  set_digital_out({output}, {'True' if on else 'False'})") for t, on in valve_commands(traj)]
-    for t, p in paint_loads(traj):
-        events.append((t, -1, f'  popup("Load spray can {p}: {urscript_string(can_label(palette, p))}", '
+    tool = tool_events(traj)
+    slotted = traj.slot is not None
+    for t, s, p in tool.loads:
+        events.append((t, -2, f'  popup("{load_text(palette, p, s, slotted, urscript_string)}", '
                               f'title="saypaint", blocking=True)'))
+    for k, (t, s) in enumerate(tool.selects):
+        if k:
+            events.append((t, -1, f"  set_digital_out({slot_output(slot_outputs, tool.selects[k - 1][1])}, False)"))
+        events.append((t, -1, f"  set_digital_out({slot_output(slot_outputs, s)}, True)"))
     events.sort(key=lambda e: (e[0], e[1]))
     e = 0
     text = text or joint_text(jt, traj)
     keep = text.keep
     tail = f"], t={fmt(dt)}, lookahead_time=0.1, gain=300)"
     poses = ["  servoj([" + q.replace(",", ", ") + tail for q in text.q]
-    loads = {round(t, 9) for t, _ in paint_loads(traj)}
+    loads = {round(t, 9) for t, _, _ in tool.loads}
     for i, k in enumerate(keep):
         while e < len(events) and events[e][0] <= float(jt.t[k]) + 1e-9:
             lines.append(events[e][2])

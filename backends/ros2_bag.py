@@ -8,7 +8,11 @@ A ros2_control user replays it, or feeds its trajectories to ``joint_trajectory_
   (the controller gets the next run once the operator has loaded the can or moved the base);
 * ``/joint_states`` — ``sensor_msgs/msg/JointState`` at every control sample;
 * ``/spray`` — ``std_msgs/msg/Bool`` at each valve command (the latency's lead already applied);
-* ``/can`` — ``std_msgs/msg/String``: the can's name each time a different can must be loaded;
+* ``/can`` — ``std_msgs/msg/String``: the can's name each time a different can must be loaded
+  (with a tool of several slots: "Load spray can N into slot S: name", every slot's first can at
+  the start);
+* ``/tool/slot`` — with a tool of several slots only, ``std_msgs/msg/UInt8``: the slot (from 1)
+  selected, at the start and at each change;
 * ``/tf_static`` — ``tf2_msgs/msg/TFMessage``: the canvas frame in the robot's root link; with
   stations, in ``world`` (where the root link stands at offset zero);
 * ``/tf`` — with stations only: the root link in ``world`` when the job starts and at every
@@ -28,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from saypaint.backends.programs import can_label, paint_loads, valve_commands
+from saypaint.backends.programs import can_label, load_text, tool_events, valve_commands
 from saypaint.backends.station_programs import station_popup, visit_spans
 from saypaint.errors import SaypaintError
 from saypaint.job.channels import base_positions
@@ -91,6 +95,7 @@ class _Messages:
         T = store.types
         self.Time, self.Duration = T["builtin_interfaces/msg/Time"], T["builtin_interfaces/msg/Duration"]
         self.Header, self.String, self.Bool = T["std_msgs/msg/Header"], T["std_msgs/msg/String"], T["std_msgs/msg/Bool"]
+        self.UInt8 = T["std_msgs/msg/UInt8"]
         self.Trajectory = T["trajectory_msgs/msg/JointTrajectory"]
         self.Point = T["trajectory_msgs/msg/JointTrajectoryPoint"]
         self.JointState = T["sensor_msgs/msg/JointState"]
@@ -141,7 +146,12 @@ def bag_messages(job: Job, msgs: _Messages):
             for a, b in zip(starts.tolist(), ends.tolist())]
     states = [(int(t), msgs.joint_state(names, int(t), q[k], qd[k])) for k, t in enumerate(t_ns.tolist())]
     spray = [(nanoseconds(t), msgs.Bool(data=on)) for t, on in valve_commands(tr)]
-    cans = [(nanoseconds(t), msgs.String(data=can_label(job.palette, p))) for t, p in paint_loads(tr)]
+    tool = tool_events(tr)
+    slotted = tr.slot is not None
+    cans = [(nanoseconds(t), msgs.String(data=load_text(job.palette, p, s, True, str) if slotted
+                                         else can_label(job.palette, p))) for t, s, p in tool.loads]
+    slots = [("/tool/slot", "std_msgs/msg/UInt8", False,
+              [(nanoseconds(t), msgs.UInt8(data=s + 1)) for t, s in tool.selects])] if slotted else []
     t0 = int(t_ns[0])
     root = root_link(jt.urdf)
     tf = msgs.transform(WORLD_FRAME if stations else root, CANVAS_FRAME, job.canvas.pose)
@@ -155,6 +165,7 @@ def bag_messages(job: Job, msgs: _Messages):
         ("/joint_states", "sensor_msgs/msg/JointState", False, states),
         ("/spray", "std_msgs/msg/Bool", False, spray),
         ("/can", "std_msgs/msg/String", False, cans),
+        *slots,
     ]
 
 

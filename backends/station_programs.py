@@ -37,7 +37,8 @@ def sliced(job: Job, first: int, last: int) -> Job:
     cut = slice(first, last + 1)
     t0 = tr.t[first]
     traj = replace(tr, t=tr.t[cut] - t0, position=tr.position[cut], spray=tr.spray[cut], paint=tr.paint[cut],
-                   stroke=tr.stroke[cut], base_offset=None if tr.base_offset is None else tr.base_offset[cut])
+                   stroke=tr.stroke[cut], base_offset=None if tr.base_offset is None else tr.base_offset[cut],
+                   slot=None if tr.slot is None else tr.slot[cut])
     joints = None if jt is None else JointTrajectory(robot=jt.robot, joint_names=jt.joint_names, t=jt.t[cut] - t0,
                                                      q=jt.q[cut], qd=jt.qd[cut], qdd=jt.qdd[cut], urdf=jt.urdf,
                                                      meshes=jt.meshes)

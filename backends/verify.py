@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from saypaint.backends.program_text import csv_field, urscript_string
-from saypaint.backends.programs import moving_samples, paint_loads, valve_commands
+from saypaint.backends.programs import load_text, moving_samples, tool_events, valve_commands
 from saypaint.backends.station_programs import visit_job
 from saypaint.backends.urscript_grammar import ScriptError, parse
 from saypaint.errors import SaypaintError
@@ -86,6 +86,28 @@ def check_trajectory(job: Job) -> list[str]:
     empty = tr.spray & (tr.paint < 0)
     if empty.any():
         out.append(f"spraying with no can loaded: {_first(empty, tr.t)}")
+    out += check_cans(job)
+    return out
+
+
+def check_cans(job: Job) -> list[str]:
+    """Every stroke sprayed with its own can, from a slot the tool has, changed only at rest."""
+    tr, out = job.trajectory, []
+    painted = tr.spray & (tr.stroke >= 0) & (tr.stroke < len(job.strokes))
+    if painted.any() and all(s.paint is not None for s in job.strokes):
+        need = np.array([s.paint for s in job.strokes], dtype=np.int64)[tr.stroke[painted]]
+        wrong = np.zeros(len(tr.t), dtype=bool)
+        wrong[np.flatnonzero(painted)] = tr.paint[painted] != need
+        if wrong.any():
+            out.append(f"a stroke sprayed from another can than its own: {_first(wrong, tr.t)}")
+    if tr.slot is not None:
+        slots = job.motion.slots
+        if int(tr.slot.max(initial=0)) >= slots:
+            out.append(f"the trajectory selects slot {int(tr.slot.max()) + 1} of a tool with {slots}")
+        moved = np.r_[False, (tr.slot[1:] != tr.slot[:-1]) | (tr.paint[1:] != tr.paint[:-1])]
+        busy = moved & (tr.spray | np.r_[False, tr.spray[:-1]])
+        if busy.any():
+            out.append(f"a can or slot changes while spraying: {_first(busy, tr.t)}")
     return out
 
 
@@ -229,6 +251,8 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
     dt = 1.0 / traj.rate_hz
     out: list[str] = []
     statements = prog.script
+    first_slot = job_machine(job).slot_output
+    slot_outputs = [] if traj.slot is None else list(range(first_slot, first_slot + job.motion.slots))
     if opening is not None:
         first = next((s for s in statements if s.kind in ("popup", "movej", "servoj")), None)
         if first is None or first.kind != "popup" or first.args[0] != urscript_string(opening, 200):
@@ -264,6 +288,9 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
             clock += s.args[0]
             since_pose += s.args[0]
         elif s.kind == "set_digital_out":
+            if s.args[0] in slot_outputs and s.args[0] != output:
+                events.append((len(times), "slot", (slot_outputs.index(s.args[0]), s.args[1])))
+                continue
             if s.args[0] != output:
                 out.append(f"{name}: line {s.line} sets digital output {s.args[0]}, not the valve's {output}")
             events.append((len(times), "valve", s.args[1]))
@@ -278,8 +305,11 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
         out.append(f"{name}: servoj t={periods[k]} at pose {k}, where the control period is {dt:.6f} s")
     # Between two poses the program waits what the job stands still, except where a can is loaded
     # in between: there the popup waits for the operator.
-    load_plan, valve_plan = paint_loads(traj), valve_commands(traj)
+    tool, valve_plan = tool_events(traj), valve_commands(traj)
+    load_plan = [(t, p) for t, _, p in tool.loads]
     loads = [t for t, _ in load_plan]
+    slot_plan = [(t, sel) for k, (t, s) in enumerate(tool.selects)
+                 for sel in ([(tool.selects[k - 1][1], False)] if k else []) + [(s, True)]]
     expected = np.r_[0.0, np.diff(pose_t) - dt]
     load_t = np.array(loads)
     for i in range(1, len(expected)):
@@ -306,10 +336,18 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
         out.append(f"{name}: the valve does not follow the job's spray plan: the program's command {first + 1} "
                    f"is {_describe(g)}, the job's {_describe(w)}")
     got_cans = [(i, p) for i, kind, p in events if kind == "can"]
+    slotted = traj.slot is not None
     if [i for i, _ in got_cans] != [i for i, _, _ in cans] or \
-            any(not text.startswith(f"Load spray can {p}:") for (_, text), (_, _, p) in zip(got_cans, cans)):
+            any(not text.startswith(load_text(job.palette, p, s, slotted, lambda _: ""))
+                for (_, text), (_, s, p) in zip(got_cans, tool.loads)):
         out.append(f"{name}: loads cans at {len(got_cans)} places where the job changes can {len(cans)} times, "
                    "or not the job's cans")
+    want_slots = [(i, "slot", sel) for i, sel in zip(_event_poses([t for t, _ in slot_plan], pose_t),
+                                                       [sel for _, sel in slot_plan])]
+    got_slots = [e for e in events if e[1] == "slot"]
+    if got_slots != want_slots:
+        out.append(f"{name}: selects the tool's slots {len(got_slots)} times where the job does "
+                   f"{len(want_slots)}, or not where the job changes slot")
     return out
 
 

@@ -5,12 +5,13 @@ with the defaults as a user would (``saypaint compile``: arm and sim), and for e
 duration split into spraying, travel (moves, turns and lifts with the valve shut), slot switches
 and can swaps; the can runs of the painting order; square metres an hour; the fit's MSE (its
 strokes rendered in painting order), the simulated painting's MSE, PSNR and SSIM (scikit-image)
-against the target; and the compile's wall time. ``--code DIR`` compiles with the saypaint
+against the target; and the compile's wall time; each with a one-can tool and with a tool of six
+slots (``--slots``). ``--code DIR`` compiles with the saypaint
 importable from DIR instead (an older checkout with ``compiler`` and ``backends`` linked inside
 its ``saypaint/``), to measure the code as it was; the figures are computed here either way.
 
     python benchmarks/robot_time.py [--jobs astronaut coffee chelsea girl_on_grass] [--code DIR]
-                                    [--set STEP.KEY=VALUE ...] [--json]
+                                    [--set STEP.KEY=VALUE ...] [--slots 1 6] [--json]
 """
 from __future__ import annotations
 
@@ -38,14 +39,15 @@ def source(name: str, folder: Path) -> Path:
 
 def split(job) -> dict:
     """The job's seconds by what the robot does: spraying, can swaps, slot switches, travel (the rest)."""
+    from saypaint.compiler.analysis.duration import trajectory_schedule
     tr, motion = job.trajectory, job.motion
     dt = np.diff(tr.t)
     spray_s = float(dt[tr.spray[:-1]].sum())
-    loaded = tr.paint[tr.paint >= 0]
-    swaps = int(np.count_nonzero(loaded[1:] != loaded[:-1]))
-    swap_s = swaps * motion.can_change_s
-    return {"job_s": tr.duration_s, "spray_s": spray_s, "swap_s": swap_s, "switch_s": 0.0,
-            "travel_s": tr.duration_s - spray_s - swap_s, "can_runs": swaps + 1 if len(loaded) else 0}
+    swaps, switches = trajectory_schedule(tr)
+    swap_s, switch_s = swaps * motion.can_change_s, switches * motion.slot_switch_s
+    runs = swaps + switches + 1 if np.any(tr.paint >= 0) else 0
+    return {"job_s": tr.duration_s, "spray_s": spray_s, "swap_s": swap_s, "switch_s": switch_s,
+            "travel_s": tr.duration_s - spray_s - swap_s - switch_s, "can_runs": runs}
 
 
 def picture_figures(job, painting: np.ndarray) -> dict:
@@ -64,10 +66,12 @@ def picture_figures(job, painting: np.ndarray) -> dict:
             "sim_ssim": float(structural_similarity(target, painting, channel_axis=2, data_range=1.0))}
 
 
-def measure(name: str, folder: Path, code: Path | None, sets: tuple[str, ...] = ()) -> dict:
+def measure(name: str, folder: Path, code: Path | None, sets: tuple[str, ...] = (), slots: int = 1) -> dict:
     from saypaint.backends.sim import SimConfig, simulate
     from saypaint.job.mcapio import read_job
-    out = folder / f"{name}.mcap"
+    out = folder / f"{name}-{slots}.mcap"
+    if slots > 1:
+        sets = (*sets, f"motion.slots={slots}")
     env = dict(os.environ)
     if code is not None:
         env["PYTHONPATH"] = str(code)
@@ -79,7 +83,7 @@ def measure(name: str, folder: Path, code: Path | None, sets: tuple[str, ...] = 
     job = read_job(out)
     painting = simulate(job, SimConfig()).painting
     area = job.canvas.width_m * job.canvas.height_m
-    row = {"name": name, "slots": 1, **split(job), **picture_figures(job, painting), "compile_s": compile_s}
+    row = {"name": name, "slots": slots, **split(job), **picture_figures(job, painting), "compile_s": compile_s}
     row["m2_per_h"] = area / (row["job_s"] / 3600.0)
     return row
 
@@ -89,13 +93,14 @@ def main() -> None:
     ap.add_argument("--jobs", nargs="+", default=list(JOBS), choices=JOBS)
     ap.add_argument("--code", type=Path, default=None, metavar="DIR", help="compile with the saypaint in DIR")
     ap.add_argument("--set", nargs="*", default=[], metavar="STEP.KEY=VALUE", help="compile options")
+    ap.add_argument("--slots", nargs="+", type=int, default=[1, 6], help="the tool's slots, one run each")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="write the compiled jobs into DIR")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
-        rows = [measure(n, folder, args.code, tuple(args.set)) for n in args.jobs]
+        rows = [measure(n, folder, args.code, tuple(args.set), k) for n in args.jobs for k in args.slots]
     if args.json:
         print(json.dumps({"jobs": rows}))
         return

@@ -56,7 +56,7 @@ STEPS: dict[str, StepEntry] = {
     "motion": StepEntry(
         "pass", f"{_C}.time.motion:motion_pass", f"{_C}.time.motion:MotionConfig",
         provides=("motion",),
-        summary="Set the job's motion model: cap, film, standoff range, axis bounds, lift, can-change time."),
+        summary="Set the job's motion model: cap, film, standoffs, axis bounds, lift, can changes, the tool's slots."),
     "retrieve": StepEntry(
         "pass", f"{_C}.clip.retrieve:retrieve_pass", f"{_C}.clip.config:RetrieveConfig",
         requires=("prompt",), provides=("target",),

@@ -23,7 +23,9 @@ changes leave on the table. Its terms:
 * can changes: the fewest any order that keeps the picture needs × can_change_s — the true minimum
   when an exhaustive search proves it within EXACT_MAX_STATES states a level or the bound meets the
   plan's count, else the lower bound from pairs and triples of paints (``analysis.changes``);
-  ``fewest_paint_changes_proven`` says which.
+  ``fewest_paint_changes_proven`` says which. With a tool of several slots, each can beyond the
+  slots' number is swapped in from the rack once (``fewest_can_swaps``) and every other change
+  takes at least ``slot_switch_s`` (``order.slots``).
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
 distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
 """
@@ -41,6 +43,7 @@ from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
 from saypaint.compiler.order.batches import fewest_batches_exact
 from saypaint.compiler.order.metrics import sequence_ends, stroke_paints
+from saypaint.compiler.order.slots import fewest_swaps, schedule_of
 from saypaint.compiler.time.axis_moves import sync_time
 from saypaint.compiler.time.nozzle_paths import Dwell
 from saypaint.compiler.time.trajectory import pieces_of, stroke_cans
@@ -325,7 +328,7 @@ def motion_bound(job: Job, ends: StrokeEnds) -> tuple[float, float, float]:
     return float(strokes.min(axis=(1, 2)).sum()), travel, float((best + after).min())
 
 
-def plain_bound_s(job: Job, changes: int) -> float:
+def plain_bound_s(job: Job, changes: int, change_s: float | None = None) -> float:
     """Paint length / paint speed (capped by the axis bounds) + per-axis distance / velocity bound
     (z: the lift and back) + fewest changes: no accelerations."""
     motion = job.motion
@@ -350,7 +353,32 @@ def plain_bound_s(job: Job, changes: int) -> float:
     if len(gap):
         per_axis = np.column_stack([gap / vmax[:2], np.full(len(gap), 2 * motion.retract_m / vmax[2])])
         total += float(per_axis.max(axis=1).sum())
-    return total + changes * motion.can_change_s
+    return total + (changes * motion.can_change_s if change_s is None else change_s)
+
+
+def trajectory_schedule(t) -> tuple[int, int]:
+    """(swaps from the rack, slot switches) the trajectory makes: each change of can is a swap
+    unless the tool holds the new can in another slot already."""
+    loaded = np.flatnonzero(t.paint >= 0)
+    if len(loaded) == 0:
+        return 0, 0
+    paint = t.paint[loaded]
+    firsts = np.flatnonzero(np.r_[True, paint[1:] != paint[:-1]])
+    if t.slot is None:
+        return len(firsts) - 1, 0
+    schedule = schedule_of(paint[firsts], t.slot[loaded][firsts])
+    return schedule.swaps, schedule.switches
+
+
+def change_bound_s(job: Job, fewest_changes: int) -> tuple[float, int]:
+    """Least time any order spends changing cans, and the fewest swaps: with one slot every change
+    is a swap; with more, each can beyond the slots comes from the rack once and every other
+    change is at least a slot switch."""
+    motion = job.motion
+    if motion.slots <= 1:
+        return fewest_changes * motion.can_change_s, fewest_changes
+    swaps = fewest_swaps(stroke_paints(job.strokes), motion.slots)
+    return swaps * motion.can_change_s + max(0, fewest_changes - swaps) * motion.slot_switch_s, swaps
 
 
 def time_figures(job: Job) -> dict:
@@ -362,18 +390,24 @@ def time_figures(job: Job) -> dict:
     changes = int(np.count_nonzero((t.paint[1:] != t.paint[:-1]) & (t.paint[:-1] >= 0)))
     out = {"paint_time_s": spraying, "travel_time_s": t.duration_s - spraying, "trajectory_paint_changes": changes}
     if job.plan is not None and job.motion is not None:
-        change_s = job.motion.can_change_s
+        motion = job.motion
+        swaps, switches = trajectory_schedule(t)
         # Without a palette the time pass loads one can for everything (time_pass), so no changes.
         fewest, proven = fewest_paint_changes(job) if all(s.paint is not None for s in job.strokes) else (0, True)
         paint, travel, together = motion_bound(job, stroke_ends(job, t.path_grid_m, t.cusp_turns, t.bend_tolerance))
-        bound = together + fewest * change_s
-        out["can_change_time_s"] = changes * change_s
+        change_s, fewest_swaps_ = change_bound_s(job, fewest)
+        bound = together + change_s
+        out["can_change_time_s"] = swaps * motion.can_change_s + switches * motion.slot_switch_s
+        out["slots"] = motion.slots
+        out["can_swaps"] = swaps
+        out["slot_switches"] = switches
         out["fewest_paint_changes"] = fewest
         out["fewest_paint_changes_proven"] = proven
+        out["fewest_can_swaps"] = fewest_swaps_
         out["paint_time_lower_bound_s"] = paint
         out["travel_time_lower_bound_s"] = travel
         out["end_speed_tradeoff_s"] = together - paint - travel
         out["duration_lower_bound_s"] = bound
         out["duration_over_bound"] = t.duration_s / bound if bound > 0 else None
-        out["duration_lower_bound_plain_s"] = plain_bound_s(job, fewest)
+        out["duration_lower_bound_plain_s"] = plain_bound_s(job, fewest, change_s)
     return out

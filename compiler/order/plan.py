@@ -21,6 +21,8 @@ is travel time plus can-change time, travel time here length / speed.
 Last (``travel_model="time"``), each run of one paint is reordered and flipped by the travel time
 the time pass will fly (``order.travel_times``, ``order.timed_routes``): a hop that turns round or waits for z
 costs more than its length says, and inside a run every order keeps the picture.
+With a tool of several slots, which slot each can is sprayed from, and so which changes are
+swaps from the rack and which are slot switches, follows the order found (``order.slots``).
 """
 from __future__ import annotations
 
@@ -36,6 +38,7 @@ from saypaint.compiler.order.batches import paint_sequence
 from saypaint.compiler.order.metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from saypaint.compiler.order.precedence import REACHABILITY_MAX_STROKES, neighbour_lists, reachability
 from saypaint.compiler.order.routes import nearest_neighbour, two_opt
+from saypaint.compiler.order.slots import fewest_swaps, page_slots
 from saypaint.compiler.order.timed_routes import polish, route_cost
 from saypaint.compiler.order.travel_times import EndStates, braking_times, end_states, from_rest_times, hop_times
 from saypaint.errors import SaypaintError
@@ -495,6 +498,13 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     if not respects(plan.order, full):
         raise AssertionError("the order breaks a precedence; this is a bug")
     plan = dataclasses.replace(plan, profile=cfg.profile, overlap_tolerance=cfg.overlap_tolerance)
+    slots = ""
+    if job.motion.slots > 1 and len(job.strokes) and all(s.paint is not None for s in job.strokes):
+        cans = stroke_paints(job.strokes)[plan.order]
+        schedule = page_slots(cans, job.motion.slots)
+        plan = dataclasses.replace(plan, slot=schedule.slot)
+        slots = (f"; {job.motion.slots} slots: {schedule.swaps} swaps from the rack (at least "
+                 f"{fewest_swaps(cans, job.motion.slots)}), {schedule.switches} slot switches")
     costs = Costs(job, cfg)
     n = len(job.strokes)
     fit = Plan(order=np.arange(n), reverse=np.zeros(n, dtype=bool))
@@ -502,7 +512,7 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
             f"{n} strokes; travel "
             f"{travel_lengths(job.strokes, fit).sum():.3f} m → {travel_lengths(job.strokes, plan).sum():.3f} m, "
             f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, plan.order)}; "
-            f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), {said}")
+            f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), {said}{slots}")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
 
 

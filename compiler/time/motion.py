@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from saypaint.errors import SaypaintError
-from saypaint.job.ir import Job, Machine, Motion
+from saypaint.job.ir import MAX_SLOTS, Job, Machine, Motion
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
@@ -37,7 +37,10 @@ class MotionConfig:
                                               "shut (travel, turns) use: gentler, so an arm's joints follow "
                                               "them without slowing the strokes beside them")
     retract_m: float = option(0.01, "lift above the higher of the two standoffs during travel (m)")
-    can_change_s: float = option(15.0, "time to change the spray can (s)")
+    can_change_s: float = option(15.0, "time to swap a spray can from the rack into the tool (s)")
+    slots: int = option(1, "cans the tool holds at once (a turret or a multi-valve head); order then loads and "
+                           "unloads them like pages of memory")
+    slot_switch_s: float = option(0.5, "time to select another loaded slot (s)")
 
     def __post_init__(self):
         check_range("spray_angle_deg", self.spray_angle_deg, 1, 170)
@@ -54,6 +57,8 @@ class MotionConfig:
         check_range("travel_acceleration_share", self.travel_acceleration_share, 0.05, 1)
         check_range("retract_m", self.retract_m, 0, None)
         check_range("can_change_s", self.can_change_s, 0, None)
+        check_range("slots", self.slots, 1, MAX_SLOTS)
+        check_range("slot_switch_s", self.slot_switch_s, 0, None)
 
     def motion(self, machine: Machine | None = None) -> Motion:
         """These options in the job's SI units; the axis bounds not set here are ``machine``'s (by
@@ -66,11 +71,12 @@ class MotionConfig:
                       film_m=self.film_um * 1e-6, max_velocity=self.max_velocity or machine.axis_velocity,
                       max_acceleration=self.max_acceleration or machine.axis_acceleration, retract_m=self.retract_m,
                       can_change_s=self.can_change_s, hiding=self.hiding, max_film_m=self.max_film_um * 1e-6,
-                      travel_acceleration_share=self.travel_acceleration_share)
+                      travel_acceleration_share=self.travel_acceleration_share, slots=self.slots,
+                      slot_switch_s=self.slot_switch_s)
 
 
 def motion_pass(job: Job, cfg: MotionConfig, ctx: PassContext) -> Job:
-    """Set the job's motion model: cap, film, standoff range, axis bounds, lift, can-change time."""
+    """Set the job's motion model: cap, film, standoffs, axis bounds, lift, can changes, the tool's slots."""
     motion = cfg.motion(job.machine)
     if job.motion is None or job.motion == motion or job.trajectory is None:
         return job.replace(motion=motion)

@@ -22,9 +22,12 @@ and synchronised, z rising to the safe standoff (``retract_m`` above the
 higher of the two standoffs, stopping there) and coming down. A can change comes to rest at the
 safe standoff (after braking, or where the next stroke's run-up starts: the quicker), waits
 ``can_change_s`` there, and starts again from rest; the job starts and ends at rest the same way.
+With a tool of several slots, a change to a can already loaded waits ``slot_switch_s`` instead
+(``order.slots`` says which changes are swaps), and each sample records the slot selected.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -32,6 +35,7 @@ from typing import Literal
 import numpy as np
 
 from saypaint.compiler.order.metrics import stroke_paints
+from saypaint.compiler.order.slots import plan_schedule
 from saypaint.compiler.time.axis_moves import Move, plan_moves, stopping_point
 from saypaint.compiler.time.nozzle_paths import Dwell, stroke_pieces
 from saypaint.compiler.time.path_timing import TimedPiece, prepare, timed_piece
@@ -281,6 +285,8 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     base = base_offsets(job, visits)
     shifts = {k: base[k] - base[k - 1] for k in range(1, len(strokes)) if visits[k] != visits[k - 1]}
     moves = travel_plan(strokes, motion, shifts)
+    schedule = plan_schedule(job.plan.slot, paints[job.plan.order], motion.slots) if job.strokes else None
+    event = dict(zip(job.plan.order.tolist(), schedule.event)) if schedule is not None else {}
     segments: list[Segment] = []
     for k, (paint, items) in enumerate(strokes):
         before = moves[k]
@@ -292,7 +298,8 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             segments.append(move_segment(before[0], old))
             spot = before[1](np.zeros(1))[0] - np.r_[shifts.get(k, np.zeros(2)), 0.0]
             if paint != old:
-                half = motion.can_change_s / 2
+                swap = schedule is None or event[items[0].stroke] == "swap"
+                half = (motion.can_change_s if swap else motion.slot_switch_s) / 2
                 segments += [still(spot, half, old, -1), still(spot, half, paint, -1)]
             if k in shifts:
                 a, b = job.plan.visits[visits[k - 1]], job.plan.visits[visits[k]]
@@ -303,11 +310,17 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
                             else piece_segment(item, paint))
     segments.append(move_segment(moves[-1][0], strokes[-1][0]))
     traj = sample_segments(segments, cfg, base[0] if job.plan.visits is not None else None)
+    if schedule is not None:
+        traj = dataclasses.replace(traj, slot=sample_slots(traj.paint, schedule, paints[job.plan.order]))
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
     share = speed_fidelity(job.strokes, motion, traj)
     changes = sum(strokes[k][0] != strokes[k - 1][0] for k in range(1, len(strokes)))
+    if schedule is not None:
+        changes = f"{schedule.swaps} can swaps, {schedule.switches} slot switches"
+    else:
+        changes = f"{changes} can changes"
     moved = f", {len(shifts)} base moves" if shifts else ""
-    ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {changes} can changes{moved}) at "
+    ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {changes}{moved}) at "
             f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples; {share * 100:.1f} % of the painted length within "
             f"±{SPEED_TOLERANCE * 100:.0f} % of its commanded speed")
     thick = [i for i, s in enumerate(job.strokes)
@@ -351,6 +364,14 @@ def speed_fidelity(strokes, motion: Motion, traj: Trajectory) -> float:
     cmd = want[:-1][same]
     ok = np.abs(speed[same] - cmd) <= SPEED_TOLERANCE * cmd
     return float(step[same][ok].sum() / step[same].sum())
+
+
+def sample_slots(paint: np.ndarray, schedule, cans: np.ndarray) -> np.ndarray:
+    """The slot selected at each sample: each run of one can in the samples is one run of the
+    plan's cans, sprayed from that run's slot."""
+    firsts = np.flatnonzero(np.r_[True, cans[1:] != cans[:-1]])
+    run = np.cumsum(np.r_[True, paint[1:] != paint[:-1]]) - 1
+    return schedule.slot[firsts][np.minimum(run, len(firsts) - 1)]
 
 
 def base_offsets(job: Job, visits: list[int]) -> list[np.ndarray]:

@@ -229,7 +229,9 @@ class Plan:
     visit the i-th stroke painted belongs to (non-decreasing) and ``visits[v]`` the station visit v
     paints from; a station may be visited more than once where precedences cross between them.
     ``profile`` and ``overlap_tolerance`` are the render profile and the tolerance the picture was
-    kept under (``None``: not known)."""
+    kept under (``None``: not known). With a tool of several slots, ``slot[i]`` is the slot the
+    i-th stroke's can is sprayed from (``None``: a one-can tool); a stroke whose can is not the one
+    last loaded into its slot is where that can is swapped in."""
 
     order: np.ndarray
     reverse: np.ndarray
@@ -238,6 +240,7 @@ class Plan:
     visits: np.ndarray | None = None
     profile: str | None = None
     overlap_tolerance: float | None = None
+    slot: np.ndarray | None = None
 
     def __post_init__(self):
         order = frozen_array("plan.order", self.order, np.int64, (None,))
@@ -267,6 +270,11 @@ class Plan:
             if not 0 <= tol < 1:
                 raise _invalid("plan.overlap_tolerance", f"must be in [0, 1), got {self.overlap_tolerance!r}")
             object.__setattr__(self, "overlap_tolerance", tol)
+        if self.slot is not None:
+            slot = frozen_array("plan.slot", self.slot, np.int64, (len(order),))
+            if len(slot) and (slot.min() < 0 or slot.max() >= MAX_SLOTS):
+                raise _invalid("plan.slot", f"must be slot numbers in 0–{MAX_SLOTS - 1}")
+            object.__setattr__(self, "slot", slot)
 
 
 @dataclass(frozen=True)
@@ -321,6 +329,10 @@ def _triple(where: str, value: Any) -> tuple[float, float, float]:
     return tuple(float(v) for v in arr)
 
 
+MAX_SLOTS = 24
+"""No tool holds more cans than a palette has."""
+
+
 @dataclass(frozen=True)
 class Motion:
     """What the robot can do with its cap and axes, in SI units: the motion model that ``order``
@@ -352,6 +364,11 @@ class Motion:
     travel_acceleration_share: float
     """Of ``max_acceleration``, the share moves with the valve shut (travel, turns) use: gentler
     than painting, so an arm's joints follow them without slowing the strokes beside them."""
+    slots: int
+    """Cans the tool holds at once (1: one can, swapped from the rack at every change)."""
+    slot_switch_s: float
+    """Time to select another loaded slot, at rest at the safe standoff (a swap from the rack
+    takes ``can_change_s``)."""
 
     @property
     def travel_acceleration(self) -> tuple[float, float, float]:
@@ -376,7 +393,11 @@ class Motion:
         if share > 1:
             raise _invalid("motion.travel_acceleration_share", f"must be at most 1, got {share!r}")
         object.__setattr__(self, "travel_acceleration_share", share)
-        for name in ("retract_m", "can_change_s"):
+        slots = self.slots
+        if isinstance(slots, bool) or not isinstance(slots, (int, np.integer)) or not 1 <= slots <= MAX_SLOTS:
+            raise _invalid("motion.slots", f"must be a whole number of cans in 1–{MAX_SLOTS}, got {slots!r}")
+        object.__setattr__(self, "slots", int(slots))
+        for name in ("retract_m", "can_change_s", "slot_switch_s"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0:
                 raise _invalid(f"motion.{name}", f"must be a non-negative finite number, got {v!r}")
@@ -425,6 +446,8 @@ class Machine:
     """Moves a second a G-code controller's planner keeps up with (None: not a G-code controller)."""
     spray_output: int
     """The digital output that opens the valve (UR)."""
+    slot_output: int
+    """The digital output that selects a tool's first slot; slot n uses the output n above it (UR)."""
 
     def __post_init__(self):
         if not isinstance(self.robot, str) or not self.robot.strip():
@@ -455,6 +478,10 @@ class Machine:
                 or not 0 <= self.spray_output <= 15:
             raise _invalid("machine.spray_output", f"must be a digital output 0–15, got {self.spray_output!r}")
         object.__setattr__(self, "spray_output", int(self.spray_output))
+        if isinstance(self.slot_output, bool) or not isinstance(self.slot_output, (int, np.integer)) \
+                or not 0 <= self.slot_output <= 15:
+            raise _invalid("machine.slot_output", f"must be a digital output 0–15, got {self.slot_output!r}")
+        object.__setattr__(self, "slot_output", int(self.slot_output))
 
     @property
     def gcode(self) -> bool:
@@ -476,6 +503,8 @@ class Trajectory:
     the width) bends too tight for the paint speed were rounded. ``base_offset`` (with stations) is
     where the arm's base stands at each sample, as its offset along the canvas's x and y
     (``Stations``): it changes only while the base moves between stations, with the valve shut.
+    ``slot`` (with a tool of several slots) is the slot selected at each sample; ``paint`` is then
+    the can in that slot. It changes only at rest, with the valve shut.
     """
 
     t: np.ndarray
@@ -490,6 +519,7 @@ class Trajectory:
     bend_tolerance: float
     stroke: np.ndarray | None = None
     base_offset: np.ndarray | None = None
+    slot: np.ndarray | None = None
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -519,6 +549,11 @@ class Trajectory:
         if self.base_offset is not None:
             object.__setattr__(self, "base_offset",
                                frozen_array("trajectory.base_offset", self.base_offset, np.float64, (n, 2)))
+        if self.slot is not None:
+            slot = frozen_array("trajectory.slot", self.slot, np.int64, (n,))
+            if n and (slot.min() < 0 or slot.max() >= MAX_SLOTS):
+                raise _invalid("trajectory.slot", f"must be slot numbers in 0–{MAX_SLOTS - 1}")
+            object.__setattr__(self, "slot", slot)
 
     @property
     def duration_s(self) -> float:

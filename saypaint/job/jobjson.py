@@ -59,6 +59,8 @@ def _plan(p: Plan) -> dict:
            "precedence": None if p.precedence is None else p.precedence.tolist()}
     if p.visit is not None:
         out["visit"], out["visits"] = p.visit.tolist(), p.visits.tolist()
+    if p.slot is not None:
+        out["slot"] = p.slot.tolist()
     if p.profile is not None:
         out["profile"], out["overlap_tolerance"] = p.profile, p.overlap_tolerance
     return out
@@ -137,6 +139,8 @@ def job_to_dict(job: Job, timings: bool = True, packed: bool = False) -> dict:
                              "bend_tolerance": t.bend_tolerance}
         if t.base_offset is not None:
             out["trajectory"]["base_offset"] = arr(t.base_offset)
+        if t.slot is not None:
+            out["trajectory"]["slot"] = arr(t.slot)
     if job.joint_trajectory is not None:
         j = job.joint_trajectory
         out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": arr(j.t),
@@ -187,7 +191,7 @@ def job_from_dict(d: dict) -> Job:
             plan = Plan(order=p["order"], reverse=p["reverse"],
                         precedence=None if edges is None else np.array(edges, dtype=np.int64).reshape(-1, 2),
                         visit=p.get("visit"), visits=p.get("visits"), profile=p.get("profile"),
-                        overlap_tolerance=p.get("overlap_tolerance"))
+                        overlap_tolerance=p.get("overlap_tolerance"), slot=p.get("slot"))
         stations = None
         if d.get("stations"):
             s = d["stations"]
@@ -196,7 +200,8 @@ def job_from_dict(d: dict) -> Job:
                                 settle_s=s["settle_s"], margin_m=s["margin_m"])
         motion = Motion(**{k: tuple(v) if isinstance(v, list) else v
                            for k, v in {**LEGACY_MOTION, **d["motion"]}.items()}) if d.get("motion") else None
-        machine = Machine(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["machine"].items()}) \
+        machine = Machine(**{k: tuple(v) if isinstance(v, list) else v
+                             for k, v in {**LEGACY_MACHINE, **d["machine"]}.items()}) \
             if d.get("machine") else None
         traj = None
         if d.get("trajectory"):
@@ -209,7 +214,8 @@ def job_from_dict(d: dict) -> Job:
                               path_grid_m=t["path_grid_m"], cusp_turns=t.get("cusp_turns", False),
                               bend_tolerance=t.get("bend_tolerance", 0.0),
                               base_offset=None if t.get("base_offset") is None else
-                              np.array(_array(t["base_offset"]), dtype=np.float64).reshape(-1, 2))
+                              np.array(_array(t["base_offset"]), dtype=np.float64).reshape(-1, 2),
+                              slot=None if t.get("slot") is None else _array(t["slot"]))
         jt = None
         if d.get("joint_trajectory"):
             j = d["joint_trajectory"]
@@ -240,9 +246,13 @@ def job_from_dict(d: dict) -> Job:
                             "re-create the job with 'saypaint compile'") from None
 
 
-LEGACY_MOTION = {"hiding": 0.95, "max_film_m": 75e-6, "travel_acceleration_share": 1.0}
+LEGACY_MOTION = {"hiding": 0.95, "max_film_m": 75e-6, "travel_acceleration_share": 1.0, "slots": 1,
+                 "slot_switch_s": 0.5}
 """What a motion model written before these fields existed had: the paint's hiding, its sag limit,
-and travel at the full acceleration bounds."""
+travel at the full acceleration bounds, and a tool holding one can."""
+
+LEGACY_MACHINE = {"slot_output": 1}
+"""What a machine written before this field existed had: a tool's first slot on output 1."""
 
 # The motion options of saypaint 0.1's ``time`` and ``order`` passes (job schema 1), in their units.
 _V1_MOTION = {"spray_angle_deg": 30.0, "min_standoff_m": 0.01, "max_standoff_m": 0.30, "flow_ml_s": 0.5,
@@ -273,7 +283,7 @@ def migrate_v1(doc: dict) -> dict:
 
 
 _PRE_MACHINE = {"robot": "ur5", "tool_frame": "", "keep_joints": [], "nozzle_offset_m": None, "velocity_scale": 1.0,
-                "acceleration_limit": 15.0, "spray_output": 0}
+                "acceleration_limit": 15.0, "spray_output": 0, "slot_output": 1}
 """The arm back end's options that became the machine facet, with their values then."""
 
 

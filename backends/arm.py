@@ -24,6 +24,7 @@ from typing import Literal
 
 import numpy as np
 
+from saypaint.backends.arm_travel import retime_travel
 from saypaint.backends.programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
 from saypaint.backends.station_programs import manifest, program_stem, sliced, station_popup, visit_spans
 from saypaint.errors import SaypaintError
@@ -54,6 +55,9 @@ class ArmConfig(PlacementOptions):
     use_job_pose: bool = option(False, "keep the job's own canvas pose instead of canvas_centre/yaw")
     clearance_m: float = option(0.02, "clearance kept between links and from the wall where the null space "
                                       "allows: closer samples are steered away (m; 0: off)")
+    travel: Literal["joints", "nozzle"] = option(
+        "joints", "valve-shut moves between sprayed pieces (turns, travel): joints: re-timed at the arm's joint "
+                  "limits along the same path; nozzle: as the time pass timed them, under the controller's bounds")
 
     def __post_init__(self):
         super().__post_init__()
@@ -169,6 +173,20 @@ def arm_programs(job: Job) -> dict[str, bytes]:
     if job.stations is not None and traj.base_offset is not None:
         files.update(visit_programs(job))
     return files
+
+
+def nozzle_positions(ik: NozzleIK, pose: np.ndarray, traj: Trajectory):
+    """Joint samples → the nozzle tip in the trajectory's frame (the canvas's, plus the base's
+    offset at sample k where the base moves between stations)."""
+    inverse = np.linalg.inv(pose)
+
+    def at(qs: np.ndarray, k: int) -> np.ndarray:
+        tips = np.array([ik.nozzle(qq)[0] for qq in qs]).reshape(-1, 3)
+        local = tips @ inverse[:3, :3].T + inverse[:3, 3]
+        if traj.base_offset is not None:
+            local[:, :2] += traj.base_offset[k]
+        return local
+    return at
 
 
 def slot_outputs(job: Job) -> int:
@@ -304,6 +322,14 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
         ctx.log(f"IK: strokes that changed posture while spraying solved again whole on one posture "
                 f"({sol.whole_strokes} samples)")
     vlim = robot.velocity_limit * machine.velocity_scale
+    if cfg.travel == "joints":
+        fast = retime_travel(traj, q, vlim, machine.acceleration_limit, nozzle_positions(ik, canvas.pose, traj),
+                             job.motion.retract_m)
+        if fast.moves:
+            ctx.log(f"travel at the joint limits: {fast.moves} valve-shut moves between sprayed pieces re-timed "
+                    f"along their paths, {fast.before_s:.1f} s → {fast.after_s:.1f} s; the job "
+                    f"{traj.duration_s:.1f} s → {fast.traj.duration_s:.1f} s")
+            traj, q = fast.traj, fast.q
     duration = traj.duration_s
     slowest = 1.0
     for _ in range(8):

@@ -26,6 +26,9 @@ changes leave on the table. Its terms:
   ``fewest_paint_changes_proven`` says which. With a tool of several slots, each can beyond the
   slots' number is swapped in from the rack once (``fewest_can_swaps``) and every other change
   takes at least ``slot_switch_s`` (``order.slots``).
+For an arm's job whose valve-shut moves were re-timed at the joint limits (``arm.travel=joints``),
+the bound is the joints' own instead (``analysis.joint_bound``), and the nozzle model's is kept as
+``duration_lower_bound_nozzle_model_s``.
 ``duration_lower_bound_plain_s`` is the textbook bound — paint length / paint speed, per-axis
 distance / velocity bound — which ignores acceleration and so cannot be reached on curved strokes.
 """
@@ -38,6 +41,7 @@ import numpy as np
 
 from saypaint.compiler.analysis.changes import batch_bounds
 from saypaint.compiler.analysis.common_rest import SecondLeg, common_rest_time
+from saypaint.compiler.analysis.joint_bound import joint_travel_bound
 from saypaint.compiler.analysis.path_speed import piece_steps, pieces_time_bounds
 from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
@@ -410,4 +414,34 @@ def time_figures(job: Job) -> dict:
         out["duration_lower_bound_s"] = bound
         out["duration_over_bound"] = t.duration_s / bound if bound > 0 else None
         out["duration_lower_bound_plain_s"] = plain_bound_s(job, fewest, change_s)
+        if travel_at_joint_limits(job):
+            # The arm re-timed the valve-shut moves at its joint limits, which the nozzle model's
+            # bound above does not know: the job's bound is the joints' own (analysis.joint_bound).
+            out["duration_lower_bound_nozzle_model_s"] = bound
+            joints = joint_travel_bound(job, *arm_limits(job))
+            # Standing still counts as it stands, but for the can changes: the fewest any order needs.
+            least = joints["bound_s"] - out["can_change_time_s"] + change_s
+            out["valve_shut_time_s"] = joints["valve_shut_s"]
+            out["valve_shut_lower_bound_s"] = joints["valve_shut_bound_s"]
+            out["duration_lower_bound_s"] = least
+            out["duration_over_bound"] = t.duration_s / least if least > 0 else None
     return out
+
+
+def travel_at_joint_limits(job: Job) -> bool:
+    """Whether the job's trajectory is the arm's, with its valve-shut moves re-timed at the joints'
+    limits (the arm step's ``travel=joints``)."""
+    jt, t = job.joint_trajectory, job.trajectory
+    if jt is None or len(jt.t) != len(t.t):
+        return False
+    arm = next((p for p in reversed(job.provenance.passes) if p.name == "arm"), None)
+    return arm is not None and arm.config.get("travel", "nozzle") == "joints"
+
+
+def arm_limits(job: Job) -> tuple[np.ndarray, float]:
+    """The joint velocity limits and the acceleration limit the job's machine trusts its arm with."""
+    from saypaint.robot.ik import machine_arm
+    from saypaint.robot.machine import job_machine
+    machine = job_machine(job)
+    robot, _ = machine_arm(machine)
+    return robot.velocity_limit * machine.velocity_scale, machine.acceleration_limit

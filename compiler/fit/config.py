@@ -53,11 +53,12 @@ class VectorizeConfig:
     max_width_m: float = option(0.04, "widest stroke (m)")
     width_per_point: bool = option(False, "fit a width at every control point instead of one per stroke")
     learn_opacity: bool = option(True, "fit each stroke's opacity (else opaque)")
-    curl_weight: float = option(0.0, "weight of the penalty on curves tighter than the stroke's paint speed lets "
-                                "the axes follow (radius < v²/a): the nozzle slows there and lays extra paint")
+    curl_weight: float = option(0.003, "weight of the penalty on curves tighter than the stroke's paint speed lets "
+                                "the axes follow (radius < v²/a): the nozzle turns there, valve shut, or slows and "
+                                "lays extra paint")
     smooth_joins: bool = option(False, "keep a stroke's direction continuous where its segments join: the nozzle "
                                 "must stop at a kink, which lays extra paint there")
-    can_runs: str = option("3", "bezier " + CAN_RUNS_HELP)
+    can_runs: str = option("2", "bezier " + CAN_RUNS_HELP)
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")

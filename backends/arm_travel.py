@@ -234,8 +234,9 @@ def retime_travel(traj: Trajectory, q: np.ndarray, vlim: np.ndarray, alim: float
     as a joint-space move where ``nozzle`` (joint samples → nozzle positions in the trajectory's
     frame) shows it ``clear_m`` clear of the canvas, any other along its own path."""
     dt = 1.0 / traj.rate_hz
+    # Moves on the control clock with one can throughout (a slot switch on the way keeps its time).
     moves = [(p, r) for p, r in shut_moves(traj.spray, q)
-             if abs(traj.t[r] - traj.t[p] - (r - p) * dt) <= 1e-6 * dt]    # on the control clock
+             if abs(traj.t[r] - traj.t[p] - (r - p) * dt) <= 1e-6 * dt and traj.paint[p] == traj.paint[r]]
     turns = [k for k, (p, r) in enumerate(moves) if traj.stroke[p] == traj.stroke[r] >= 0]
     joint = {} if nozzle is None else {turns[k]: v for k, v in joint_turns(
         traj, q, [moves[k] for k in turns], vlim, alim, nozzle, clear_m).items()}

@@ -24,8 +24,8 @@ changes leave on the table. Its terms:
   when an exhaustive search proves it within EXACT_MAX_STATES states a level or the bound meets the
   plan's count, else the lower bound from pairs and triples of paints (``analysis.changes``);
   ``fewest_paint_changes_proven`` says which. With a tool of several slots, each can beyond the
-  slots' number is swapped in from the rack once (``fewest_can_swaps``) and every other change
-  takes at least ``slot_switch_s`` (``order.slots``).
+  slots' number is swapped in from the rack once (``fewest_can_swaps``), and a switch to a
+  loaded slot happens on the way, its travel taking at least ``slot_switch_s`` (``order.slots``).
 For an arm's job whose valve-shut moves were re-timed at the joint limits (``arm.travel=joints``),
 the bound is the joints' own instead (``analysis.joint_bound``), and the nozzle model's is kept as
 ``duration_lower_bound_nozzle_model_s``.
@@ -47,7 +47,7 @@ from saypaint.compiler.analysis.precedence import job_precedence
 from saypaint.compiler.analysis.rest_times import axis_rest_gap_time
 from saypaint.compiler.order.batches import fewest_batches_exact
 from saypaint.compiler.order.metrics import sequence_ends, stroke_paints
-from saypaint.compiler.order.slots import fewest_swaps, schedule_of
+from saypaint.compiler.order.slots import fewest_swaps, plan_schedule, schedule_of
 from saypaint.compiler.time.axis_moves import sync_time
 from saypaint.compiler.time.nozzle_paths import Dwell
 from saypaint.compiler.time.trajectory import pieces_of, stroke_cans
@@ -267,8 +267,13 @@ def gap_tables(job: Job, ends: StrokeEnds) -> np.ndarray:
     rest and on are each as long as their slowest axis's (``analysis.common_rest``)."""
     order, rev = job.plan.order, job.plan.reverse
     cans = stroke_cans(job.strokes)
-    change = cans[order[:-1]] != cans[order[1:]]         # where the time pass changes cans
     motion = job.motion
+    change = cans[order[:-1]] != cans[order[1:]]         # where the time pass changes cans
+    schedule = plan_schedule(job.plan.slot, cans[order], motion.slots)
+    switch = np.zeros(len(change), dtype=bool)
+    if schedule is not None:                              # a loaded slot is switched to on the way
+        switch = change & (np.array(schedule.event[1:]) != "swap")
+        change = change & ~switch
     vmax, amax = np.array(motion.max_velocity), np.array(motion.travel_acceleration)
     start, end = sequence_ends(job.strokes, order, rev)
     out_end = np.where(rev, 0, 1)                  # which end of the stroke painting leaves from
@@ -310,6 +315,7 @@ def gap_tables(job: Job, ends: StrokeEnds) -> np.ndarray:
             if change.any():                 # x, y and z stand still together while the can is swapped
                 out[change, ca, cb] = np.maximum(out[change, ca, cb], common_rest_time(legs, z_up[change],
                                                                                        z_down[change]))
+    out[switch] = np.maximum(out[switch], motion.slot_switch_s)
     return out
 
 
@@ -375,14 +381,14 @@ def trajectory_schedule(t) -> tuple[int, int]:
 
 
 def change_bound_s(job: Job, fewest_changes: int) -> tuple[float, int]:
-    """Least time any order spends changing cans, and the fewest swaps: with one slot every change
-    is a swap; with more, each can beyond the slots comes from the rack once and every other
-    change is at least a slot switch."""
+    """Least time any order stands still changing cans, and the fewest swaps: with one slot every
+    change is a swap; with more, each can beyond the slots comes from the rack once, and a switch
+    to a loaded slot happens on the way (its travel takes at least ``slot_switch_s``)."""
     motion = job.motion
     if motion.slots <= 1:
         return fewest_changes * motion.can_change_s, fewest_changes
     swaps = fewest_swaps(stroke_paints(job.strokes), motion.slots)
-    return swaps * motion.can_change_s + max(0, fewest_changes - swaps) * motion.slot_switch_s, swaps
+    return swaps * motion.can_change_s, swaps
 
 
 def time_figures(job: Job) -> dict:
@@ -418,9 +424,9 @@ def time_figures(job: Job) -> dict:
             # The arm re-timed the valve-shut moves at its joint limits, which the nozzle model's
             # bound above does not know: the job's bound is the joints' own (analysis.joint_bound).
             out["duration_lower_bound_nozzle_model_s"] = bound
-            joints = joint_travel_bound(job, *arm_limits(job))
-            # Standing still counts as it stands, but for the can changes: the fewest any order needs.
-            least = joints["bound_s"] - out["can_change_time_s"] + change_s
+            joints = joint_travel_bound(job, *arm_limits(job), motion.slot_switch_s)
+            # Standing still counts as it stands, but for the swaps: the fewest any order needs.
+            least = joints["bound_s"] - swaps * motion.can_change_s + change_s
             out["valve_shut_time_s"] = joints["valve_shut_s"]
             out["valve_shut_lower_bound_s"] = joints["valve_shut_bound_s"]
             out["duration_lower_bound_s"] = least

@@ -28,9 +28,10 @@ def move_bounds(q0: np.ndarray, qd0: np.ndarray, q1: np.ndarray, qd1: np.ndarray
     return np.max(times, axis=0) if times else np.zeros(len(d))
 
 
-def joint_travel_bound(job: Job, vlim: np.ndarray, alim: float) -> dict:
+def joint_travel_bound(job: Job, vlim: np.ndarray, alim: float, switch_s: float = 0.0) -> dict:
     """The bound's terms for the job's joint trajectory: sprayed, standing still, and moving with
-    the valve shut (each maximal moving stretch bounded between its end states)."""
+    the valve shut (each maximal moving stretch bounded between its end states, and one that
+    switches slots on the way by ``switch_s`` too)."""
     tr, jt = job.trajectory, job.joint_trajectory
     dt = np.diff(tr.t)
     sprayed = tr.spray[:-1] & tr.spray[1:]
@@ -40,6 +41,7 @@ def joint_travel_bound(job: Job, vlim: np.ndarray, alim: float) -> dict:
     a, b = edges[::2], edges[1::2]                  # intervals a..b-1: from sample a to sample b
     qd = jt.qd
     bounds = move_bounds(jt.q[a], qd[a], jt.q[b], qd[b], vlim, alim)
+    bounds = np.where(tr.paint[a] != tr.paint[b], np.maximum(bounds, switch_s), bounds)
     spray_s, still_s = float(dt[sprayed].sum()), float(dt[still].sum())
     shut_s = float(bounds.sum())
     return {"spray_s": spray_s, "still_s": still_s, "valve_shut_bound_s": shut_s,

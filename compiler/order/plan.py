@@ -38,7 +38,7 @@ from saypaint.compiler.order.batches import paint_sequence
 from saypaint.compiler.order.metrics import endpoints, paint_changes, stroke_paints, travel_lengths
 from saypaint.compiler.order.precedence import REACHABILITY_MAX_STROKES, neighbour_lists, reachability
 from saypaint.compiler.order.routes import nearest_neighbour, two_opt
-from saypaint.compiler.order.slots import fewest_swaps, page_slots
+from saypaint.compiler.order.slots import fewer_swaps, fewest_swaps, page_slots
 from saypaint.compiler.order.timed_routes import polish, route_cost
 from saypaint.compiler.order.travel_times import EndStates, braking_times, end_states, from_rest_times, hop_times
 from saypaint.errors import SaypaintError
@@ -500,6 +500,10 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
     plan = dataclasses.replace(plan, profile=cfg.profile, overlap_tolerance=cfg.overlap_tolerance)
     slots = ""
     if job.motion.slots > 1 and len(job.strokes) and all(s.paint is not None for s in job.strokes):
+        if plan.visit is None:
+            plan = runs_for_slots(plan, full, stroke_paints(job.strokes), job.motion)
+            if not respects(plan.order, full):
+                raise AssertionError("moving can runs broke a precedence; this is a bug")
         cans = stroke_paints(job.strokes)[plan.order]
         schedule = page_slots(cans, job.motion.slots)
         plan = dataclasses.replace(plan, slot=schedule.slot)
@@ -514,6 +518,27 @@ def order_pass(job: Job, cfg: OrderConfig, ctx: PassContext) -> Job:
             f"can changes {paint_changes(job.strokes, fit.order)} → {paint_changes(job.strokes, plan.order)}; "
             f"objective {costs.total(fit.order, fit.reverse):.1f} s (fit order), {said}{slots}")
     return job.replace(plan=plan, trajectory=None, joint_trajectory=None)
+
+
+def runs_for_slots(plan: Plan, full: Precedence, paints: np.ndarray, motion: Motion) -> Plan:
+    """The plan's runs of one can reordered, where the precedences let them pass each other, for
+    the fewest seconds changing cans on the motion model's tool of several slots (``order.slots``);
+    each run keeps its own order and directions."""
+    cans = paints[plan.order]
+    starts = np.flatnonzero(np.r_[True, cans[1:] != cans[:-1]])
+    run_of_place = np.cumsum(np.r_[True, cans[1:] != cans[:-1]]) - 1
+    run_of = np.empty(len(plan.order), dtype=np.int64)
+    run_of[plan.order] = run_of_place
+    before = np.zeros((len(starts), len(starts)), dtype=bool)
+    if len(full.edges):
+        a, b = run_of[full.edges[:, 0]], run_of[full.edges[:, 1]]
+        before[a[a != b], b[a != b]] = True
+    runs = fewer_swaps(cans[starts].tolist(), before, motion.slots, motion.can_change_s, motion.slot_switch_s)
+    if runs == list(range(len(starts))):
+        return plan
+    ends = np.r_[starts[1:], len(cans)]
+    places = np.concatenate([np.arange(starts[r], ends[r]) for r in runs])
+    return dataclasses.replace(plan, order=plan.order[places], reverse=plan.reverse[places])
 
 
 def order_keeps_the_picture(before: Job | None, after: Job) -> list[str]:

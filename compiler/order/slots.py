@@ -101,3 +101,37 @@ def plan_schedule(plan_slot, cans, slots: int) -> SlotSchedule | None:
     if plan_slot is not None and (len(plan_slot) == 0 or int(np.max(plan_slot)) < slots):
         return schedule_of(cans, plan_slot)
     return page_slots(cans, slots)
+
+
+def schedule_cost(cans, slots: int, swap_s: float, switch_s: float) -> float:
+    """Seconds the fewest-swaps schedule of these cans spends changing them."""
+    schedule = page_slots(cans, slots)
+    return schedule.swaps * swap_s + schedule.switches * switch_s
+
+
+def fewer_swaps(run_cans: list[int], before: np.ndarray, slots: int, swap_s: float, switch_s: float) -> list[int]:
+    """The runs of one can each (in painting order) reordered where that saves change time on a
+    tool of ``slots``: a run moves past neighbours none of which must stay on its side of it
+    (``before[i, j]``: run i must be painted before run j), the best such move first, until none
+    saves time. Returns the new order of the runs."""
+    order = list(range(len(run_cans)))
+    best = schedule_cost([run_cans[r] for r in order], slots, swap_s, switch_s)
+    improved = True
+    while improved:
+        improved = False
+        choice = None
+        for j in range(len(order)):
+            moving = order[j]
+            for step in (-1, 1):                       # earlier, then later
+                k = j + step
+                while 0 <= k < len(order) and not (before[order[k], moving] if step < 0 else before[moving, order[k]]):
+                    trial = order[:j] + order[j + 1:]
+                    trial.insert(k if step < 0 else k, moving)
+                    cost = schedule_cost([run_cans[r] for r in trial], slots, swap_s, switch_s)
+                    if cost < best - 1e-9 and (choice is None or cost < choice[0] - 1e-9):
+                        choice = (cost, trial)
+                    k += step
+        if choice is not None:
+            best, order = choice
+            improved = True
+    return order

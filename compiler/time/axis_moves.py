@@ -149,9 +149,9 @@ class Move:
         return np.column_stack([xy, z])
 
 
-def plan_moves(p0, v0, p1, v1, safe, vmax, amax) -> list[Move]:
+def plan_moves(p0, v0, p1, v1, safe, vmax, amax, least=None) -> list[Move]:
     """Moves from states (p0, v0) to (p1, v1) (arrays (G, 3)), each over its safe height ``safe``
-    (G,); vectorised over the G moves."""
+    (G,) and lasting at least ``least`` (G,; a slot switch on the way); vectorised over the G moves."""
     p0, v0, p1, v1 = (np.asarray(x, float).reshape(-1, 3) for x in (p0, v0, p1, v1))
     safe = np.maximum(np.asarray(safe, float), np.maximum(p0[:, 2], p1[:, 2]))
     vmax, amax = np.asarray(vmax, float), np.asarray(amax, float)
@@ -160,7 +160,8 @@ def plan_moves(p0, v0, p1, v1, safe, vmax, amax) -> list[Move]:
     t_up = sync_time(rise, v0[:, 2:], zero, vmax[2:], amax[2:], zero[:, 0])
     t_down = sync_time(fall, zero, v1[:, 2:], vmax[2:], amax[2:], zero[:, 0])
     d = p1[:, :2] - p0[:, :2]
-    T = sync_time(d, v0[:, :2], v1[:, :2], vmax[:2], amax[:2], t_up + t_down)
+    floor = t_up + t_down if least is None else np.maximum(t_up + t_down, np.asarray(least, float))
+    T = sync_time(d, v0[:, :2], v1[:, :2], vmax[:2], amax[:2], floor)
     vc_xy = cruise_speed(d, T[:, None], v0[:, :2], v1[:, :2], vmax[:2], amax[:2])
     vc_up = cruise_speed(rise, t_up[:, None], v0[:, 2:], zero, vmax[2:], amax[2:])
     vc_down = cruise_speed(fall, t_down[:, None], zero, v1[:, 2:], vmax[2:], amax[2:])

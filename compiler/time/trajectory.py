@@ -22,8 +22,9 @@ and synchronised, z rising to the safe standoff (``retract_m`` above the
 higher of the two standoffs, stopping there) and coming down. A can change comes to rest at the
 safe standoff (after braking, or where the next stroke's run-up starts: the quicker), waits
 ``can_change_s`` there, and starts again from rest; the job starts and ends at rest the same way.
-With a tool of several slots, a change to a can already loaded waits ``slot_switch_s`` instead
-(``order.slots`` says which changes are swaps), and each sample records the slot selected.
+With a tool of several slots, a change to a can already loaded is no stop: the tool selects its
+slot on the way, the move lasting at least ``slot_switch_s`` (``order.slots`` says which changes
+are swaps), and each sample records the slot selected.
 """
 from __future__ import annotations
 
@@ -116,10 +117,12 @@ def piece_segment(piece: TimedPiece, paint: int) -> Segment:
     return Segment(piece.duration, sample)
 
 
-def move_segment(move: Move, paint: int) -> Segment:
+def move_segment(move: Move, paint: int, then: int | None = None) -> Segment:
+    """Travel with the valve shut; with ``then``, the tool selects that can's slot halfway."""
     def sample(t):
         n = len(t)
-        return move(t), np.full(n, paint), np.zeros(n, dtype=bool), np.full(n, -1)
+        cans = np.full(n, paint) if then is None else np.where(np.asarray(t) < move.duration / 2, paint, then)
+        return move(t), cans, np.zeros(n, dtype=bool), np.full(n, -1)
     return Segment(move.duration, sample)
 
 
@@ -221,44 +224,46 @@ def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
     return (last.position, np.zeros(3)) if isinstance(last, Dwell) else (last.end, last.end_velocity)
 
 
-def travel_plan(strokes: list[tuple[int, list]], motion: Motion,
-                shifts: dict[int, np.ndarray] | None = None) -> list[list[Move]]:
+def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[int, np.ndarray] | None = None,
+                switches: frozenset[int] = frozenset()) -> list[list[Move]]:
     """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
     first stroke and after each can change — and, last, the move to rest after the final stroke.
     A can change stops at the safe standoff either where braking flat out after the last stroke
     ends or where the run-up to the next one starts, whichever makes the two moves quicker. Before
     stroke k in ``shifts`` the base moves by that offset while the nozzle rests, so the way on
-    starts that much further along (the rest spot chosen the same way). All moves found in one
-    vectorised search."""
+    starts that much further along (the rest spot chosen the same way). Before stroke k in
+    ``switches`` the tool selects another loaded slot on the way: no stop, the move lasting at
+    least ``slot_switch_s``. All moves found in one vectorised search."""
     amax = np.array(motion.travel_acceleration)
     shifts = shifts or {}
-    legs = []        # (p0, v0, p1, v1, safe, gap, choice) — gap: before stroke k, or len for the end
+    legs = []        # (p0, v0, p1, v1, safe, gap, choice, least) — gap: before stroke k, or len for the end
     for k, (paint, items) in enumerate(strokes):
         p1, v1 = entry_state(items)
         if k == 0:
             safe = p1[2] + motion.retract_m
             rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
-            legs.append((rest, np.zeros(3), p1, v1, safe, k, 0))
-        elif paint != strokes[k - 1][0] or k in shifts:
+            legs.append((rest, np.zeros(3), p1, v1, safe, k, 0, 0.0))
+        elif (paint != strokes[k - 1][0] and k not in switches) or k in shifts:
             p0, v0 = exit_state(strokes[k - 1][1])
             safe = max(p0[2], p1[2]) + motion.retract_m
             shift = np.r_[shifts.get(k, np.zeros(2)), 0.0]
             for choice, xy in enumerate((stopping_point(p0[:2], v0[:2], amax[:2]),
                                          stopping_point(p1[:2], -v1[:2], amax[:2]) - shift[:2])):
                 rest = np.r_[xy, safe]
-                legs += [(p0, v0, rest, np.zeros(3), safe, k, choice),
-                         (rest + shift, np.zeros(3), p1, v1, safe, k, choice)]
+                legs += [(p0, v0, rest, np.zeros(3), safe, k, choice, 0.0),
+                         (rest + shift, np.zeros(3), p1, v1, safe, k, choice, 0.0)]
         else:
             p0, v0 = exit_state(strokes[k - 1][1])
             turn = items[0].stroke == strokes[k - 1][1][-1].stroke     # a cusp's turn: no need to lift
-            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + (0.0 if turn else motion.retract_m), k, 0))
+            least = motion.slot_switch_s if paint != strokes[k - 1][0] else 0.0
+            legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + (0.0 if turn else motion.retract_m), k, 0, least))
     p0, v0 = exit_state(strokes[-1][1])
     safe = p0[2] + motion.retract_m
     legs.append((p0, v0, np.r_[stopping_point(p0[:2], v0[:2], amax[:2]), safe], np.zeros(3), safe,
-                 len(strokes), 0))
+                 len(strokes), 0, 0.0))
     cols = list(zip(*legs))
     moves = plan_moves(np.array(cols[0]), np.array(cols[1]), np.array(cols[2]), np.array(cols[3]),
-                       np.array(cols[4]), motion.max_velocity, motion.travel_acceleration)
+                       np.array(cols[4]), motion.max_velocity, motion.travel_acceleration, np.array(cols[7]))
     choices: list[dict[int, list[Move]]] = [{} for _ in range(len(strokes) + 1)]
     for move, gap, choice in zip(moves, cols[5], cols[6]):
         choices[gap].setdefault(choice, []).append(move)
@@ -284,9 +289,11 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
         strokes = [(paint, [item]) for paint, items in strokes for item in items]
     base = base_offsets(job, visits)
     shifts = {k: base[k] - base[k - 1] for k in range(1, len(strokes)) if visits[k] != visits[k - 1]}
-    moves = travel_plan(strokes, motion, shifts)
     schedule = plan_schedule(job.plan.slot, paints[job.plan.order], motion.slots) if job.strokes else None
     event = dict(zip(job.plan.order.tolist(), schedule.event)) if schedule is not None else {}
+    switches = frozenset(k for k in range(1, len(strokes)) if strokes[k][0] != strokes[k - 1][0]
+                         and event.get(strokes[k][1][0].stroke, "swap") != "swap")
+    moves = travel_plan(strokes, motion, shifts, switches)
     segments: list[Segment] = []
     for k, (paint, items) in enumerate(strokes):
         before = moves[k]
@@ -297,14 +304,16 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             old = strokes[k - 1][0]
             segments.append(move_segment(before[0], old))
             spot = before[1](np.zeros(1))[0] - np.r_[shifts.get(k, np.zeros(2)), 0.0]
-            if paint != old:
-                swap = schedule is None or event[items[0].stroke] == "swap"
-                half = (motion.can_change_s if swap else motion.slot_switch_s) / 2
+            if paint != old:          # a swap (or, at a base move, a switch) at rest
+                half = (motion.slot_switch_s if k in switches else motion.can_change_s) / 2
                 segments += [still(spot, half, old, -1), still(spot, half, paint, -1)]
             if k in shifts:
                 a, b = job.plan.visits[visits[k - 1]], job.plan.visits[visits[k]]
                 segments.append(base_move(spot, base[k - 1], base[k], job.stations.move_s(int(a), int(b)), paint))
-        segments.append(move_segment(before[-1], paint))
+        if k in switches and len(before) == 1:      # the slot switches on the way, halfway
+            segments.append(move_segment(before[-1], strokes[k - 1][0], paint))
+        else:
+            segments.append(move_segment(before[-1], paint))
         for item in items:
             segments.append(still(item.position, item.duration, paint, item.stroke) if isinstance(item, Dwell)
                             else piece_segment(item, paint))

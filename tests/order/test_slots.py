@@ -64,6 +64,32 @@ def test_paging_takes_out_a_can_no_later_stroke_needs_first():
     assert fewest_swaps([0, 1, 2, 3, 1], 2) == 2
 
 
+def test_runs_move_past_free_neighbours_to_save_swaps():
+    from saypaint.compiler.order.slots import fewer_swaps, schedule_cost
+    free = np.zeros((4, 4), dtype=bool)
+    # A B A B on one slot: three swaps; the second A moves next to the first: one.
+    order = fewer_swaps([0, 1, 0, 1], free, 1, 15.0, 0.5)
+    assert [[0, 1, 0, 1][r] for r in order] in ([0, 0, 1, 1], [1, 1, 0, 0])
+    # The B between must come before the second A: the first A moves instead, after the Bs.
+    held = free.copy()
+    held[1, 2] = True
+    order = fewer_swaps([0, 1, 0, 1], held, 1, 15.0, 0.5)
+    assert order.index(1) < order.index(2) and [[0, 1, 0, 1][r] for r in order] == [1, 1, 0, 0]
+    # Every run held in place: nothing moves.
+    assert fewer_swaps([0, 1, 0, 1], np.triu(np.ones((4, 4), dtype=bool), 1), 1, 15.0, 0.5) == [0, 1, 2, 3]
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        n = int(rng.integers(2, 9))
+        cans = rng.integers(0, 5, n).tolist()
+        before = np.triu(rng.random((n, n)) < 0.2, 1)
+        slots = int(rng.integers(1, 4))
+        order = fewer_swaps(cans, before, slots, 15.0, 0.5)
+        assert sorted(order) == list(range(n))
+        rank = np.argsort(order)
+        assert all(rank[i] < rank[j] for i, j in zip(*np.nonzero(before)))          # precedence kept
+        assert schedule_cost([cans[r] for r in order], slots, 15.0, 0.5) <= schedule_cost(cans, slots, 15.0, 0.5)
+
+
 PALETTE = Palette(paints=(Paint("red", (0.9, 0.1, 0.1)), Paint("blue", (0.1, 0.2, 0.9)),
                           Paint("green", (0.1, 0.7, 0.2))))
 
@@ -87,12 +113,18 @@ def test_a_loaded_can_costs_a_slot_switch_not_a_swap():
     assert one.trajectory.slot is None and three.plan.slot.tolist() == [0, 1, 2, 0]
     assert trajectory_schedule(one.trajectory) == (3, 0) and trajectory_schedule(three.trajectory) == (0, 3)
     m = three.motion
-    saved = 3 * (m.can_change_s - m.slot_switch_s)
-    assert one.trajectory.duration_s - three.trajectory.duration_s == pytest.approx(saved, abs=0.02)
-    # The slot changes only at rest, halfway through the wait, and each stroke sprays its own can.
+    # A swap stops for can_change_s; a switch happens on the way, without stopping, in a move
+    # that lasts at least slot_switch_s.
+    saved = one.trajectory.duration_s - three.trajectory.duration_s
+    assert saved >= 3 * (m.can_change_s - m.slot_switch_s) and saved < 3 * m.can_change_s + 6
     tr = three.trajectory
     change = np.flatnonzero(tr.slot[1:] != tr.slot[:-1]) + 1
     assert len(change) == 3 and not tr.spray[change].any() and not tr.spray[change - 1].any()
+    shut = np.flatnonzero(np.diff(np.r_[0, (~tr.spray).astype(np.int8), 0]))
+    for k in change:
+        a, b = next((a, b) for a, b in zip(shut[::2], shut[1::2]) if a <= k < b)
+        assert tr.t[b] - tr.t[a - 1] >= m.slot_switch_s - 1e-9                   # the move lasts long enough
+        assert np.ptp(tr.position[a:b, :2], axis=0).max() > 0                    # and is one: no stop for it
     painted = tr.spray & (tr.stroke >= 0)
     assert (tr.paint[painted] == np.array([s.paint for s in three.strokes])[tr.stroke[painted]]).all()
     figures = time_figures(three)

@@ -10,8 +10,10 @@ the joint motion is checked against the URDF's velocity limits and an accelerati
 they are exceeded the trajectory is slowed there — a smooth local time warp, ramping in and
 out over ``WARP_RAMP_S`` — until they hold (which lays more paint on those stretches; the log says
 how much of the job was slowed and by how much). Standing still, such as a can change, is never
-stretched. With stations the arm is placed and solved for what it sees from its base (the path
-less the base's offset, on one station's window). Outputs: the joint trajectory as JSON with ROS
+stretched. Before that check, turns at cusps become joint-space moves and the other valve-shut
+moves are re-timed along their paths at the joint limits (``arm_travel.py``, ``travel=joints``).
+With stations the arm is placed and solved for what it sees from its base (the path less the
+base's offset, on one station's window). Outputs: the joint trajectory as JSON with ROS
 JointTrajectory field names and as CSV, and URScript for UR arms; with stations also one program
 per visit and the manifest ``stations.json`` (station_programs.py).
 """

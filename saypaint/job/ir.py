@@ -219,6 +219,10 @@ class Stroke:
         return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
 
+MAX_SLOTS = 24
+"""No tool holds more cans than a palette has."""
+
+
 @dataclass(frozen=True)
 class Plan:
     """The painting order: ``order[i]`` is the index of the i-th stroke painted; ``reverse[i]`` says
@@ -327,10 +331,6 @@ def _triple(where: str, value: Any) -> tuple[float, float, float]:
     if np.any(arr <= 0):
         raise _invalid(where, f"must be three positive numbers, got {arr.tolist()}")
     return tuple(float(v) for v in arr)
-
-
-MAX_SLOTS = 24
-"""No tool holds more cans than a palette has."""
 
 
 @dataclass(frozen=True)

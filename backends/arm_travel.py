@@ -1,16 +1,20 @@
-"""Travel at the arm's own limits: the valve-shut moves between sprayed pieces re-timed along their
-joint path.
+"""Travel at the arm's own limits: the valve-shut moves between sprayed pieces timed by the joints.
 
 The time pass flies travel and turns under the controller's Cartesian bounds, the same everywhere
-on the canvas, which is what the arm can follow at its worst pose. Between two sprayed samples the
-path itself (the turn, the lift and its clearance) is kept and only its timing changes: the
-fastest parameterisation of the joint path under the joint velocity and acceleration limits, by a
-backward pass (the fastest speed at each grid point from which the end is still reachable) and a
-forward pass (accelerating flat out within it), on the samples' own grid, as in TOPP. The move is
-entered and left at the speed the pieces beside it are sprayed at, and lasts a whole number of
-control periods (its top speed capped to fill the last one), so every sprayed sample keeps its
-place along the path, only earlier. A move that stands still on the way (a can change) is left as
-timed.
+on the canvas, which is what the arm can follow at its worst pose. Once the path is solved:
+* a turn at a cusp becomes a joint-space move: each joint its own time-optimal three-phase profile
+  from the joint state the piece before leaves in to the one the next piece starts in, all
+  synchronised on the first whole number of control periods they can make (the time pass's axis
+  profiles, here per joint), kept where forward kinematics shows the nozzle clear of the canvas;
+* any other move (travel between strokes, with its lift; a turn that would come too near) keeps
+  its path and only its timing changes: the fastest parameterisation of the joint path under the
+  joint velocity and acceleration limits, by a backward pass (the fastest speed at each grid point
+  from which the end is still reachable) and a forward pass (accelerating flat out within it), on
+  the samples' own grid, as in TOPP, entered and left at the pieces' speed, its top speed capped to
+  fill whole control periods.
+Every sprayed sample keeps its place along the path, only earlier. A move that stands still on the
+way (a can swap) or switches slots keeps its timing, and so does one that would break a limit
+where the arm's check differentiates across its ends.
 """
 from __future__ import annotations
 
@@ -27,6 +31,8 @@ LIMIT_SHARES = (0.9, 1.0)
 (which differentiates the samples again) some room; a move whose ends are already sprayed near
 the limits is planned with all of them, and the arm's check slows what still breaks one."""
 TURNING_SHARE = 0.7
+"""Of the acceleration limit, the share q''·ṡ² may take for a joint that turns round within a grid
+step (its q'·s̈ term, left out there, takes the rest)."""
 CAP_BISECTIONS = 50
 
 

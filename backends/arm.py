@@ -171,7 +171,7 @@ def arm_programs(job: Job) -> dict[str, bytes]:
              "joint_trajectory.csv": joint_trajectory_csv(jt, traj, text)}
     if jt.robot.lower().startswith("ur"):
         files["program.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output, "saypaint_job", text,
-                                           slot_outputs=slot_outputs(job))
+                                           first_slot_output=first_slot_output(job))
     if job.stations is not None and traj.base_offset is not None:
         files.update(visit_programs(job))
     return files
@@ -191,7 +191,7 @@ def nozzle_positions(ik: NozzleIK, pose: np.ndarray, traj: Trajectory):
     return at
 
 
-def slot_outputs(job: Job) -> int:
+def first_slot_output(job: Job) -> int:
     """The digital output selecting the tool's first slot; its slots' outputs must miss the valve's."""
     machine = job_machine(job)
     slots = job.motion.slots if job.motion is not None and job.trajectory.slot is not None else 1
@@ -222,7 +222,7 @@ def visit_programs(job: Job) -> dict[str, bytes]:
         if jt.robot.lower().startswith("ur"):
             files[f"{stem}.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output,
                                                f"saypaint_visit_{v + 1}", text, station_popup(job, v),
-                                               slot_outputs(job))
+                                               first_slot_output(job))
         names.append(sorted(f for f in files if f.startswith(stem)))
     files["stations.json"] = manifest(job, names)
     return files

@@ -161,17 +161,13 @@ def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText 
     return (",".join(head) + "\n" + "\n".join(lines) + "\n").encode()
 
 
-def slot_output(first: int, slot: int) -> int:
-    return first + slot
-
-
 def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str,
-             text: JointText | None = None, opening: str | None = None, slot_outputs: int = 1) -> bytes:
+             text: JointText | None = None, opening: str | None = None, first_slot_output: int = 1) -> bytes:
     """URScript: movej to the start, then servoj at the control rate, set_digital_out for the valve
     (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
     for any other time the arm stands still; ``opening``: a blocking popup before the start move
     (a station visit's: move the base first). With a tool of several slots, digital output
-    ``slot_outputs + n`` selects slot n (the others off), and each popup names the slot."""
+    ``first_slot_output + n`` selects slot n (the others off), and each popup names the slot."""
     dt = 1.0 / traj.rate_hz
     name = identifier(name)
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
@@ -187,8 +183,8 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
                               f'title="saypaint", blocking=True)'))
     for k, (t, s) in enumerate(tool.selects):
         if k:
-            events.append((t, -1, f"  set_digital_out({slot_output(slot_outputs, tool.selects[k - 1][1])}, False)"))
-        events.append((t, -1, f"  set_digital_out({slot_output(slot_outputs, s)}, True)"))
+            events.append((t, -1, f"  set_digital_out({first_slot_output + tool.selects[k - 1][1]}, False)"))
+        events.append((t, -1, f"  set_digital_out({first_slot_output + s}, True)"))
     events.sort(key=lambda e: (e[0], e[1]))
     e = 0
     text = text or joint_text(jt, traj)

@@ -323,11 +323,10 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
         traj = dataclasses.replace(traj, slot=sample_slots(traj.paint, schedule, paints[job.plan.order]))
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
     share = speed_fidelity(job.strokes, motion, traj)
-    changes = sum(strokes[k][0] != strokes[k - 1][0] for k in range(1, len(strokes)))
     if schedule is not None:
         changes = f"{schedule.swaps} can swaps, {schedule.switches} slot switches"
     else:
-        changes = f"{changes} can changes"
+        changes = f"{sum(strokes[k][0] != strokes[k - 1][0] for k in range(1, len(strokes)))} can changes"
     moved = f", {len(shifts)} base moves" if shifts else ""
     ctx.log(f"trajectory {traj.duration_s:.1f} s ({paint_time:.1f} s spraying, {changes}{moved}) at "
             f"{cfg.rate_hz:g} Hz, {len(traj.t)} samples; {share * 100:.1f} % of the painted length within "

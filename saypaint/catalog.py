@@ -40,7 +40,7 @@ STEPS: dict[str, StepEntry] = {
     "svg": StepEntry(
         "frontend", f"{_C}.frontends.svg:svg_frontend", f"{_C}.frontends.svg:SvgOptions",
         provides=("strokes",), suffixes=(".svg",),
-        summary="SVG drawing → strokes: stroked paths as Bézier chains, fills as hatch lines, scaled to the canvas."),
+        summary="SVG drawing → strokes: what a viewer sees of it, painted as lines, hatches and lettering."),
     "image": StepEntry(
         "frontend", f"{_C}.frontends.image:image_frontend", f"{_C}.frontends.image:ImageOptions",
         provides=("target",), suffixes=IMAGE_SUFFIXES,

@@ -15,8 +15,8 @@ from saypaint.options import check_range, option
 MAX_CANVAS_M = 1000.0
 """Widest canvas a job may have (m): a wall larger than any robot paints."""
 
-VERSIONED_PACKAGES = ("saypaint", "numpy", "scipy", "torch", "scikit-image", "pillow", "svgelements",
-                      "mcap")
+VERSIONED_PACKAGES = ("saypaint", "numpy", "scipy", "torch", "scikit-image", "pillow", "svgelements", "shapely",
+                      "hershey-fonts", "fonttools", "mcap")
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,9 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def provenance_for(path: Path, data: bytes, kind: str) -> Provenance:
-    return Provenance(inputs=(InputRecord(path=path.name, sha256=hashlib.sha256(data).hexdigest(), kind=kind),),
-                      versions=package_versions())
+def provenance_for(path: Path, data: bytes, kind: str, left_out: dict[str, int] | None = None) -> Provenance:
+    record = InputRecord(path=path.name, sha256=hashlib.sha256(data).hexdigest(), kind=kind, left_out=left_out or {})
+    return Provenance(inputs=(record,), versions=package_versions())
 
 
 def read_input(path: Path) -> bytes:

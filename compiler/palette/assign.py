@@ -11,6 +11,8 @@ and colour error is CIEDE2000. Modes:
   update inside the sRGB gamut box (cvxpy/OSQP).
 
 Strokes that already carry indices into an identical palette (a palette-constrained fit) keep them.
+A stroke that asks for a thinner film than the cap lays first takes the colour it shows over what
+lies beneath (``films``).
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from typing import Literal
 import numpy as np
 
 from saypaint.compiler.palette import colours as pm
+from saypaint.compiler.palette.films import composite_thin_films
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job, Paint, Palette
 from saypaint.options import check_range, option
@@ -70,6 +73,7 @@ def _already_assigned(job: Job, palette: Palette) -> bool:
 
 def palette_pass(job: Job, cfg: PaletteConfig, ctx: PassContext) -> Job:
     """Give every stroke a spray can: fixed cans, cans selected from a catalogue, or designed colours."""
+    job = composite_thin_films(job, ctx)
     colors = np.array([s.color for s in job.strokes])
     target_lab = pm.lab(colors)
     if cfg.mode == "fixed":

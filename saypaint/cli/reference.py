@@ -84,7 +84,18 @@ def reference_markdown() -> str:
         for spec in (s for s in steps if s.kind == kind):
             assert dataclasses.is_dataclass(spec.config)
             lines += _step_section(spec)
+    lines += _svg_causes()
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _svg_causes() -> list[str]:
+    """What the svg step counts when it cannot paint a drawing as drawn (``left out`` in inspect)."""
+    from saypaint.compiler.frontends.svg.left_out import CAUSES
+    lines = ["## SVG causes", "", "What `svg` counts, warns of and keeps in the job (`inspect`'s `left out`) when "
+             "it cannot paint an element as drawn, and the change that paints it nearer.", "",
+             "| cause | what happened | change |", "| --- | --- | --- |"]
+    lines += [f"| `{cause}` | {_cell(words)} | {_cell(change)} |" for cause, (words, change) in CAUSES.items()]
+    return lines + [""]
 
 
 def main(argv: list[str] | None = None) -> None:

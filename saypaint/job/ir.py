@@ -626,6 +626,8 @@ class InputRecord:
     path: str
     sha256: str
     kind: str
+    left_out: Mapping[str, int] = field(default_factory=dict)
+    """What of the input could not be painted as given, counted by cause (``svg``'s causes)."""
 
 
 @dataclass(frozen=True)

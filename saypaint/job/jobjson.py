@@ -74,7 +74,8 @@ def _stations(s: Stations) -> dict:
 def provenance_dict(p: Provenance, timings: bool = True) -> dict:
     """Provenance as JSON-ready data (the job file's metadata holds it too)."""
     return {
-        "inputs": [{"path": i.path, "sha256": i.sha256, "kind": i.kind} for i in p.inputs],
+        "inputs": [{"path": i.path, "sha256": i.sha256, "kind": i.kind,
+                    **({"left_out": dict(i.left_out)} if i.left_out else {})} for i in p.inputs],
         "seed": p.seed,
         "passes": [{"name": r.name, "config": dict(r.config), "wall_s": r.wall_s if timings else 0.0,
                     "messages": [list(m) for m in r.messages]} for r in p.passes],
@@ -230,7 +231,9 @@ def job_from_dict(d: dict) -> Job:
                                               for m in j.get("meshes", ())))
         pv = d["provenance"]
         prov = Provenance(
-            inputs=tuple(InputRecord(i["path"], i["sha256"], i["kind"]) for i in pv["inputs"]),
+            inputs=tuple(InputRecord(i["path"], i["sha256"], i["kind"],
+                                     {str(k): int(v) for k, v in i.get("left_out", {}).items()})
+                         for i in pv["inputs"]),
             seed=int(pv["seed"]),
             passes=tuple(PassRecord(r["name"], dict(r["config"]), float(r["wall_s"]),
                                     tuple((str(a), str(b)) for a, b in r["messages"])) for r in pv["passes"]),

@@ -17,7 +17,8 @@ def job_summary(job: Job) -> dict[str, Any]:
         "schema_version": job.schema_version,
         "canvas": {"width_m": c.width_m, "height_m": c.height_m, "raster_width": c.raster_width,
                    "raster_height": c.raster_height, "background": list(c.background)},
-        "inputs": [{"path": i.path, "kind": i.kind, "sha256": i.sha256} for i in job.provenance.inputs],
+        "inputs": [{"path": i.path, "kind": i.kind, "sha256": i.sha256, "left_out": dict(i.left_out)}
+                   for i in job.provenance.inputs],
         "seed": job.provenance.seed,
         "strokes": len(job.strokes),
         "paints": len(job.palette.paints) if job.palette else 0,
@@ -50,6 +51,8 @@ def format_summary(s: dict[str, Any]) -> str:
         ("canvas", f"{c['width_m']:.3f} × {c['height_m']:.3f} m, raster {c['raster_width']}×{c['raster_height']} px, "
                    f"background {tuple(round(v, 3) for v in c['background'])}"),
         ("inputs", ", ".join(f"{i['path']} ({i['kind']})" for i in s["inputs"]) or "-"),
+        ("left out", "; ".join(f"{cause} {n}" for i in s["inputs"] for cause, n in i.get("left_out", {}).items())
+         or "-"),
         ("seed", str(s["seed"])),
         ("strokes", str(s["strokes"])),
         ("paints", str(s["paints"])),

@@ -3,7 +3,7 @@ import pytest
 from PIL import Image
 
 import saypaint
-from saypaint.compiler.frontends.svg import hatch_spans
+from saypaint.compiler.frontends.svg.painting import hatch_spans
 from saypaint.errors import SaypaintError
 
 

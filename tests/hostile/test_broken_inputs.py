@@ -57,17 +57,18 @@ def test_svgs_that_are_not_drawings_are_one_line(cli, tmp_path, raw, words):
      'id="deep"'),
 ])
 def test_geometry_that_is_not_finite_or_far_out_is_dropped_with_a_warning(cli, tmp_path, body, dropped, monkeypatch):
-    from saypaint.compiler.frontends import svg
+    from saypaint.compiler.frontends.svg import painting
     spans = []
-    hatch = svg.hatch_spans
-    monkeypatch.setattr(svg, "hatch_spans", lambda *a, **k: spans.append(len(out := hatch(*a, **k))) or out)
+    hatch = painting.hatch_spans
+    monkeypatch.setattr(painting, "hatch_spans", lambda *a, **k: spans.append(len(out := hatch(*a, **k))) or out)
     r, out = compile_svg(cli, tmp_path, body + LINE)
     assert r.exit_code == 0, r.stderr
     assert sum(spans) == 0                       # nothing of the dropped element was hatched on the way
     job = read_job_file(out, messages=False).job
     assert len(job.strokes) == 1 and np.allclose(job.strokes[0].color, (1, 0, 0))   # only the good line
     warnings = [m for rec in job.provenance.passes for level, m in rec.messages if level == "warning"]
-    assert any("dropped 1 element" in w and dropped in w for w in warnings), warnings
+    assert any(w.startswith("not finite: 1 element") and dropped in w for w in warnings), warnings
+    assert job.provenance.inputs[0].left_out == {"not finite": 1}
 
 
 def test_a_big_fill_is_hatched_only_where_the_canvas_is(cli, tmp_path):
@@ -78,9 +79,9 @@ def test_a_big_fill_is_hatched_only_where_the_canvas_is(cli, tmp_path):
 
 
 def test_too_many_paths_are_refused_before_they_are_parsed(cli, tmp_path, monkeypatch):
-    from saypaint.compiler.frontends import svg
+    from saypaint.compiler.frontends.svg import frontend
     parsed = []
-    monkeypatch.setattr(svg, "parse_svg", lambda *a: parsed.append(a) or pytest.fail("parsed"))
+    monkeypatch.setattr(frontend, "plain_tree", lambda *a: parsed.append(a) or pytest.fail("parsed"))
     paths = "".join(f'<path d="M {i % 100} {i // 1000} l 1 0" stroke="red"/>' for i in range(100_000))
     r, _ = compile_svg(cli, tmp_path, paths)
     one_line_error(r, "more than 200000 path commands", "--set svg.max_segments")

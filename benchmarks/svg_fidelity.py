@@ -8,7 +8,8 @@ thinnest line the drawing has and the canvas width at which that line is as wide
 narrowest spray line (below it, line widths set a floor on the MSE), and the compile's wall time.
 ``--code DIR`` compiles with the saypaint importable from DIR (an older checkout), for a baseline.
 
-    python benchmarks/svg_fidelity.py [--files NAME ...] [--code DIR] [--json] [--keep DIR]
+    python benchmarks/svg_fidelity.py [--files NAME ...] [--code DIR] [--set STEP.KEY=VALUE ...]
+                                      [--backend sim] [--keep DIR] [--json]
 """
 from __future__ import annotations
 
@@ -59,15 +60,18 @@ def thinnest_line(job_path: Path) -> tuple[float, float, float] | None:
     return (min(widths), vw, vh) if widths else None
 
 
-def measure(name: str, svg: Path, folder: Path, env: dict, sets: list[str]) -> dict:
+def measure(name: str, svg: Path, folder: Path, env: dict, sets: list[str], backend: str | None = None) -> dict:
     from saypaint.backends.sim import SimConfig, simulate
     from saypaint.job.mcapio import read_job
     out = folder / f"{name}.mcap"
-    extra = [arg for kv in sets for arg in ("--set", kv)]
+    extra = [arg for kv in sets for arg in ("--set", kv)] + (["--backend", backend] if backend else [])
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "saypaint.cli", "compile", str(svg), "-o", str(out), "-q", *extra],
-                   check=True, env=env)
+    run = subprocess.run([sys.executable, "-m", "saypaint.cli", "compile", str(svg), "-o", str(out), "-q", *extra],
+                         env=env, cwd=folder, capture_output=True, text=True)   # not in the checkout: --code
     compile_s = time.perf_counter() - start
+    if run.returncode != 0:
+        return {"name": name, "sim_vs_svg_mse": None, "left_out": {}, "compile_s": compile_s, "strokes": 0,
+                "job_s": None, "error": (run.stderr.strip().splitlines() or ["?"])[-1]}
     job = read_job(out)
     painting = simulate(job, SimConfig()).painting
     ref = reference(svg, painting.shape[1], painting.shape[0], job.canvas.background)
@@ -84,7 +88,7 @@ def measure(name: str, svg: Path, folder: Path, env: dict, sets: list[str]) -> d
         width_user, vw, vh = thin
         scale = min(job.canvas.width_m / vw, job.canvas.height_m / vh)
         row["thinnest_line_m"] = width_user * scale
-        row["lines_all_paintable"] = bool(width_user * scale >= narrow)
+        row["lines_all_paintable"] = bool(width_user * scale >= narrow * (1 - 1e-9))
         row["canvas_for_lines_m"] = job.canvas.width_m * max(1.0, narrow / max(width_user * scale, 1e-12))
     return row
 
@@ -95,6 +99,7 @@ def main() -> None:
     ap.add_argument("--code", type=Path, default=None, help="compile with the saypaint importable from DIR")
     ap.add_argument("--set", action="append", default=[], dest="sets", metavar="STEP.KEY=VALUE")
     ap.add_argument("--keep", type=Path, default=None, help="keep the job files in DIR")
+    ap.add_argument("--backend", default=None, help="compile's back ends (default: the arm and the sim)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     files = corpus()
@@ -105,12 +110,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
-        rows = [measure(n, files[n], folder, env, args.sets) for n in names]
+        rows = [measure(n, files[n], folder, env, args.sets, args.backend) for n in names]
     if args.json:
         print(json.dumps({"files": rows}, indent=2))
         return
     print(f"{'file':<18} {'MSE':>8} {'strokes':>7} {'job s':>7} {'thinnest mm':>11} {'canvas for lines':>16}  left out")
     for r in rows:
+        if r["sim_vs_svg_mse"] is None:
+            print(f"{r['name']:<18} {'-':>8}  {r['error']}")
+            continue
         thin = f"{r['thinnest_line_m'] * 1e3:.2f}" if "thinnest_line_m" in r else "-"
         canvas = f"{r['canvas_for_lines_m']:.2f} m" if "canvas_for_lines_m" in r else "-"
         causes = ", ".join(f"{k} {v}" for k, v in r["left_out"].items()) or "-"

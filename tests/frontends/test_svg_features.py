@@ -9,7 +9,7 @@ import saypaint
 from saypaint.compiler.frontends.svg.left_out import CAUSES
 from saypaint.compiler.palette.films import composite_thin_films
 from saypaint.compiler.time.motion import MotionConfig
-from saypaint.job.summary import job_summary
+from saypaint.job.summary import format_summary, job_summary
 from saypaint.passes import PassContext
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -217,6 +217,7 @@ def test_what_cannot_be_painted_as_drawn_is_counted_by_cause_and_named(tmp_path,
     assert len(lines) == 1 and named in lines[0] and lines[0].endswith("; " + CAUSES[cause][1])
     summary = job_summary(job)
     assert summary["inputs"][0]["left_out"][cause] == 1
+    assert f"{cause} 1" in next(ln for ln in format_summary(summary).splitlines() if ln.startswith("left out"))
 
 
 def test_a_masked_shape_is_clipped_by_the_mask_shapes(tmp_path):
@@ -262,3 +263,21 @@ def test_the_corpus_reads_with_its_causes_named(name, causes):
     job = saypaint.load_input(EXAMPLES / "svg" / f"{name}.svg")
     assert set(job.provenance.inputs[0].left_out) >= causes
     assert len(warnings_of(job)) == len(job.provenance.inputs[0].left_out)
+
+
+def test_the_girl_is_read_as_before(update_golden):
+    """examples/girl_on_grass.svg's strokes against the golden file (``pytest --update-golden`` rewrites it)."""
+    import json
+    golden = Path(__file__).parent / "golden" / "girl_on_grass_strokes.json"
+    job = saypaint.load_input(EXAMPLES / "girl_on_grass.svg")
+    rows = [{"kind": s.kind, "color": list(s.color), "opacity": s.opacity, "points": s.points.tolist(),
+             "widths": s.widths.tolist()} for s in job.strokes]
+    if update_golden:
+        golden.write_text(json.dumps(rows, indent=0) + "\n")
+    expected = json.loads(golden.read_text())
+    assert len(rows) == len(expected)
+    for got, want in zip(rows, expected):
+        assert (got["kind"], got["color"], got["opacity"]) == (want["kind"], want["color"], want["opacity"])
+        assert np.allclose(got["points"], want["points"], rtol=0, atol=1e-12)    # metres: a picometre
+        assert np.allclose(got["widths"], want["widths"], rtol=0, atol=1e-12)
+    assert job.provenance.inputs[0].left_out == {"thin line": 1}          # the ball's 4.5 mm outline, widened

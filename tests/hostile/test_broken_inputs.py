@@ -248,3 +248,14 @@ def test_a_job_too_large_to_order_is_refused_at_once():
         m.setattr(plan, "precedence", lambda *a, **k: pytest.fail("the precedences were computed"))
         with pytest.raises(saypaint.SaypaintError, match="more than the 30 'order' takes.*order.max_strokes"):
             saypaint.run_pass("order", job, max_strokes=30)
+
+
+def test_uses_of_uses_that_multiply_shapes_are_refused(cli, tmp_path):
+    levels = ['<path id="l0" d="M 0 0 L 1 1" stroke="red"/>']
+    for k in range(1, 8):                                 # 10⁷ shapes from a file of a few hundred bytes
+        levels.append(f'<g id="l{k}">' + f'<use xlink:href="#l{k - 1}"/>' * 10 + "</g>")
+    raw = ('<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" viewBox="0 0 100 100">'
+           f'<defs>{"".join(levels)}</defs><use xlink:href="#l7"/></svg>')
+    r, out = compile_svg(cli, tmp_path, "", raw=raw)
+    one_line_error(r, "places more than 200000 shapes through <use>", "--set svg.max_segments")
+    assert not out.exists()

@@ -37,7 +37,7 @@ class SvgOptions(CanvasOptions):
     min_width_m: float = option(0.006, "thinnest stroke kept (m); thinner SVG strokes are widened to it "
                                 "(the default cap paints ≥ 5.4 mm)")
     max_file_mb: float = option(10.0, "largest SVG file read (MB)")
-    max_segments: int = option(200_000, "most path commands and shapes read")
+    max_segments: int = option(200_000, "most path commands and shapes read (and placed by <use>)")
     max_strokes: int = option(20_000, "most strokes a drawing may become (hatch lines included)")
     text: Literal["auto", "single", "outline"] = option(
         "auto", "text as single-stroke lettering (Hershey), as the font's outlines (needs font_file), or auto: "
@@ -79,7 +79,7 @@ def svg_frontend(path: Path, cfg: SvgOptions, ctx: PassContext) -> Job:
     """SVG drawing → strokes: what a viewer sees of it, painted as lines, hatches and lettering."""
     data = read_input(path)
     check_size(data, path.name, cfg)
-    vw, vh, items, left_out = read_painted(plain_tree(data, path.name), path.name)
+    vw, vh, items, left_out = read_painted(plain_tree(data, path.name, cfg.max_segments), path.name)
     if vw <= 0 or vh <= 0 or not math.isfinite(vw) or not math.isfinite(vh):
         raise SaypaintError(f"{path.name} has a zero or unusable size ({vw:g} × {vh:g}: width/height or viewBox)",
                             "give the <svg> element a viewBox with a positive width and height")

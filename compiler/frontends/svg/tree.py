@@ -137,9 +137,14 @@ def viewport_transform(view_box: str | None, width: float, height: float, aspect
     return f"translate({tx:.10g},{ty:.10g}) scale({sx:.10g},{sy:.10g})"
 
 
+class TooManyShapes(Exception):
+    """The uses of the document place more shapes than its size check allowed."""
+
+
 class _Normaliser:
-    def __init__(self, root: ET.Element):
+    def __init__(self, root: ET.Element, max_shapes: int | None = None):
         self.ids = {el.get("id"): el for el in root.iter() if el.get("id")}
+        self.shapes, self.max_shapes = 0, max_shapes
         self.left_out = LeftOut()
         self.clip_keys: dict[str, tuple[str, str]] = {}
         self.chain: tuple[str, ...] = ()
@@ -234,7 +239,13 @@ class _Normaliser:
         _set_style(group, props)
         return group, max(0.0, min(1.0, own))
 
+    def count(self) -> None:
+        self.shapes += 1
+        if self.max_shapes is not None and self.shapes > self.max_shapes:
+            raise TooManyShapes
+
     def leaf(self, el: ET.Element, opacity: float) -> ET.Element:
+        self.count()
         out = copy.deepcopy(el)
         if opacity < 1.0:
             out.set(GROUP_OPACITY, f"{opacity:.6g}")
@@ -328,6 +339,7 @@ class _Normaliser:
                 current[3] += span.tail
         flush()
         for lx, ly, attrs, words in lines:
+            self.count()
             line = ET.SubElement(group, f"{{{SVG_NS}}}text", {**attrs, "x": f"{lx:.10g}", "y": f"{ly:.10g}"})
             line.text = " ".join(words.split())
             if opacity * own < 1.0:
@@ -347,11 +359,12 @@ def plain_children(el: ET.Element, ids: dict[str, ET.Element]) -> list[ET.Elemen
     return [made for child in el for made in norm.element(child, 1.0, 1, ())]
 
 
-def plain_tree(data: bytes, name: str) -> PlainTree:
+def plain_tree(data: bytes, name: str, max_shapes: int | None = None) -> PlainTree:
     """The document with uses placed, viewports mapped, group opacity moved to shapes and text split
-    into lines; what cannot be painted counted in ``left_out``."""
+    into lines; what cannot be painted counted in ``left_out``. More than ``max_shapes`` shapes placed
+    (uses of uses multiply) is refused."""
     root = parse(data, name)
-    norm = _Normaliser(root)
+    norm = _Normaliser(root, max_shapes)
     out = ET.Element(f"{{{SVG_NS}}}svg", {k: v for k, v in root.attrib.items()})
     group, own = norm.shell(root)
     group.attrib.clear()
@@ -359,9 +372,11 @@ def plain_tree(data: bytes, name: str) -> PlainTree:
     for child in root:
         if local(child.tag) == "style":
             out.append(copy.deepcopy(child))
-    for child in root:
-        if local(child.tag) == "style":
-            continue
-        for el in norm.element(child, own, 1, ()):
-            out.append(el)
+    try:
+        for child in root:
+            if local(child.tag) != "style":
+                out.extend(norm.element(child, own, 1, ()))
+    except TooManyShapes:
+        raise SaypaintError(f"{name} places more than {max_shapes} shapes through <use> and <symbol>",
+                            "simplify the drawing, or raise the limit with --set svg.max_segments=N") from None
     return PlainTree(root=out, ids=norm.ids, left_out=norm.left_out, clip_keys=norm.clip_keys)

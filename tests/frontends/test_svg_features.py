@@ -138,6 +138,15 @@ def test_text_is_lettered_at_its_size_anchor_and_lines(tmp_path):
     assert job.provenance.inputs[0].left_out == {"text outline": 2}
 
 
+def test_text_follows_its_transform(tmp_path):
+    job = load(tmp_path, '<text x="50" y="50" font-size="20" transform="rotate(-90 50 50)">LONG</text>')
+    pts = all_points(job)
+    extent = pts.max(axis=0) - pts.min(axis=0)
+    assert extent[1] > 3 * extent[0]                                  # the line reads upwards
+    assert pts[:, 0].max() == pytest.approx(0.5, abs=0.005)           # its base line on x = 50
+    assert 0.5 < pts[:, 1].min() < 0.53                              # from the anchor, past the L's side bearing
+
+
 def test_text_too_small_for_the_cap_is_counted_and_named(tmp_path):
     job = load(tmp_path, '<text x="10" y="50" font-size="1">tiny</text>'
                          '<line x1="0" y1="90" x2="100" y2="90" stroke="#000000" stroke-width="1"/>')
@@ -255,7 +264,7 @@ def test_a_matplotlib_title_is_painted_as_single_strokes(tmp_path):
 
 @pytest.mark.parametrize("name, causes", [
     ("everyday", {"text outline"}),
-    ("inkscape", {"text outline", "off canvas"}),
+    ("inkscape", {"text outline", "off canvas", "mask", "image"}),
     ("illustrator", {"text outline"}),
     ("matplotlib_text", {"text outline", "small text", "thin line"}),
 ])

@@ -171,7 +171,8 @@ def arm_programs(job: Job) -> dict[str, bytes]:
              "joint_trajectory.csv": joint_trajectory_csv(jt, traj, text)}
     if jt.robot.lower().startswith("ur"):
         files["program.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output, "saypaint_job", text,
-                                           first_slot_output=first_slot_output(job))
+                                           first_slot_output=first_slot_output(job),
+                                           progress_register=job_machine(job).progress_register)
     if job.stations is not None and traj.base_offset is not None:
         files.update(visit_programs(job))
     return files
@@ -222,7 +223,7 @@ def visit_programs(job: Job) -> dict[str, bytes]:
         if jt.robot.lower().startswith("ur"):
             files[f"{stem}.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output,
                                                f"saypaint_visit_{v + 1}", text, station_popup(job, v),
-                                               first_slot_output(job))
+                                               first_slot_output(job), job_machine(job).progress_register, a)
         names.append(sorted(f for f in files if f.startswith(stem)))
     files["stations.json"] = manifest(job, names)
     return files

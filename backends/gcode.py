@@ -6,7 +6,9 @@ the trajectory takes, so the controller's planner gets few enough lines a second
 at the job's speeds; standing still is a G4 dwell in the unit the dialect reads. X, Y are canvas
 coordinates, Z the standoff. The valve switches at the sample nearest its command time (the
 valve's latency already applied): M-code lines, or on GRBL the S word of the moves themselves.
-A can change is M0 (pause for the operator) with the can's name in a comment; with a tool of
+Each stretch of spraying is announced by a comment naming its stroke and first sample (the
+progress a stopped job is resumed from). A can change is M0 (pause for the operator) with the
+can's name in a comment; with a tool of
 several slots the comment names the slot too, and ``T<n>`` selects slot n. The dialect is the
 job's machine's controller (``--set machine.controller=grbl``; a job for an arm is written for the
 generic one); the machine step gave the motion model that controller's limits, and a job timed
@@ -22,7 +24,7 @@ import numpy as np
 from saypaint.backends.gcode_dialects import DIALECTS, Dialect
 from saypaint.backends.gcode_paths import deviation, peak_line_rate, simplify, still_steps
 from saypaint.backends.program_text import gcode_comment
-from saypaint.backends.programs import fmt, load_text, moving_samples, tool_events, valve_commands
+from saypaint.backends.programs import fmt, load_text, moving_samples, spray_starts, tool_events, valve_commands
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job, Machine
 from saypaint.options import check_range, option
@@ -114,6 +116,11 @@ def program_lines(t: np.ndarray, pos: np.ndarray, keep: np.ndarray, dialect: Dia
     return out
 
 
+PROGRESS = -3
+"""The events' order key of a progress comment (before a load, a slot and the valve at its sample);
+the path is not broken for it."""
+
+
 def _events(job: Job, w: Writer, t: np.ndarray) -> list[tuple[int, int, str, bool]]:
     """(sample, order, code, is a valve S word) for each valve command and can load, at the
     written sample nearest its time."""
@@ -135,6 +142,7 @@ def _events(job: Job, w: Writer, t: np.ndarray) -> list[tuple[int, int, str, boo
         out += [(nearest(time), -1, f"T{slot + 1}", False) for time, slot in tool.selects]
     for time, on in valve_commands(tr):
         out.append((nearest(time), 0, w.on_code if on else w.off_code, w.dialect.inline_spray))
+    out += [(nearest(time), PROGRESS, f"(stroke {stroke}, sample {k})", False) for time, k, stroke in spray_starts(tr)]
     return sorted(out, key=lambda e: (e[0], e[1]))
 
 
@@ -148,7 +156,7 @@ def gcode_program(job: Job, cfg: GcodeConfig) -> tuple[bytes, dict]:
     events = _events(job, w, t)
     still = still_steps(pos)
     starts_or_stops = np.flatnonzero(still[1:] != still[:-1]) + 1     # samples where standing still begins or ends
-    breaks = np.r_[[e[0] for e in events], starts_or_stops].astype(np.int64)
+    breaks = np.r_[[e[0] for e in events if e[1] != PROGRESS], starts_or_stops].astype(np.int64)
     keep = simplify(pos, breaks, cfg.tolerance_mm * 1e-3)
     lines = program_lines(t, pos, keep, dialect)
     moves = [k for k, _, move in lines if move]

@@ -60,6 +60,14 @@ def valve_commands(traj: Trajectory) -> list[tuple[float, bool]]:
     return out
 
 
+def spray_starts(traj: Trajectory) -> list[tuple[float, int, int]]:
+    """(time, sample, stroke) where each stretch of spraying starts: the progress a program reports
+    (a stroke turned at its cusps starts once per piece)."""
+    on = traj.spray & (traj.stroke >= 0)
+    first = np.flatnonzero(on & ~np.r_[False, on[:-1]])
+    return [(float(traj.t[k]), int(k), int(traj.stroke[k])) for k in first.tolist()]
+
+
 def paint_loads(traj: Trajectory) -> list[tuple[float, int]]:
     """(time, can index) whenever a different can must be loaded."""
     paint = np.asarray(traj.paint)
@@ -162,12 +170,15 @@ def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText 
 
 
 def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str,
-             text: JointText | None = None, opening: str | None = None, first_slot_output: int = 1) -> bytes:
+             text: JointText | None = None, opening: str | None = None, first_slot_output: int = 1,
+             progress_register: int = 24, first_sample: int = 0) -> bytes:
     """URScript: movej to the start, then servoj at the control rate, set_digital_out for the valve
     (commanded its latency early), a blocking popup wherever a can must be loaded, and ``sleep``
     for any other time the arm stands still; ``opening``: a blocking popup before the start move
     (a station visit's: move the base first). With a tool of several slots, digital output
-    ``first_slot_output + n`` selects slot n (the others off), and each popup names the slot."""
+    ``first_slot_output + n`` selects slot n (the others off), and each popup names the slot.
+    Before each pose the program writes the job's sample index of that pose (``first_sample`` +
+    its index here) to ``progress_register``: the controller reports where a stopped job stopped."""
     dt = 1.0 / traj.rate_hz
     name = identifier(name)
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
@@ -201,6 +212,7 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
             waited = any(float(jt.t[keep[i - 1]]) - 1e-9 <= t <= float(jt.t[k]) + 1e-9 for t in loads)
             if not waited:  # a can change waits for the operator's popup instead
                 lines.append(f"  sleep({fmt(still)})")
+        lines.append(f"  write_output_integer_register({progress_register}, {first_sample + int(k)})")
         lines.append(poses[i])
     lines += [line for _, _, line in events[e:]]
     lines += [f"  set_digital_out({output}, False)", "end", f"{name}()"]

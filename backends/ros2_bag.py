@@ -8,6 +8,9 @@ A ros2_control user replays it, or feeds its trajectories to ``joint_trajectory_
   (the controller gets the next run once the operator has loaded the can or moved the base);
 * ``/joint_states`` — ``sensor_msgs/msg/JointState`` at every control sample;
 * ``/spray`` — ``std_msgs/msg/Bool`` at each valve command (the latency's lead already applied);
+* ``/progress/stroke`` — ``std_msgs/msg/UInt32``: the stroke each stretch of spraying paints, when it
+  starts; point i of ``/joint_trajectory`` is the job's sample i, so the controller's feedback on
+  the trajectory (its desired point's time) says where a stopped job stopped;
 * ``/can`` — ``std_msgs/msg/String``: the can's name each time a different can must be loaded
   (with a tool of several slots: "Load spray can N into slot S: name", every slot's first can at
   the start);
@@ -32,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from saypaint.backends.programs import can_label, load_text, tool_events, valve_commands
+from saypaint.backends.programs import can_label, load_text, spray_starts, tool_events, valve_commands
 from saypaint.backends.station_programs import station_popup, visit_spans
 from saypaint.errors import SaypaintError
 from saypaint.job.channels import base_positions
@@ -95,7 +98,7 @@ class _Messages:
         T = store.types
         self.Time, self.Duration = T["builtin_interfaces/msg/Time"], T["builtin_interfaces/msg/Duration"]
         self.Header, self.String, self.Bool = T["std_msgs/msg/Header"], T["std_msgs/msg/String"], T["std_msgs/msg/Bool"]
-        self.UInt8 = T["std_msgs/msg/UInt8"]
+        self.UInt8, self.UInt32 = T["std_msgs/msg/UInt8"], T["std_msgs/msg/UInt32"]
         self.Trajectory = T["trajectory_msgs/msg/JointTrajectory"]
         self.Point = T["trajectory_msgs/msg/JointTrajectoryPoint"]
         self.JointState = T["sensor_msgs/msg/JointState"]
@@ -164,6 +167,8 @@ def bag_messages(job: Job, msgs: _Messages):
         ("/joint_trajectory/can_runs", "trajectory_msgs/msg/JointTrajectory", False, runs),
         ("/joint_states", "sensor_msgs/msg/JointState", False, states),
         ("/spray", "std_msgs/msg/Bool", False, spray),
+        ("/progress/stroke", "std_msgs/msg/UInt32", False,
+         [(nanoseconds(t), msgs.UInt32(data=stroke)) for t, _, stroke in spray_starts(tr)]),
         ("/can", "std_msgs/msg/String", False, cans),
         *slots,
     ]

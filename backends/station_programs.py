@@ -56,9 +56,10 @@ def station_popup(job: Job, visit: int) -> str:
             f"y={fmt(y)} m along the canvas, then continue")
 
 
-def visit_job(job: Job, stem: str) -> tuple[Job, str] | None:
-    """The part of ``job`` a visit program named like ``stem`` covers, and its opening popup; None
-    when the name is not a visit program's or names a visit the job does not have."""
+def visit_job(job: Job, stem: str) -> tuple[Job, str, int] | None:
+    """The part of ``job`` a visit program named like ``stem`` covers, its opening popup and the
+    job's sample it starts at; None when the name is not a visit program's or names a visit the job
+    does not have."""
     m = PROGRAM_NAME.match(stem)
     if m is None or job.stations is None or job.plan is None or job.plan.visits is None:
         return None
@@ -66,7 +67,7 @@ def visit_job(job: Job, stem: str) -> tuple[Job, str] | None:
     spans = visit_spans(job.trajectory)
     if not 0 <= visit < len(spans) or visit >= len(job.plan.visits) or int(job.plan.visits[visit]) != station:
         return None
-    return sliced(job, *spans[visit]), station_popup(job, visit)
+    return sliced(job, *spans[visit]), station_popup(job, visit), int(spans[visit][0])
 
 
 def manifest(job: Job, files: dict[str, str]) -> bytes:

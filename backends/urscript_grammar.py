@@ -9,6 +9,7 @@ statements, so a program with anything else in it — an inserted ``movel``, a `
       servoj([FLOAT, …], t=FLOAT, lookahead_time=FLOAT, gain=FLOAT)
       popup("TEXT", title="saypaint", blocking=True)
       sleep(FLOAT)
+      write_output_integer_register(INT, INT)
     end
     NAME()
 
@@ -31,6 +32,7 @@ STATEMENTS: dict[str, re.Pattern] = {
     "servoj": re.compile(rf"  servoj\({_LIST}, t=({_F}), lookahead_time=({_F}), gain=({_F})\)"),
     "popup": re.compile(r'  popup\("([^"\\\r\n]*)", title="saypaint", blocking=True\)'),
     "sleep": re.compile(rf"  sleep\(({_F})\)"),
+    "progress": re.compile(r"  write_output_integer_register\(([0-9]{1,2}), ([0-9]{1,9})\)"),
 }
 
 
@@ -61,6 +63,8 @@ def _args(kind: str, m: re.Match) -> tuple:
         return (m.group(1),)
     if kind == "sleep":
         return (float(m.group(1)),)
+    if kind == "progress":
+        return int(m.group(1)), int(m.group(2))
     return ()
 
 

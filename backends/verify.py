@@ -242,9 +242,10 @@ def _event_poses(times: list[float], pose_t: np.ndarray) -> list[int]:
 
 
 def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int,
-                 opening: str | None = None) -> list[str]:
-    """A URScript program against the job: its own clock, valve, cans and start move; with
-    ``opening`` (a station visit's program), that popup first, before the start move."""
+                 opening: str | None = None, first_sample: int = 0) -> list[str]:
+    """A URScript program against the job: its own clock, valve, cans, start move and progress
+    reports; with ``opening`` (a station visit's program), that popup first, before the start move,
+    and its poses reported from the job's sample ``first_sample``."""
     jt, traj = job.joint_trajectory, job.trajectory
     keep = moving_samples(jt.q, traj.spray, traj.paint)
     pose_t = jt.t[keep]
@@ -275,10 +276,19 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
     if len(framing) != 2 or any(s.args != (output, False) for s in framing):
         out.append(f"{name}: the valve is not shut before the start move and at the end")
     clock, times, periods, waits, events, since_pose = 0.0, [], [], [], [], 0.0
+    reported, last_report = [], None
+    register = job_machine(job).progress_register
     for s in statements:
         if any(s is f for f in framing):
             continue
+        if s.kind == "progress":
+            if s.args[0] != register:
+                out.append(f"{name}: line {s.line} writes register {s.args[0]}, not the progress register {register}")
+            last_report = s.args[1]
+            continue
         if s.kind == "servoj":
+            reported.append(-1 if last_report is None else last_report)
+            last_report = None
             clock += s.args[1]
             times.append(clock)
             periods.append(s.args[1])
@@ -299,6 +309,12 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
     if len(times) != len(keep):
         out.append(f"{name}: {len(times)} poses where the job has {len(keep)}: it does not cover the whole job")
         return out
+    wrong_report = np.array(reported) != first_sample + keep
+    if wrong_report.any():
+        k = int(np.flatnonzero(wrong_report)[0])
+        out.append(f"{name}: reports sample {reported[k]} before pose {k}, which is the job's sample "
+                   f"{first_sample + int(keep[k])}" if reported[k] >= 0 else
+                   f"{name}: does not report its progress before pose {k}")
     wrong_period = np.abs(np.array(periods) - dt) > MATCH_S
     if wrong_period.any():
         k = int(np.flatnonzero(wrong_period)[0])
@@ -370,12 +386,12 @@ def check_program(job: Job, limits: Limits | None, path: Path, output: int) -> l
     visit = visit_job(job, path.name)
     if job.stations is not None and visit is None and path.name.startswith("visit-"):
         return [f"{path.name}: names no visit of this job's stations (see stations.json)"]
-    opening = None
+    opening, first_sample = None, 0
     if visit is not None:
-        job, opening = visit
+        job, opening, first_sample = visit
         jt = job.joint_trajectory
     if prog.script is not None:
-        return check_script(job, limits, prog, path.name, output, opening)
+        return check_script(job, limits, prog, path.name, output, opening, first_sample)
     expected = [csv_field(n) for n in jt.joint_names] if path.suffix.lower() == ".csv" else list(jt.joint_names)
     if prog.names != expected:
         return [f"{path.name}: joints {prog.names} differ from the job's {expected}"]

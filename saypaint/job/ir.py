@@ -448,6 +448,9 @@ class Machine:
     """The digital output that opens the valve (UR)."""
     slot_output: int
     """The digital output that selects a tool's first slot; slot n uses the output n above it (UR)."""
+    progress_register: int = 24
+    """The output integer register a UR program writes its sample index to before each pose, so
+    the controller reports where a stopped job stopped (``resume --at``)."""
 
     def __post_init__(self):
         if not isinstance(self.robot, str) or not self.robot.strip():
@@ -482,6 +485,11 @@ class Machine:
                 or not 0 <= self.slot_output <= 15:
             raise _invalid("machine.slot_output", f"must be a digital output 0–15, got {self.slot_output!r}")
         object.__setattr__(self, "slot_output", int(self.slot_output))
+        if isinstance(self.progress_register, bool) or not isinstance(self.progress_register, (int, np.integer)) \
+                or not 0 <= self.progress_register <= 47:
+            raise _invalid("machine.progress_register",
+                           f"must be an output integer register 0–47, got {self.progress_register!r}")
+        object.__setattr__(self, "progress_register", int(self.progress_register))
 
     @property
     def gcode(self) -> bool:

@@ -254,8 +254,9 @@ LEGACY_MOTION = {"hiding": 0.95, "max_film_m": 75e-6, "travel_acceleration_share
 """What a motion model written before these fields existed had: the paint's hiding, its sag limit,
 travel at the full acceleration bounds, and a tool holding one can."""
 
-LEGACY_MACHINE = {"slot_output": 1}
-"""What a machine written before this field existed had: a tool's first slot on output 1."""
+LEGACY_MACHINE = {"slot_output": 1, "progress_register": 24}
+"""What a machine written before these fields existed had: a tool's first slot on output 1, and
+its progress reported in register 24 (its programs, written again, report it there)."""
 
 # The motion options of saypaint 0.1's ``time`` and ``order`` passes (job schema 1), in their units.
 _V1_MOTION = {"spray_angle_deg": 30.0, "min_standoff_m": 0.01, "max_standoff_m": 0.30, "flow_ml_s": 0.5,

@@ -41,6 +41,8 @@ class MachineConfig:
     spray_output: int = option(0, "UR digital output that opens the valve")
     slot_output: int = option(1, "UR digital output that selects slot 1 of a tool of several slots (motion.slots); "
                                  "slot n uses the output n−1 above it")
+    progress_register: int = option(24, "UR output integer register the program writes its sample index to "
+                                        "before each pose: where a stopped job stopped, for saypaint resume")
 
     def __post_init__(self):
         from saypaint.robot.robots import check_robot_spec
@@ -50,6 +52,7 @@ class MachineConfig:
         check_range("acceleration_limit", self.acceleration_limit, 0, None, lo_open=True)
         check_range("spray_output", self.spray_output, 0, 15)
         check_range("slot_output", self.slot_output, 0, 15)
+        check_range("progress_register", self.progress_register, 0, 47)
         if self.planner_lines_s is not None:
             check_range("planner_lines_s", self.planner_lines_s, 0, None, lo_open=True)
         for name in ("max_feed_mm_min", "acceleration_mm_s2"):
@@ -67,7 +70,8 @@ class MachineConfig:
                        acceleration_limit=self.acceleration_limit, controller=self.controller,
                        axis_velocity=m_s(self.max_feed_mm_min or profile.max_feed_mm_min),
                        axis_acceleration=m_s2(self.acceleration_mm_s2 or profile.acceleration_mm_s2),
-                       planner_lines_s=lines, spray_output=self.spray_output, slot_output=self.slot_output)
+                       planner_lines_s=lines, spray_output=self.spray_output, slot_output=self.slot_output,
+                       progress_register=self.progress_register)
 
 
 def default_machine() -> Machine:

@@ -51,7 +51,8 @@ def test_anyreader_reads_every_point_time_and_event_of_the_job(solved, tmp_path)
         "/robot_description": "std_msgs/msg/String", "/tf_static": "tf2_msgs/msg/TFMessage",
         "/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
         "/joint_trajectory/can_runs": "trajectory_msgs/msg/JointTrajectory",
-        "/joint_states": "sensor_msgs/msg/JointState", "/spray": "std_msgs/msg/Bool", "/can": "std_msgs/msg/String"}
+        "/joint_states": "sensor_msgs/msg/JointState", "/spray": "std_msgs/msg/Bool", "/can": "std_msgs/msg/String",
+        "/progress/stroke": "std_msgs/msg/UInt32"}
 
     (_, whole), = topics["/joint_trajectory"]["msgs"]
     assert list(whole.joint_names) == list(jt.joint_names)
@@ -75,6 +76,11 @@ def test_anyreader_reads_every_point_time_and_event_of_the_job(solved, tmp_path)
     cans = [(t * 1e-9, m.data) for t, m in topics["/can"]["msgs"]]
     assert [name for _, name in cans] == ["red", "blue"]
     np.testing.assert_allclose([t for t, _ in cans], [t for t, _ in paint_loads(tr)], atol=1e-9)
+
+    progress = [(t * 1e-9, m.data) for t, m in topics["/progress/stroke"]["msgs"]]
+    starts = np.flatnonzero(tr.spray & ~np.r_[False, tr.spray[:-1]])
+    assert [stroke for _, stroke in progress] == tr.stroke[starts].tolist() and len(progress) >= 2
+    np.testing.assert_allclose([t for t, _ in progress], tr.t[starts], atol=1e-9)
 
     (_, desc), = topics["/robot_description"]["msgs"]
     assert desc.data == jt.urdf and "<robot" in desc.data

@@ -71,6 +71,13 @@ SCRIPT_TAMPERING = {
         r'popup\("Load spray can (\d+): [^"]*"',
         r'popup("x", title="a")\n  movej([7, 7, 7, 7, 7, 7], a=40, v=30)\n  popup("y"'),
         "is not a statement saypaint writes: '  popup(\"x\", title=\"a\")'"),
+    "a progress report that lies": (_script_edit(r"^  write_output_integer_register\(24, 0\)$",
+                                                 "  write_output_integer_register(24, 999999)", count=1),
+                                    "reports sample 999999 before pose 0, which is the job's sample 0"),
+    "progress on another register": (_script_edit(r"register\(24, ", "register(7, ", count=1),
+                                     "writes register 7, not the progress register 24"),
+    "a pose without its report": (_script_edit(r"^  write_output_integer_register\(24, 0\)\n", "", count=1),
+                                  "does not report its progress before pose 0"),
 }
 """How each script is tampered with, and the reason verify must give for refusing it."""
 

@@ -366,6 +366,49 @@ def inside(folder: Path, name: str) -> Path:
     return folder.joinpath(*parts)
 
 
+@main.command("resume")
+@click.argument("job_path", metavar="JOB")
+@click.option("--at", "place", required=True, metavar="PLACE",
+              help="Where the job stopped, as the controller reported it: sample=K (URScript's progress register; "
+                   "a plain K too), stroke=N:F (stroke N, fraction F of its length painted) or time=T (seconds).")
+@click.option("--backend", "backend", default=None, metavar="NAME",
+              help="Back end whose programs to write (default: arm, or gcode for a G-code machine).")
+@click.option("-o", "--output", "output", required=True, type=click.Path(),
+              help="Folder to write the resumed job (job.mcap) and its programs into.")
+@set_option
+@device_option
+@friendly
+def resume_cmd(job_path, place, backend, output, assignments, device):
+    """Programs that finish JOB after a stop at PLACE: lift off, approach valve shut, reopen where it stopped."""
+    from saypaint.compiler.resume.place import stop_sample
+    from saypaint.compiler.resume.remainder import resumed
+    from saypaint.job.mcapio import atomic_write, read_job
+    from saypaint.options import parse_assignments
+    from saypaint.passes import get_step, run_step
+    from saypaint.robot.machine import job_machine
+
+    folder = Path(output)
+    if folder.exists() and not folder.is_dir():
+        raise SaypaintError(f"output {folder} is a file", "give a folder for -o")
+    job = read_job(_input_file(job_path))
+    if job.trajectory is None:
+        raise SaypaintError(f"{job_path} has no trajectory to resume", "compile it through 'time' first")
+    stop = stop_sample(job.trajectory, place)
+    rest, info = resumed(job, stop)
+    name = backend or ("gcode" if job_machine(rest).gcode else "arm")
+    result = run_step(get_step(name, kind="backend"), rest, parse_assignments(assignments), device=device)
+    folder.mkdir(parents=True, exist_ok=True)
+    for file, data in sorted(result.files.items()):
+        path = inside(folder, file)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, data)
+    write_outputs(result, folder / "job.mcap")
+    cut = f", stroke {info['cut'][0]} cut at {info['cut'][1]:.0%} of its sprayed samples" if info["cut"] else ""
+    click.echo(f"resumed at sample {stop} (taken up from sample {info['restart']}{cut}; {info['done']} strokes "
+               f"done): {result.job.trajectory.duration_s:.1f} s left; wrote job.mcap and "
+               f"{', '.join(sorted(result.files))} to {folder}", err=True)
+
+
 @main.command("retrieve")
 @click.argument("prompt", required=False)
 @click.option("--images", "images", required=True, metavar="DIR", help="Folder of candidate pictures.")

@@ -1,0 +1,1 @@
+"""Resuming a stopped job: where it stopped, and what is left to paint."""

@@ -451,6 +451,8 @@ class Machine:
     progress_register: int = 24
     """The output integer register a UR program writes its sample index to before each pose, so
     the controller reports where a stopped job stopped (``resume --at``)."""
+    can_capacity_m3: float = 400e-6
+    """The paint one can sprays before it is empty (m³; a 400 mL aerosol)."""
 
     def __post_init__(self):
         if not isinstance(self.robot, str) or not self.robot.strip():
@@ -490,6 +492,7 @@ class Machine:
             raise _invalid("machine.progress_register",
                            f"must be an output integer register 0–47, got {self.progress_register!r}")
         object.__setattr__(self, "progress_register", int(self.progress_register))
+        object.__setattr__(self, "can_capacity_m3", _positive("machine.can_capacity_m3", self.can_capacity_m3))
 
     @property
     def gcode(self) -> bool:

@@ -254,7 +254,7 @@ LEGACY_MOTION = {"hiding": 0.95, "max_film_m": 75e-6, "travel_acceleration_share
 """What a motion model written before these fields existed had: the paint's hiding, its sag limit,
 travel at the full acceleration bounds, and a tool holding one can."""
 
-LEGACY_MACHINE = {"slot_output": 1, "progress_register": 24}
+LEGACY_MACHINE = {"slot_output": 1, "progress_register": 24, "can_capacity_m3": 400e-6}
 """What a machine written before these fields existed had: a tool's first slot on output 1, and
 its progress reported in register 24 (its programs, written again, report it there)."""
 

@@ -39,6 +39,8 @@ def _shown(v: Any, unit: str = "") -> str:
         return "-"
     if isinstance(v, float):
         return f"{v:.3f} {unit}".strip()
+    if isinstance(v, dict):
+        return "; ".join(f"{k} {_shown(x, unit)}" for k, x in v.items()) or "-"
     return f"{v} {unit}".strip()
 
 
@@ -62,7 +64,7 @@ def format_summary(s: dict[str, Any]) -> str:
         rows.append((key, _shown(s[key], _UNITS.get(key, ""))))
     for key in s:
         if key not in SUMMARY_KEYS:
-            unit = "s" if key.endswith("_s") else "m" if key.endswith("_m") else ""
+            unit = "s" if key.endswith("_s") else "m" if key.endswith("_m") else "mL" if key.endswith("_ml") else ""
             rows.append((key, _shown(s[key], unit)))
     width = max(len(k) for k, _ in rows) + 2
     lines = [f"{k:<{width}}{v}" for k, v in rows]

@@ -43,6 +43,7 @@ class MachineConfig:
                                  "slot n uses the output n−1 above it")
     progress_register: int = option(24, "UR output integer register the program writes its sample index to "
                                         "before each pose: where a stopped job stopped, for saypaint resume")
+    can_capacity_ml: float = option(400.0, "paint one spray can sprays before it is empty (mL)")
 
     def __post_init__(self):
         from saypaint.robot.robots import check_robot_spec
@@ -53,6 +54,7 @@ class MachineConfig:
         check_range("spray_output", self.spray_output, 0, 15)
         check_range("slot_output", self.slot_output, 0, 15)
         check_range("progress_register", self.progress_register, 0, 47)
+        check_range("can_capacity_ml", self.can_capacity_ml, 0, None, lo_open=True)
         if self.planner_lines_s is not None:
             check_range("planner_lines_s", self.planner_lines_s, 0, None, lo_open=True)
         for name in ("max_feed_mm_min", "acceleration_mm_s2"):
@@ -71,7 +73,7 @@ class MachineConfig:
                        axis_velocity=m_s(self.max_feed_mm_min or profile.max_feed_mm_min),
                        axis_acceleration=m_s2(self.acceleration_mm_s2 or profile.acceleration_mm_s2),
                        planner_lines_s=lines, spray_output=self.spray_output, slot_output=self.slot_output,
-                       progress_register=self.progress_register)
+                       progress_register=self.progress_register, can_capacity_m3=self.can_capacity_ml * 1e-6)
 
 
 def default_machine() -> Machine:

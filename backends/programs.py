@@ -169,6 +169,12 @@ def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText 
     return (",".join(head) + "\n" + "\n".join(lines) + "\n").encode()
 
 
+def already_ran(name: str, register: int) -> str:
+    """The guard's words: the program ran to its end already (its progress register says so)."""
+    return (f"{name} has already run to its end: output integer register {register} holds its last pose. "
+            f"Painting it again doubles the film. To paint it on a fresh canvas, set the register to 0.")
+
+
 def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, output: int, name: str,
              text: JointText | None = None, opening: str | None = None, first_slot_output: int = 1,
              progress_register: int = 24, first_sample: int = 0) -> bytes:
@@ -178,11 +184,18 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
     (a station visit's: move the base first). With a tool of several slots, digital output
     ``first_slot_output + n`` selects slot n (the others off), and each popup names the slot.
     Before each pose the program writes the job's sample index of that pose (``first_sample`` +
-    its index here) to ``progress_register``: the controller reports where a stopped job stopped."""
+    its index here) to ``progress_register``: the controller reports where a stopped job stopped.
+    A program whose register already holds its last pose's index ran to its end: it halts at
+    once (painting a finished job again doubles its film)."""
     dt = 1.0 / traj.rate_hz
     name = identifier(name)
+    text = text or joint_text(jt, traj)
+    last = first_sample + int(text.keep[-1])
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
-             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)"]
+             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)",
+             f"  if read_output_integer_register({progress_register}) == {last}:",
+             f'    popup("{urscript_string(already_ran(name, progress_register), 200)}", title="saypaint", '
+             "blocking=True)", "    halt", "  end"]
     if opening is not None:
         lines.append(f'  popup("{urscript_string(opening, 200)}", title="saypaint", blocking=True)')
     lines.append("  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)")
@@ -198,7 +211,6 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
         events.append((t, -1, f"  set_digital_out({first_slot_output + s}, True)"))
     events.sort(key=lambda e: (e[0], e[1]))
     e = 0
-    text = text or joint_text(jt, traj)
     keep = text.keep
     tail = f"], t={fmt(dt)}, lookahead_time=0.1, gain=300)"
     poses = ["  servoj([" + q.replace(",", ", ") + tail for q in text.q]

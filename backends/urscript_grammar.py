@@ -10,6 +10,10 @@ statements, so a program with anything else in it — an inserted ``movel``, a `
       popup("TEXT", title="saypaint", blocking=True)
       sleep(FLOAT)
       write_output_integer_register(INT, INT)
+      if read_output_integer_register(INT) == INT:
+        popup("TEXT", title="saypaint", blocking=True)
+        halt
+      end
     end
     NAME()
 
@@ -33,7 +37,13 @@ STATEMENTS: dict[str, re.Pattern] = {
     "popup": re.compile(r'  popup\("([^"\\\r\n]*)", title="saypaint", blocking=True\)'),
     "sleep": re.compile(rf"  sleep\(({_F})\)"),
     "progress": re.compile(r"  write_output_integer_register\(([0-9]{1,2}), ([0-9]{1,9})\)"),
+    "guard": re.compile(r"  if read_output_integer_register\(([0-9]{1,2})\) == ([0-9]{1,9}):"),
+    "guard_popup": re.compile(r'    popup\("([^"\\\r\n]*)", title="saypaint", blocking=True\)'),
+    "halt": re.compile(r"    halt"),
+    "guard_end": re.compile(r"  end"),
 }
+GUARD = ("guard", "guard_popup", "halt", "guard_end")
+"""The statements, in order, of the guard against running a finished program again."""
 
 
 class ScriptError(ValueError):
@@ -63,8 +73,10 @@ def _args(kind: str, m: re.Match) -> tuple:
         return (m.group(1),)
     if kind == "sleep":
         return (float(m.group(1)),)
-    if kind == "progress":
+    if kind in ("progress", "guard"):
         return int(m.group(1)), int(m.group(2))
+    if kind == "guard_popup":
+        return (m.group(1),)
     return ()
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from saypaint.backends.program_text import csv_field, urscript_string
 from saypaint.backends.programs import load_text, moving_samples, tool_events, valve_commands
 from saypaint.backends.station_programs import visit_job
-from saypaint.backends.urscript_grammar import ScriptError, parse
+from saypaint.backends.urscript_grammar import GUARD, ScriptError, parse
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job
 from saypaint.robot.machine import MachineConfig, job_machine
@@ -260,6 +260,14 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
             out.append(f"{name}: does not open with the popup that sends the base to its station ({opening!r})")
         else:
             statements = [s for s in statements if s is not first]
+    guard = [s for s in statements if s.kind in GUARD]
+    last = first_sample + int(keep[-1])
+    register = job_machine(job).progress_register
+    if [s.kind for s in guard] != list(GUARD) or guard[0].args != (register, last) \
+            or any(statements.index(s) != statements.index(guard[0]) + k for k, s in enumerate(guard)):
+        out.append(f"{name}: does not halt when run again after it ran to its end (expected the guard "
+                   f"'if read_output_integer_register({register}) == {last}:' … 'halt')")
+    statements = [s for s in statements if s.kind not in GUARD]
     moves = [s for s in statements if s.kind == "movej"]
     if len(moves) != 1 or statements.index(moves[0]) > 2:
         out.append(f"{name}: expected one movej to the start before the first pose, found {len(moves)}")
@@ -277,7 +285,6 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
         out.append(f"{name}: the valve is not shut before the start move and at the end")
     clock, times, periods, waits, events, since_pose = 0.0, [], [], [], [], 0.0
     reported, last_report = [], None
-    register = job_machine(job).progress_register
     for s in statements:
         if any(s is f for f in framing):
             continue

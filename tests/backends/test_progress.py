@@ -25,6 +25,17 @@ def test_the_urscript_reports_each_poses_sample_before_it(solved):
     np.testing.assert_allclose([p.args[0] for p in poses], job.joint_trajectory.q[keep], atol=1e-6)
 
 
+def test_a_program_that_ran_to_its_end_halts_when_run_again(solved):
+    job, files = solved
+    statements = parse(files["program.script"].decode())
+    kinds = [s.kind for s in statements]
+    start = kinds.index("guard")
+    assert kinds[start:start + 4] == ["guard", "guard_popup", "halt", "guard_end"] and start < kinds.index("movej")
+    last = [s.args[1] for s in statements if s.kind == "progress"][-1]
+    assert statements[start].args == (24, last)                 # the register holds this after the last pose
+    assert "already run to its end" in statements[start + 1].args[0]
+
+
 def test_a_program_reports_on_the_register_the_machine_names(solved):
     from test_backends import on_machine
     job, _ = solved

@@ -76,6 +76,8 @@ SCRIPT_TAMPERING = {
                                     "reports sample 999999 before pose 0, which is the job's sample 0"),
     "progress on another register": (_script_edit(r"register\(24, ", "register(7, ", count=1),
                                      "writes register 7, not the progress register 24"),
+    "the guard against a second run taken out": (_script_edit(r"^    halt\n", "", count=1),
+                                                  "does not halt when run again after it ran to its end"),
     "a pose without its report": (_script_edit(r"^  write_output_integer_register\(24, 0\)\n", "", count=1),
                                   "does not report its progress before pose 0"),
 }

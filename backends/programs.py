@@ -192,12 +192,12 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
     text = text or joint_text(jt, traj)
     last = first_sample + int(text.keep[-1])
     lines = [f"def {name}():", f"  # saypaint: {len(jt.t)} poses at {fmt(traj.rate_hz)} Hz, "
-             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)",
-             f"  if read_output_integer_register({progress_register}) == {last}:",
-             f'    popup("{urscript_string(already_ran(name, progress_register), 200)}", title="saypaint", '
-             "blocking=True)", "    halt", "  end"]
+             f"{fmt(float(jt.t[-1] - jt.t[0]))} s", f"  set_digital_out({output}, False)"]
     if opening is not None:
         lines.append(f'  popup("{urscript_string(opening, 200)}", title="saypaint", blocking=True)')
+    lines += [f"  if read_output_integer_register({progress_register}) == {last}:",
+              f'    popup("{urscript_string(already_ran(name, progress_register), 200)}", title="saypaint", '
+              "blocking=True)", "    halt", "  end"]
     lines.append("  movej([" + ", ".join(fmt(v) for v in jt.q[0]) + "], a=1.0, v=0.5)")
     events = [(t, 0, f"  set_digital_out({output}, {'True' if on else 'False'})") for t, on in valve_commands(traj)]
     tool = tool_events(traj)

@@ -219,7 +219,9 @@ def test_each_visit_has_its_program_and_all_of_them_verify(painted, tmp_path, cl
     assert [v["station"] for v in manifest["visits"]] == (job.plan.visits + 1).tolist()
     assert all(v["base_move_after_s"] >= 3.0 for v in manifest["visits"][:-1])
     first = files[scripts[1]].decode().splitlines()
-    assert first[3].startswith('  popup("Station ') and first[4].startswith("  movej(")
+    # the station's popup, then the guard against a second run (its register counts the job's samples), the start move
+    assert first[3].startswith('  popup("Station ') and first[8].startswith("  movej(")
+    assert first[4].startswith("  if read_output_integer_register(24) == ") and first[6] == "    halt"
     write_job(solved, tmp_path / "job.mcap")
     for name, data in files.items():
         (tmp_path / name).write_bytes(data)

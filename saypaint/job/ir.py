@@ -448,10 +448,10 @@ class Machine:
     """The digital output that opens the valve (UR)."""
     slot_output: int
     """The digital output that selects a tool's first slot; slot n uses the output n above it (UR)."""
-    progress_register: int = 24
+    progress_register: int
     """The output integer register a UR program writes its sample index to before each pose, so
     the controller reports where a stopped job stopped (``resume --at``)."""
-    can_capacity_m3: float = 400e-6
+    can_capacity_m3: float
     """The paint one can sprays before it is empty (m³; a 400 mL aerosol)."""
 
     def __post_init__(self):

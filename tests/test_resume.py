@@ -143,6 +143,8 @@ def test_resume_writes_programs_that_verify_and_refuses_a_finished_job(cli, comp
     assert {"job.mcap", "program.script", "joint_trajectory.json"} <= {p.name for p in out.iterdir()}
     v = cli("verify", out / "job.mcap", out / "program.script", out / "joint_trajectory.json")
     assert v.exit_code == 0 and v.stdout.startswith("ok:"), v.stdout + v.stderr
+    again = read_job(out / "job.mcap")
+    np.testing.assert_array_equal(again.canvas.pose, job.canvas.pose)        # the wall where it was
     last = int(np.flatnonzero(job.trajectory.spray)[-1]) + 1
     for place, words in ((f"sample={last}", "nothing is left to paint"), ("sample=99999999", "not in the job")):
         r = cli("resume", compiled["girl"], "--at", place, "-o", tmp_path / "again")

@@ -396,7 +396,10 @@ def resume_cmd(job_path, place, backend, output, assignments, device):
     stop = stop_sample(job.trajectory, place)
     rest, info = resumed(job, stop)
     name = backend or ("gcode" if job_machine(rest).gcode else "arm")
-    result = run_step(get_step(name, kind="backend"), rest, parse_assignments(assignments), device=device)
+    options = parse_assignments(assignments)
+    if name == "arm":           # the wall has not moved: the arm paints it where the job placed it
+        options.setdefault("use_job_pose", "true")
+    result = run_step(get_step(name, kind="backend"), rest, options, device=device)
     folder.mkdir(parents=True, exist_ok=True)
     for file, data in sorted(result.files.items()):
         path = inside(folder, file)

@@ -41,3 +41,16 @@ def test_the_cans_to_buy_follow_the_cans_capacity(job):
     text = format_summary(job_summary(small))
     assert any(line.startswith("cans_to_buy") and ("red 3" in line or "blue 3" in line) for line in text.splitlines())
     assert any(line.startswith("paint_use_ml") and " mL" in line for line in text.splitlines())
+
+
+def test_the_paint_each_can_sprays_is_the_sims_deposits_to_the_microlitre(job):
+    from saypaint.backends.sim import deposits
+    tr, motion = job.trajectory, job.motion
+    on = np.flatnonzero(tr.spray)
+    total = 0.0
+    for run in np.split(on, np.flatnonzero(np.diff(on) != 1) + 1):
+        ext = np.r_[run[0] - 1, run, run[-1] + 1]
+        ext = ext[(ext >= 0) & (ext < len(tr.t))]
+        total += deposits(tr.t[ext], tr.position[ext], tr.spray[ext], motion.spray_angle_rad, motion.flow_m3_s,
+                          1 / tr.rate_hz)[3].sum()
+    assert paint_use_figures(job)["paint_use_total_ml"] == pytest.approx(total * 1e6, abs=1e-6)

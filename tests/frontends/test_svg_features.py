@@ -290,3 +290,11 @@ def test_the_girl_is_read_as_before(update_golden):
         assert np.allclose(got["points"], want["points"], rtol=0, atol=1e-12)    # metres: a picometre
         assert np.allclose(got["widths"], want["widths"], rtol=0, atol=1e-12)
     assert job.provenance.inputs[0].left_out == {"thin line": 1}          # the ball's 4.5 mm outline, widened
+
+
+def test_the_root_opacity_counts_once(tmp_path):
+    p = tmp_path / "root.svg"
+    p.write_text(HEAD.replace('viewBox="0 0 100 100"', 'viewBox="0 0 100 100" opacity="0.5"')
+                 + '<g opacity="0.5"><rect x="10" y="10" width="40" height="40" fill="#ff0000"/></g></svg>')
+    job = saypaint.load_input(p, width_m=1.0)
+    assert job.strokes and all(s.opacity == pytest.approx(0.25) for s in job.strokes)

@@ -365,10 +365,8 @@ def plain_tree(data: bytes, name: str, max_shapes: int | None = None) -> PlainTr
     (uses of uses multiply) is refused."""
     root = parse(data, name)
     norm = _Normaliser(root, max_shapes)
-    out = ET.Element(f"{{{SVG_NS}}}svg", {k: v for k, v in root.attrib.items()})
-    group, own = norm.shell(root)
-    group.attrib.clear()
-    _set_style(group, {})
+    out, own = norm.shell(root)                    # the root's own opacity moves onto every shape
+    out.tag = f"{{{SVG_NS}}}svg"
     for child in root:
         if local(child.tag) == "style":
             out.append(copy.deepcopy(child))

@@ -93,6 +93,11 @@ def hatch_spans(polygons: list[np.ndarray], spacing: float, inset: float,
     return spans
 
 
+def thickness(area) -> float:
+    """Twice an area over its perimeter: a strip's width, a disc's radius."""
+    return 2 * area.area / max(area.length, 1e-300)
+
+
 def rings_of(part) -> list[np.ndarray]:
     return [np.asarray(part.exterior.coords)] + [np.asarray(r.coords) for r in part.interiors]
 
@@ -144,7 +149,7 @@ class Painter:
             area = area.intersection(self.place.canvas())
         gradient = item.paint.gradient.mapped(self.place.matrix()) if item.paint.gradient is not None else None
         for part in polygons(area):
-            if 2 * part.area / max(part.length, 1e-300) < INVISIBLE_M:
+            if thickness(part) < INVISIBLE_M:
                 continue
             if gradient is not None and gradient.kind == "radial":
                 self.rings(part, item.paint, gradient)
@@ -158,13 +163,14 @@ class Painter:
         if gradient is not None:               # lines along the bands: perpendicular to the gradient's direction
             d = gradient.to_canvas[:2, :2] @ (gradient.end - gradient.start)
             angle = math.atan2(d[1], d[0]) + math.pi / 2
+        if thickness(part) < w:
+            self.thin(part, item.paint, gradient)
+            return
         turned = shapely.affinity.rotate(part, -angle, origin=(0, 0), use_radians=True) if angle else part
         spans = hatch_spans(rings_of(turned), spacing, inset=w / 2, limit=self.room())
         if spans is None:
             raise TooMany
-        covered = sum(x1 - x0 + w for _, x0, x1 in spans) * spacing
-        thickness = 2 * part.area / max(part.length, 1e-12)        # a strip's width; a disc's radius
-        if thickness < w or covered < THIN_SHARE * part.area:
+        if sum(x1 - x0 + w for _, x0, x1 in spans) * spacing < THIN_SHARE * part.area:
             self.thin(part, item.paint, gradient)
             return
         c, s = math.cos(angle), math.sin(angle)
@@ -208,7 +214,7 @@ class Painter:
             self.left_out.add("small shape")
             return
         self.left_out.add("thin fill")
-        width = min(max(narrow, 2 * part.area / max(part.length, 1e-12)), self.cfg.hatch_width_m)
+        width = min(max(narrow, thickness(part)), self.cfg.hatch_width_m)
         for line in centre_lines(part, CENTRE_PIXEL * narrow, spur=width):
             rgb, alpha = self.colour_at(paint, gradient, line.mean(axis=0))
             if alpha > 0:
@@ -275,7 +281,7 @@ class Painter:
             if missing:
                 self.left_out.add("missing glyph", item.label, missing)
             areas = [area_of([c for p in paths for c in subpaths(p)], "nonzero") for paths in glyphs]
-            thick = [2 * a.area / max(a.length, 1e-12) * self.place.scale for a in areas if not a.is_empty]
+            thick = [thickness(a) * self.place.scale for a in areas if not a.is_empty]
             if mode == "outline" or (thick and min(thick) >= self.cfg.hatch_width_m):
                 for a in areas:
                     self.area(Painted("fill", item.paint, item.label, area=a, clip=item.clip))

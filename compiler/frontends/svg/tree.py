@@ -142,8 +142,8 @@ class TooManyShapes(Exception):
 
 
 class _Normaliser:
-    def __init__(self, root: ET.Element, max_shapes: int | None = None):
-        self.ids = {el.get("id"): el for el in root.iter() if el.get("id")}
+    def __init__(self, ids: dict[str, ET.Element], max_shapes: int | None = None):
+        self.ids = ids
         self.shapes, self.max_shapes = 0, max_shapes
         self.left_out = LeftOut()
         self.clip_keys: dict[str, tuple[str, str]] = {}
@@ -354,8 +354,7 @@ def label(el: ET.Element) -> str:
 
 def plain_children(el: ET.Element, ids: dict[str, ET.Element]) -> list[ET.Element]:
     """The children of a definition (a clip path's, a mask's) made plain as the document's are."""
-    norm = _Normaliser(ET.Element("svg"))
-    norm.ids = ids
+    norm = _Normaliser(ids)
     return [made for child in el for made in norm.element(child, 1.0, 1, ())]
 
 
@@ -364,7 +363,7 @@ def plain_tree(data: bytes, name: str, max_shapes: int | None = None) -> PlainTr
     into lines; what cannot be painted counted in ``left_out``. More than ``max_shapes`` shapes placed
     (uses of uses multiply) is refused."""
     root = parse(data, name)
-    norm = _Normaliser(root, max_shapes)
+    norm = _Normaliser({el.get("id"): el for el in root.iter() if el.get("id")}, max_shapes)
     out, own = norm.shell(root)                    # the root's own opacity moves onto every shape
     out.tag = f"{{{SVG_NS}}}svg"
     for child in root:

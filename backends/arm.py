@@ -159,7 +159,8 @@ def retime(traj: Trajectory, q: np.ndarray, factor) -> tuple[Trajectory, np.ndar
     base = None if traj.base_offset is None else \
         np.column_stack([np.interp(src, traj.t, traj.base_offset[:, i]) for i in range(2)])
     new = replace(traj, t=t_new + traj.t[0], position=pos, spray=spray, paint=traj.paint[idx],
-                  stroke=traj.stroke[idx], base_offset=base, slot=None if traj.slot is None else traj.slot[idx])
+                  stroke=traj.stroke[idx], base_offset=base, slot=None if traj.slot is None else traj.slot[idx],
+                  can=None if traj.can is None else traj.can[idx])
     return new, qn
 
 

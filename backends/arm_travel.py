@@ -306,5 +306,6 @@ def _assemble(traj: Trajectory, q: np.ndarray, pieces, dt: float):
                   spray=np.where(inside, False, traj.spray[src]), paint=traj.paint[src],
                   stroke=np.where(inside, -1, traj.stroke[src]),
                   base_offset=None if traj.base_offset is None else traj.base_offset[src],
-                  slot=None if traj.slot is None else traj.slot[src])
+                  slot=None if traj.slot is None else traj.slot[src],
+                  can=None if traj.can is None else traj.can[src])
     return new, np.concatenate(qs), spans

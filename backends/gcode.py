@@ -125,7 +125,7 @@ def _events(job: Job, w: Writer, t: np.ndarray) -> list[tuple[int, int, str, boo
     """(sample, order, code, is a valve S word) for each valve command and can load, at the
     written sample nearest its time."""
     tr = job.trajectory
-    limit = w.dialect.max_line_chars - len("M0 (load spray can 99: )")
+    limit = w.dialect.max_line_chars - len("M0 (load a full spray can 99: )")
     out = []
 
     def nearest(time: float) -> int:
@@ -136,7 +136,7 @@ def _events(job: Job, w: Writer, t: np.ndarray) -> list[tuple[int, int, str, boo
     slotted = tr.slot is not None
     limit -= len(" into slot 99") if slotted else 0
     for time, slot, p in tool.loads:
-        text = load_text(job.palette, p, slot, slotted, lambda name: gcode_comment(name, limit))
+        text = load_text(job.palette, p, slot, slotted, lambda name: gcode_comment(name, limit), time in tool.full)
         out.append((nearest(time), -2, f"M0 ({text[0].lower()}{text[1:]})", False))
     if slotted:
         out += [(nearest(time), -1, f"T{slot + 1}", False) for time, slot in tool.selects]

@@ -85,40 +85,46 @@ class ToolEvents:
     """What a program tells the tool, from the trajectory: (time, slot, can) wherever a can must
     be put into a slot (every slot's first can at the job's start, before any motion; later ones
     where the tool is at rest for the swap), and (time, slot) wherever another slot is selected
-    (the first at the start). A one-can tool has slot 0 only and no selections."""
+    (the first at the start). A one-can tool has slot 0 only and no selections. ``full``: the
+    times of the loads that put in a full can of a colour already used (where one runs out)."""
 
     loads: list[tuple[float, int, int]]
     selects: list[tuple[float, int]]
+    full: frozenset[float] = frozenset()
 
 
 def tool_events(traj: Trajectory) -> ToolEvents:
-    if traj.slot is None:
-        return ToolEvents([(t, 0, p) for t, p in paint_loads(traj)], [])
     idx = np.flatnonzero(np.asarray(traj.paint) >= 0)
     if len(idx) == 0:
         return ToolEvents([], [])
-    paint, slot = np.asarray(traj.paint)[idx], np.asarray(traj.slot)[idx]
-    firsts = np.flatnonzero(np.r_[True, (paint[1:] != paint[:-1]) | (slot[1:] != slot[:-1])])
+    paint = np.asarray(traj.paint)[idx]
+    slot = np.zeros(len(idx), dtype=np.int64) if traj.slot is None else np.asarray(traj.slot)[idx]
+    can = np.zeros(len(idx), dtype=np.int64) if traj.can is None else np.asarray(traj.can)[idx]
+    firsts = np.flatnonzero(np.r_[True, (paint[1:] != paint[:-1]) | (slot[1:] != slot[:-1]) | (can[1:] != can[:-1])])
     start = float(traj.t[idx[0]])
-    content: dict[int, int] = {}
-    loads, selects = [], []
+    content: dict[int, tuple[int, int]] = {}
+    seen: set[tuple[int, int]] = set()
+    loads, selects, full = [], [], set()
     for k in firsts.tolist():
-        when, s, p = float(traj.t[idx[k]]), int(slot[k]), int(paint[k])
-        if s not in content:
-            loads.append((start, s, p))
-        elif content[s] != p:
-            loads.append((when, s, p))
-        if not selects or selects[-1][1] != s:
+        when, s, p, c = float(traj.t[idx[k]]), int(slot[k]), int(paint[k]), int(can[k])
+        if s not in content or content[s] != (p, c):
+            at = start if s not in content else when
+            loads.append((at, s, p))
+            if c > 0 and (p, c) not in seen and at != start:
+                full.add(at)
+        seen.add((p, c))
+        if traj.slot is not None and (not selects or selects[-1][1] != s):
             selects.append((start if not selects else when, s))
-        content[s] = p
-    return ToolEvents(sorted(loads, key=lambda e: e[0]), selects)
+        content[s] = (p, c)
+    return ToolEvents(sorted(loads, key=lambda e: e[0]), selects, frozenset(full))
 
 
-def load_text(palette: Palette | None, can: int, slot: int, slotted: bool, clean) -> str:
+def load_text(palette: Palette | None, can: int, slot: int, slotted: bool, clean, full: bool = False) -> str:
     """The operator's instruction for one load (slots counted from 1, as on the tool), the can's
-    name made safe by ``clean`` for the program's format."""
+    name made safe by ``clean`` for the program's format; ``full``: a full can, the last one of
+    that colour having run out."""
     where = f" into slot {slot + 1}" if slotted else ""
-    return f"Load spray can {can}{where}: {clean(can_label(palette, can))}"
+    return f"Load {'a full ' if full else ''}spray can {can}{where}: {clean(can_label(palette, can))}"
 
 
 def can_label(palette: Palette | None, index: int) -> str:
@@ -203,7 +209,7 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
     tool = tool_events(traj)
     slotted = traj.slot is not None
     for t, s, p in tool.loads:
-        events.append((t, -2, f'  popup("{load_text(palette, p, s, slotted, urscript_string)}", '
+        events.append((t, -2, f'  popup("{load_text(palette, p, s, slotted, urscript_string, t in tool.full)}", '
                               f'title="saypaint", blocking=True)'))
     for k, (t, s) in enumerate(tool.selects):
         if k:

@@ -151,7 +151,8 @@ def bag_messages(job: Job, msgs: _Messages):
     spray = [(nanoseconds(t), msgs.Bool(data=on)) for t, on in valve_commands(tr)]
     tool = tool_events(tr)
     slotted = tr.slot is not None
-    cans = [(nanoseconds(t), msgs.String(data=load_text(job.palette, p, s, True, str) if slotted
+    cans = [(nanoseconds(t), msgs.String(data=load_text(job.palette, p, s, slotted, str, True) if t in tool.full
+                                         else load_text(job.palette, p, s, True, str) if slotted
                                          else can_label(job.palette, p))) for t, s, p in tool.loads]
     slots = [("/tool/slot", "std_msgs/msg/UInt8", False,
               [(nanoseconds(t), msgs.UInt8(data=s + 1)) for t, s in tool.selects])] if slotted else []

@@ -38,7 +38,7 @@ def sliced(job: Job, first: int, last: int) -> Job:
     t0 = tr.t[first]
     traj = replace(tr, t=tr.t[cut] - t0, position=tr.position[cut], spray=tr.spray[cut], paint=tr.paint[cut],
                    stroke=tr.stroke[cut], base_offset=None if tr.base_offset is None else tr.base_offset[cut],
-                   slot=None if tr.slot is None else tr.slot[cut])
+                   slot=None if tr.slot is None else tr.slot[cut], can=None if tr.can is None else tr.can[cut])
     joints = None if jt is None else JointTrajectory(robot=jt.robot, joint_names=jt.joint_names, t=jt.t[cut] - t0,
                                                      q=jt.q[cut], qd=jt.qd[cut], qdd=jt.qdd[cut], urdf=jt.urdf,
                                                      meshes=jt.meshes)

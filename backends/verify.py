@@ -35,6 +35,7 @@ from saypaint.backends.program_text import csv_field, urscript_string
 from saypaint.backends.programs import load_text, moving_samples, tool_events, valve_commands
 from saypaint.backends.station_programs import visit_job
 from saypaint.backends.urscript_grammar import GUARD, ScriptError, parse
+from saypaint.compiler.analysis.paint_use import volumes_per_can
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job
 from saypaint.robot.machine import MachineConfig, job_machine
@@ -100,6 +101,12 @@ def check_cans(job: Job) -> list[str]:
         wrong[np.flatnonzero(painted)] = tr.paint[painted] != need
         if wrong.any():
             out.append(f"a stroke sprayed from another can than its own: {_first(wrong, tr.t)}")
+    out += check_capacity(job)
+    if tr.can is not None:
+        swapped = np.r_[False, tr.can[1:] != tr.can[:-1]]
+        busy = swapped & (tr.spray | np.r_[False, tr.spray[:-1]])
+        if busy.any():
+            out.append(f"a full can goes in while spraying: {_first(busy, tr.t)}")
     if tr.slot is not None:
         slots = job.motion.slots
         if int(tr.slot.max(initial=0)) >= slots:
@@ -109,6 +116,18 @@ def check_cans(job: Job) -> list[str]:
         if busy.any():
             out.append(f"a can or slot changes while spraying: {_first(busy, tr.t)}")
     return out
+
+
+def check_capacity(job: Job) -> list[str]:
+    """No can sprays more paint than a can holds."""
+    capacity = job_machine(job).can_capacity_m3
+    over = [(k, v) for k, v in sorted(volumes_per_can(job.trajectory, job.motion.flow_m3_s).items())
+            if v > capacity * (1 + 1e-9)]
+    if not over:
+        return []
+    (paint, can), v = over[0]
+    return [f"{len(over)} can(s) spray more than the {capacity * 1e6:g} mL a can holds (first: can {can + 1} of "
+            f"paint {paint}, {v * 1e6:.3f} mL): compile it again through 'time', which puts in full cans"]
 
 
 def trusted_robot(job: Job, robot: str | None):
@@ -361,8 +380,8 @@ def check_script(job: Job, limits: Limits, prog: Program, name: str, output: int
     got_cans = [(i, p) for i, kind, p in events if kind == "can"]
     slotted = traj.slot is not None
     if [i for i, _ in got_cans] != [i for i, _, _ in cans] or \
-            any(not text.startswith(load_text(job.palette, p, s, slotted, lambda _: ""))
-                for (_, text), (_, s, p) in zip(got_cans, tool.loads)):
+            any(not text.startswith(load_text(job.palette, p, s, slotted, lambda _: "", t in tool.full))
+                for (_, text), (t, s, p) in zip(got_cans, tool.loads)):
         out.append(f"{name}: loads cans at {len(got_cans)} places where the job changes can {len(cans)} times, "
                    "or not the job's cans")
     want_slots = [(i, "slot", sel) for i, sel in zip(_event_poses([t for t, _ in slot_plan], pose_t),

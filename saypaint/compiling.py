@@ -134,9 +134,13 @@ MEDIA_TYPES = {".json": "application/json", ".csv": "text/csv", ".script": "text
 
 
 def write_outputs(result, out: Path, previous=None, metadata: dict[str, dict[str, str]] | None = None) -> None:
-    """Write the job file with the back ends' files and channels; files from an earlier job file
-    are kept unless a step rewrote them."""
+    """Write the job file with the back ends' files and channels, and the paint the job uses as a
+    metadata record (``paint_use``); files from an earlier job file are kept unless a step rewrote
+    them."""
+    from saypaint.compiler.analysis.paint_use import paint_use_record
     from saypaint.job.mcapio import Attachment, write_job
+    record = paint_use_record(result.job)
+    metadata = {**(metadata or {}), **({"paint_use": record} if record else {})}
     merged = dict(previous or {})
     merged.update({name: Attachment(name, MEDIA_TYPES.get(Path(name).suffix, "application/octet-stream"), data)
                    for name, data in result.files.items()})

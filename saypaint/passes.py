@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -131,10 +132,13 @@ def check_requires(spec: StepSpec, job: Job) -> None:
     raise SaypaintError(f"pass '{spec.name}' needs {', '.join(missing)}, which this job lacks", hint)
 
 
-def resolve_device(device: str) -> str:
+def resolve_device(device: str, torch_used: bool = True) -> str:
+    """The device a step runs on. ``auto`` is the GPU where CUDA has one, for a step that uses
+    torch at all (``torch_used``: its module imported it); one that does not runs on the CPU
+    without paying for torch's import."""
     if device not in ("auto", "cpu", "cuda"):
         raise SaypaintError(f"unknown device '{device}'", "use --device auto, cpu or cuda")
-    if device == "cpu":
+    if device == "cpu" or (device == "auto" and not torch_used):
         return "cpu"
     import torch
     if torch.cuda.is_available():
@@ -173,20 +177,21 @@ def run_step(spec: StepSpec, subject: Any, options: dict[str, Any] | None = None
     else:
         check_requires(spec, subject)
         job_seed = subject.provenance.seed if seed is None else seed
-    ctx = PassContext(name=spec.name, seed=job_seed, device=resolve_device(device),
+    fn = spec.fn                                   # the step's module imported: torch too, if it uses it
+    ctx = PassContext(name=spec.name, seed=job_seed, device=resolve_device(device, "torch" in sys.modules),
                       show_progress=show_progress)
     start = time.perf_counter()
     files: dict[str, bytes] = {}
     topics: list = []
     with deterministic(ctx.device):
         if spec.kind == "frontend":
-            new = spec.fn(Path(subject), cfg, ctx)
+            new = fn(Path(subject), cfg, ctx)
             new = new.replace(provenance=dataclasses.replace(new.provenance, seed=job_seed))
         elif spec.kind == "backend":
-            new, files, *more = spec.fn(subject, cfg, ctx)
+            new, files, *more = fn(subject, cfg, ctx)
             topics = list(more[0]) if more else []
         else:
-            new = spec.fn(subject, cfg, ctx)
+            new = fn(subject, cfg, ctx)
     if not isinstance(new, Job):
         raise TypeError(f"step '{spec.name}' returned {type(new).__name__}, not a Job")
     new = _record(new, spec.name, cfg, time.perf_counter() - start, ctx)

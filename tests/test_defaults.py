@@ -83,8 +83,9 @@ def test_job_facets_have_no_defaults_for_what_a_step_sets():
     assert not defaults(Motion) and not defaults(Machine)
     assert set(defaults(Stations)) == set()
     # What is absent from a job without it: the stroke under the nozzle of a hand-made trajectory,
-    # the base's offset without stations, the slot selected with a one-can tool.
-    assert set(defaults(Trajectory)) == {"stroke", "base_offset", "slot"}
+    # the base's offset without stations, the slot selected with a one-can tool, which can of a
+    # colour is in use where no can runs out.
+    assert set(defaults(Trajectory)) == {"stroke", "base_offset", "slot", "can"}
 
 
 def test_cli_options_share_the_step_defaults():

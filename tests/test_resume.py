@@ -145,8 +145,71 @@ def test_resume_writes_programs_that_verify_and_refuses_a_finished_job(cli, comp
     assert v.exit_code == 0 and v.stdout.startswith("ok:"), v.stdout + v.stderr
     again = read_job(out / "job.mcap")
     np.testing.assert_array_equal(again.canvas.pose, job.canvas.pose)        # the wall where it was
+    from saypaint.job.mcapio import read_job_file
+    previews = [read_job_file(p, messages=False, topics=("/saypaint/preview",)).topics["/saypaint/preview"]
+                for p in (compiled["girl"], out / "job.mcap")]
+    assert previews[0][0][1]["data"] == previews[1][0][1]["data"]              # the same strokes, the same preview
     last = int(np.flatnonzero(job.trajectory.spray)[-1]) + 1
     for place, words in ((f"sample={last}", "nothing is left to paint"), ("sample=99999999", "not in the job")):
         r = cli("resume", compiled["girl"], "--at", place, "-o", tmp_path / "again")
         assert r.exit_code == 2 and words in r.stderr and "Traceback" not in r.stderr
         assert not (tmp_path / "again").exists()
+
+
+def test_the_resumed_arm_keeps_the_jobs_own_joints_and_solves_only_the_approach(compiled):
+    from saypaint.backends.arm_resume import resumed_on_the_arm
+    from saypaint.robot.ik import machine_arm
+    from saypaint.robot.machine import job_machine
+    job = read_job(compiled["girl"])
+    traj, jt = job.trajectory, job.joint_trajectory
+    stop = int(np.flatnonzero(traj.spray[1:] & traj.spray[:-1])[400]) + 1
+    rest, info = resumed_on_the_arm(job, stop)
+    joints = rest.joint_trajectory
+    kept = len(traj.t) - info["restart"]
+    np.testing.assert_array_equal(joints.q[-kept:], jt.q[info["restart"]:])
+    np.testing.assert_allclose(np.diff(joints.t[-kept:]), np.diff(traj.t[info["restart"]:]), atol=1e-12)
+    np.testing.assert_allclose(joints.q[0], jt.q[stop - 1], atol=1e-6)           # leaves the pose it stopped in
+    _, ik = machine_arm(job_machine(job))
+    inverse = np.linalg.inv(job.canvas.pose)
+    for k in range(0, len(joints.t) - kept, 7):                                 # the approach where the nozzle goes
+        tip = (inverse @ np.r_[ik.nozzle(joints.q[k])[0], 1.0])[:3]
+        assert np.linalg.norm(tip - rest.trajectory.position[k]) < 1e-4
+
+
+def test_a_reload_rests_above_the_stop_while_a_full_can_goes_in(cli, compiled, tmp_path):
+    from saypaint.backends.programs import tool_events
+    job = read_job(compiled["girl"])
+    traj = job.trajectory
+    stop = int(np.flatnonzero(traj.spray[1:] & traj.spray[:-1])[250]) + 1
+    plain, _ = resumed(job, stop)
+    again, _ = resumed(job, stop, reload=True)
+    r = again.trajectory
+    extra = r.duration_s - plain.trajectory.duration_s
+    assert job.motion.can_change_s <= extra <= job.motion.can_change_s + 2.0
+    tool = tool_events(r)
+    assert len(tool.full) == 1
+    (when,) = tool.full
+    k = int(np.searchsorted(r.t, when))
+    assert not r.spray[:k].any() and r.paint[k] == traj.paint[stop]
+    assert r.position[k, 2] >= traj.position[stop - 1, 2] + job.motion.retract_m - 1e-9     # lifted off, at rest
+    np.testing.assert_array_equal(r.position[k - 5:k + 5], np.repeat(r.position[k][None], 10, axis=0))
+    out = tmp_path / "reloaded"
+    res = cli("resume", compiled["girl"], "--at", f"sample={stop}", "--reload", "-o", out)
+    assert res.exit_code == 0, res.stderr
+    assert (out / "program.script").read_text().count('popup("Load a full spray can') == 1
+    v = cli("verify", out / "job.mcap", out / "program.script")
+    assert v.exit_code == 0 and v.stdout.startswith("ok:"), v.stdout + v.stderr
+
+
+def test_resume_renders_nothing_again_and_needs_no_torch(compiled, tmp_path):
+    """The resumed job's strokes and order are the job's: its preview is the job file's own, and
+    no step of a resume on the arm imports torch (what a resume waits for is the arm's approach)."""
+    import subprocess
+    import sys
+    code = ("import sys; from saypaint.cli import main; "
+            f"main(['resume', {str(compiled['girl'])!r}, '--at', 'sample=4000', '-o', {str(tmp_path / 'r')!r}], "
+            "standalone_mode=False); print('torch' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "False"
+    assert (tmp_path / "r" / "job.mcap").exists()

@@ -24,7 +24,8 @@ safe standoff (after braking, or where the next stroke's run-up starts: the quic
 ``can_change_s`` there, and starts again from rest; the job starts and ends at rest the same way.
 With a tool of several slots, a change to a can already loaded is no stop: the tool selects its
 slot on the way, the move lasting at least ``slot_switch_s`` (``order.slots`` says which changes
-are swaps), and each sample records the slot selected.
+are swaps), and each sample records the slot selected. Where a can would run dry (``time.refills``), a full
+one goes in at a can change, or the nozzle stops between two strokes as for a can change.
 """
 from __future__ import annotations
 
@@ -40,11 +41,13 @@ from saypaint.compiler.order.slots import plan_schedule
 from saypaint.compiler.time.axis_moves import Move, plan_moves, stopping_point
 from saypaint.compiler.time.nozzle_paths import Dwell, stroke_pieces
 from saypaint.compiler.time.path_timing import TimedPiece, prepare, timed_piece
+from saypaint.compiler.time.refills import can_numbers, piece_volumes, plan_refills
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job, Motion, Trajectory
 from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 from saypaint.physics import curvature, spray
+from saypaint.robot.machine import job_machine
 from saypaint.run.workers import ordered_map
 
 
@@ -225,7 +228,7 @@ def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
 
 
 def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[int, np.ndarray] | None = None,
-                switches: frozenset[int] = frozenset()) -> list[list[Move]]:
+                switches: frozenset[int] = frozenset(), rests: frozenset[int] = frozenset()) -> list[list[Move]]:
     """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
     first stroke and after each can change — and, last, the move to rest after the final stroke.
     A can change stops at the safe standoff either where braking flat out after the last stroke
@@ -233,7 +236,8 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[in
     stroke k in ``shifts`` the base moves by that offset while the nozzle rests, so the way on
     starts that much further along (the rest spot chosen the same way). Before stroke k in
     ``switches`` the tool selects another loaded slot on the way: no stop, the move lasting at
-    least ``slot_switch_s``. All moves found in one vectorised search."""
+    least ``slot_switch_s``. Before stroke k in ``rests`` the nozzle comes to rest as for a can
+    change (a full can of the same paint). All moves found in one vectorised search."""
     amax = np.array(motion.travel_acceleration)
     shifts = shifts or {}
     legs = []        # (p0, v0, p1, v1, safe, gap, choice, least) — gap: before stroke k, or len for the end
@@ -243,7 +247,7 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[in
             safe = p1[2] + motion.retract_m
             rest = np.r_[stopping_point(p1[:2], -v1[:2], amax[:2]), safe]
             legs.append((rest, np.zeros(3), p1, v1, safe, k, 0, 0.0))
-        elif (paint != strokes[k - 1][0] and k not in switches) or k in shifts:
+        elif (paint != strokes[k - 1][0] and k not in switches) or k in shifts or k in rests:
             p0, v0 = exit_state(strokes[k - 1][1])
             safe = max(p0[2], p1[2]) + motion.retract_m
             shift = np.r_[shifts.get(k, np.zeros(2)), 0.0]
@@ -293,8 +297,15 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     event = dict(zip(job.plan.order.tolist(), schedule.event)) if schedule is not None else {}
     switches = frozenset(k for k in range(1, len(strokes)) if strokes[k][0] != strokes[k - 1][0]
                          and event.get(strokes[k][1][0].stroke, "swap") != "swap")
-    moves = travel_plan(strokes, motion, shifts, switches)
+    refills = plan_refills(np.array([p for p, _ in strokes]), np.array([items[0].stroke for _, items in strokes]),
+                           piece_volumes([sum(item.duration for item in items) for _, items in strokes],
+                                         motion.flow_m3_s, 1.0 / cfg.rate_hz),
+                           {0} | {k for k in range(1, len(strokes))
+                                  if strokes[k][0] != strokes[k - 1][0] and k not in switches},
+                           job_machine(job).can_capacity_m3)
+    moves = travel_plan(strokes, motion, shifts, switches, refills.between)
     segments: list[Segment] = []
+    full: list[tuple[int, int]] = []         # (segment index, paint): a full can goes in as it starts
     for k, (paint, items) in enumerate(strokes):
         before = moves[k]
         if k == 0:
@@ -304,9 +315,12 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
             old = strokes[k - 1][0]
             segments.append(move_segment(before[0], old))
             spot = before[1](np.zeros(1))[0] - np.r_[shifts.get(k, np.zeros(2)), 0.0]
-            if paint != old:          # a swap (or, at a base move, a switch) at rest
+            if paint != old or k in refills.between:   # a swap (or, at a base move, a switch) at rest
                 half = (motion.slot_switch_s if k in switches else motion.can_change_s) / 2
-                segments += [still(spot, half, old, -1), still(spot, half, paint, -1)]
+                segments.append(still(spot, half, old, -1))
+                if k in refills.between or k in refills.at_loads:
+                    full.append((len(segments), paint))
+                segments.append(still(spot, half, paint, -1))
             if k in shifts:
                 a, b = job.plan.visits[visits[k - 1]], job.plan.visits[visits[k]]
                 segments.append(base_move(spot, base[k - 1], base[k], job.stations.move_s(int(a), int(b)), paint))
@@ -321,6 +335,11 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
     traj = sample_segments(segments, cfg, base[0] if job.plan.visits is not None else None)
     if schedule is not None:
         traj = dataclasses.replace(traj, slot=sample_slots(traj.paint, schedule, paints[job.plan.order]))
+    if full:
+        starts = np.r_[0.0, np.cumsum([seg.duration for seg in segments])]
+        traj = dataclasses.replace(traj, can=can_numbers(traj.t, traj.paint, [(starts[i], p) for i, p in full]))
+        ctx.log(f"{refills.count} full can(s) put in where a can runs out ({job_machine(job).can_capacity_m3 * 1e6:g} "
+                f"mL each): {len(refills.at_loads)} at can changes, {len(refills.between)} with a stop of their own")
     paint_time = float(np.count_nonzero(traj.spray)) / cfg.rate_hz
     share = speed_fidelity(job.strokes, motion, traj)
     if schedule is not None:

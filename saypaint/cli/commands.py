@@ -6,6 +6,7 @@ no file behind.
 """
 from __future__ import annotations
 
+import base64
 import functools
 import json
 import math
@@ -375,14 +376,19 @@ def inside(folder: Path, name: str) -> Path:
               help="Back end whose programs to write (default: arm, or gcode for a G-code machine).")
 @click.option("-o", "--output", "output", required=True, type=click.Path(),
               help="Folder to write the resumed job (job.mcap) and its programs into.")
+@click.option("--reload", "reload", is_flag=True,
+              help="Put a full can of the paint in use in first (it ran dry, or its cap clogged), at rest above "
+                   "the stop.")
 @set_option
 @device_option
 @friendly
-def resume_cmd(job_path, place, backend, output, assignments, device):
+def resume_cmd(job_path, place, backend, output, reload, assignments, device):
     """Programs that finish JOB after a stop at PLACE: lift off, approach valve shut, reopen where it stopped."""
+    from saypaint.backends.arm_resume import resumed_on_the_arm
     from saypaint.compiler.resume.place import stop_sample
     from saypaint.compiler.resume.remainder import resumed
-    from saypaint.job.mcapio import atomic_write, read_job
+    from saypaint.job.channels import PREVIEW_TOPIC, remember_preview
+    from saypaint.job.mcapio import atomic_write, read_job_file
     from saypaint.options import parse_assignments
     from saypaint.passes import get_step, run_step
     from saypaint.robot.machine import job_machine
@@ -390,14 +396,20 @@ def resume_cmd(job_path, place, backend, output, assignments, device):
     folder = Path(output)
     if folder.exists() and not folder.is_dir():
         raise SaypaintError(f"output {folder} is a file", "give a folder for -o")
-    job = read_job(_input_file(job_path))
+    source = read_job_file(_input_file(job_path), messages=False, topics=(PREVIEW_TOPIC,))
+    job = source.job
     if job.trajectory is None:
         raise SaypaintError(f"{job_path} has no trajectory to resume", "compile it through 'time' first")
+    for _, msg in source.topics.get(PREVIEW_TOPIC, [])[:1]:   # the same strokes: the same preview
+        remember_preview(job, base64.b64decode(msg["data"]))
     stop = stop_sample(job.trajectory, place)
-    rest, info = resumed(job, stop)
-    name = backend or ("gcode" if job_machine(rest).gcode else "arm")
+    name = backend or ("gcode" if job_machine(job).gcode else "arm")
     options = parse_assignments(assignments)
-    if name == "arm":           # the wall has not moved: the arm paints it where the job placed it
+    # On the arm, the job's own joints from where it takes up, only the approach solved; else (or
+    # with arm options given) the resumed job solved whole, where the job placed the wall.
+    reused = resumed_on_the_arm(job, stop, reload) if name == "arm" and not options else None
+    rest, info = reused or resumed(job, stop, reload)
+    if name == "arm":
         options.setdefault("use_job_pose", "true")
     result = run_step(get_step(name, kind="backend"), rest, options, device=device)
     folder.mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,9 @@ Back ends log what they computed themselves (the simulated painting and time-lap
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+
 import numpy as np
 
 from saypaint.job import foxglove_messages as foxglove
@@ -29,6 +32,11 @@ from saypaint.job.mcapio import CANVAS_FRAME, ROOT_FRAME, Attachment, Topic
 from saypaint.job.pictures import png_bytes
 
 PREVIEW_PROFILE = "spray"
+PREVIEW_TOPIC = "/saypaint/preview"
+_PREVIEWS: dict[str, bytes] = {}
+"""Preview PNGs already made for a canvas, strokes and painting order (``preview_key``): a job
+written again with the same ones (a resumed job) keeps the preview its file had instead of
+rendering it again."""
 MAX_ANIMATION_MESSAGES = 20_000
 
 
@@ -51,12 +59,34 @@ def image_topics(job: Job) -> list[Topic]:
         topics.append(Topic("/saypaint/target", "foxglove.CompressedImage",
                             [(0, foxglove.compressed_image(png_bytes(job.target), CANVAS_FRAME))]))
     if job.strokes:
-        from saypaint.compiler.render.strokes import render_strokes
-        order = job.plan.order if job.plan is not None else None
-        img = render_strokes(job.strokes, job.canvas, order=order, profile=PREVIEW_PROFILE)
-        topics.append(Topic("/saypaint/preview", "foxglove.CompressedImage",
-                            [(0, foxglove.compressed_image(png_bytes(img), CANVAS_FRAME))]))
+        png = _PREVIEWS.get(preview_key(job))
+        if png is None:
+            from saypaint.compiler.render.strokes import render_strokes
+            order = job.plan.order if job.plan is not None else None
+            png = png_bytes(render_strokes(job.strokes, job.canvas, order=order, profile=PREVIEW_PROFILE))
+        topics.append(Topic(PREVIEW_TOPIC, "foxglove.CompressedImage",
+                            [(0, foxglove.compressed_image(png, CANVAS_FRAME))]))
     return topics
+
+
+def preview_key(job: Job) -> str:
+    """What the preview depends on: the canvas's size and colour, the strokes and their order."""
+    h = hashlib.sha256()
+    c = job.canvas
+    h.update(repr((c.width_m, c.height_m, c.raster_width, c.raster_height, tuple(c.background))).encode())
+    order = job.plan.order if job.plan is not None else np.arange(len(job.strokes))
+    h.update(np.asarray(order, dtype=np.int64).tobytes())
+    for s in job.strokes:
+        for f in dataclasses.fields(s):
+            value = getattr(s, f.name)
+            h.update(np.ascontiguousarray(value).tobytes() + repr(np.shape(value)).encode()
+                     if isinstance(value, np.ndarray) else repr(value).encode())
+    return h.hexdigest()
+
+
+def remember_preview(job: Job, png: bytes) -> None:
+    """Keep ``png`` as the preview of any job with ``job``'s canvas, strokes and order."""
+    _PREVIEWS[preview_key(job)] = png
 
 
 def stroke_topics(job: Job) -> list[Topic]:

@@ -515,7 +515,9 @@ class Trajectory:
     where the arm's base stands at each sample, as its offset along the canvas's x and y
     (``Stations``): it changes only while the base moves between stations, with the valve shut.
     ``slot`` (with a tool of several slots) is the slot selected at each sample; ``paint`` is then
-    the can in that slot. It changes only at rest, with the valve shut.
+    the can in that slot. It changes only at rest, with the valve shut. ``can`` (where a can runs
+    out) is which can of its colour is in use at each sample, counted from 0: where it changes and
+    the paint does not, the robot stops and a full can of the same colour is swapped in.
     """
 
     t: np.ndarray
@@ -531,6 +533,7 @@ class Trajectory:
     stroke: np.ndarray | None = None
     base_offset: np.ndarray | None = None
     slot: np.ndarray | None = None
+    can: np.ndarray | None = None
 
     def __post_init__(self):
         t = frozen_array("trajectory.t", self.t, np.float64, (None,))
@@ -565,6 +568,11 @@ class Trajectory:
             if n and (slot.min() < 0 or slot.max() >= MAX_SLOTS):
                 raise _invalid("trajectory.slot", f"must be slot numbers in 0–{MAX_SLOTS - 1}")
             object.__setattr__(self, "slot", slot)
+        if self.can is not None:
+            can = frozen_array("trajectory.can", self.can, np.int64, (n,))
+            if n and can.min() < 0:
+                raise _invalid("trajectory.can", "must be can numbers ≥ 0")
+            object.__setattr__(self, "can", can)
 
     @property
     def duration_s(self) -> float:

@@ -142,6 +142,8 @@ def job_to_dict(job: Job, timings: bool = True, packed: bool = False) -> dict:
             out["trajectory"]["base_offset"] = arr(t.base_offset)
         if t.slot is not None:
             out["trajectory"]["slot"] = arr(t.slot)
+        if t.can is not None:
+            out["trajectory"]["can"] = arr(t.can)
     if job.joint_trajectory is not None:
         j = job.joint_trajectory
         out["joint_trajectory"] = {"robot": j.robot, "joint_names": list(j.joint_names), "t": arr(j.t),
@@ -216,7 +218,8 @@ def job_from_dict(d: dict) -> Job:
                               bend_tolerance=t.get("bend_tolerance", 0.0),
                               base_offset=None if t.get("base_offset") is None else
                               np.array(_array(t["base_offset"]), dtype=np.float64).reshape(-1, 2),
-                              slot=None if t.get("slot") is None else _array(t["slot"]))
+                              slot=None if t.get("slot") is None else _array(t["slot"]),
+                              can=None if t.get("can") is None else _array(t["can"]))
         jt = None
         if d.get("joint_trajectory"):
             j = d["joint_trajectory"]

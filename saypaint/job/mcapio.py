@@ -316,8 +316,9 @@ class JobFile:
     metadata: dict[str, dict[str, str]]
 
 
-def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
-    """Read and CRC-validate a job file; every record is read, so corruption anywhere is caught."""
+def read_job_file(path: str | Path, messages: bool = True, topics: tuple[str, ...] = ()) -> JobFile:
+    """Read and CRC-validate a job file; every record is read, so corruption anywhere is caught.
+    Without ``messages``, only the ``topics`` named are decoded."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -326,10 +327,10 @@ def read_job_file(path: str | Path, messages: bool = True) -> JobFile:
     except OSError as exc:
         raise SaypaintError(f"cannot read {path}: {exc.strerror}", "check the file's permissions") from None
     with _collector_paused():
-        return _job_file_from(path, data, messages)
+        return _job_file_from(path, data, messages, topics)
 
 
-def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
+def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, ...] = ()) -> JobFile:
     """The job file in ``data`` (read from ``path``, which error messages name)."""
     header = None
     attachments: dict[str, bytes] = {}
@@ -362,7 +363,7 @@ def _job_file_from(path: Path, data: bytes, messages: bool) -> JobFile:
                 elif topic == FILES_TOPIC:
                     f = file_from_message(json.loads(record.data))
                     files[f.name] = f
-                elif messages:
+                elif messages or topic in wanted:
                     topics[topic].append((record.log_time, _decoded(channels[record.channel_id],
                                                                     seen_schemas, record.data)))
             elif isinstance(record, Attachment_):

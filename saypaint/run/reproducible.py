@@ -18,8 +18,10 @@ from contextlib import contextmanager
 
 @contextmanager
 def deterministic(device: str) -> Iterator[None]:
-    """Torch's deterministic algorithms while the block runs on ``device`` 'cpu'; restored after."""
-    if device != "cpu":
+    """Torch's deterministic algorithms while the block runs on ``device`` 'cpu'; restored after.
+    Where torch is not imported (a step that does not use it), there is nothing to switch."""
+    import sys
+    if device != "cpu" or "torch" not in sys.modules:
         yield
         return
     import torch

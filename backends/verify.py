@@ -35,7 +35,7 @@ from saypaint.backends.program_text import csv_field, urscript_string
 from saypaint.backends.programs import load_text, moving_samples, tool_events, valve_commands
 from saypaint.backends.station_programs import visit_job
 from saypaint.backends.urscript_grammar import GUARD, ScriptError, parse
-from saypaint.compiler.analysis.paint_use import volumes_per_can
+from saypaint.compiler.time.paint_use import volumes_per_can
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job
 from saypaint.robot.machine import MachineConfig, job_machine

@@ -133,7 +133,7 @@ FIGURES: dict[str, str] = {
     "plan": f"{_C}.analysis.figures:plan_figures",
     "duration": f"{_C}.analysis.duration:time_figures",
     "routes": f"{_C}.analysis.routes:route_figures",
-    "paint_use": f"{_C}.analysis.paint_use:paint_use_figures",
+    "paint_use": f"{_C}.time.paint_use:paint_use_figures",
 }
 
 INVARIANTS: dict[str, tuple[str | None, str]] = {

@@ -137,7 +137,7 @@ def write_outputs(result, out: Path, previous=None, metadata: dict[str, dict[str
     """Write the job file with the back ends' files and channels, and the paint the job uses as a
     metadata record (``paint_use``); files from an earlier job file are kept unless a step rewrote
     them."""
-    from saypaint.compiler.analysis.paint_use import paint_use_record
+    from saypaint.compiler.time.paint_use import paint_use_record
     from saypaint.job.mcapio import Attachment, write_job
     record = paint_use_record(result.job)
     metadata = {**(metadata or {}), **({"paint_use": record} if record else {})}

@@ -113,3 +113,47 @@ def test_the_garbage_collector_is_as_it_was_after_a_job_file_is_written_or_read(
             assert gc.isenabled() == enabled
         finally:
             gc.enable()
+
+
+def test_per_sample_arrays_ride_beside_the_document_as_raw_bytes(tmp_path, monkeypatch):
+    """The job document names each array's dtype, shape and CRC; the bytes are raw little-endian
+    messages of their own channel, read back exactly. An older file's base64 arrays still read, and
+    a damaged array is refused."""
+    from mcap.reader import make_reader
+
+    from saypaint.job import mcapio
+    job = random_job()
+    path = tmp_path / "j.mcap"
+    monkeypatch.setattr(mcapio, "ARRAY_PART_BYTES", 64)            # many parts per array
+    write_job(job, path)
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        doc, parts = None, 0
+        for _, channel, message in reader.iter_messages():
+            if channel.topic == "/saypaint/job":
+                doc = json.loads(message.data)
+            elif channel.topic == "/saypaint/arrays":
+                assert channel.message_encoding == "saypaint.array"
+                parts += 1
+    assert "base64" not in json.dumps(doc["trajectory"]) and "base64" not in json.dumps(doc["joint_trajectory"])
+    ref = doc["trajectory"]["position"]
+    assert ref["dtype"] == "<f8" and ref["shape"] == list(job.trajectory.position.shape) and "crc32" in ref
+    assert parts > len(doc["trajectory"])
+    assert jobjson.dumps(read_job_file(path).job) == jobjson.dumps(job)
+    # A file written before the arrays moved out keeps them in its document: read as it was.
+    monkeypatch.setattr(jobjson, "dumps_split", lambda j: (jobjson.dumps(j), []))
+    write_job(job, tmp_path / "old.mcap")
+    assert jobjson.dumps(read_job_file(tmp_path / "old.mcap").job) == jobjson.dumps(job)
+
+
+def test_an_array_whose_bytes_do_not_match_its_crc_is_refused():
+    job = random_job()
+    doc, arrays = jobjson.dumps_split(job)
+    raw = [bytes(memoryview(a).cast("B")) for a in arrays]
+    assert jobjson.dumps(jobjson.loads(doc, raw)) == jobjson.dumps(job)
+    damaged = list(raw)
+    damaged[1] = bytes([damaged[1][0] ^ 1]) + damaged[1][1:]
+    with pytest.raises(SaypaintError, match="fails its CRC-32"):
+        jobjson.loads(doc, damaged)
+    with pytest.raises(SaypaintError, match="bytes for shape"):
+        jobjson.loads(doc, [r[:-8] if k == 0 else r for k, r in enumerate(raw)])

@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from PIL import Image
+from PIL import Image, ImageOps
 
 from saypaint.compiler.clip.captions import CaptionSet
+from saypaint.compiler.frontends.image import in_srgb
 from saypaint.errors import SaypaintError
 
 
@@ -58,6 +59,7 @@ def readable(path: Path) -> str:
             with Image.open(path) as im:
                 im.draft("RGB", (64, 64))
                 im.load()
+                in_srgb(im, path.name)
     except Exception:  # PIL raises many types for damaged or hostile files
         return "corrupt"
     return ""
@@ -103,7 +105,7 @@ class PictureCaptions(torch.utils.data.Dataset):
         captions = self.captions[index]
         caption = captions[s % len(captions)] if self.train else captions[0]
         with Image.open(self.paths[index]) as im:
-            picture = im.convert("RGB")
+            picture = in_srgb(ImageOps.exif_transpose(im), self.paths[index].name).convert("RGB")
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(s)
             x = self.transform(picture)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
+from PIL import Image, ImageOps, UnidentifiedImageError
 
 from saypaint.compiler.frontends.canvas import CanvasOptions, make_canvas, parse_color, provenance_for, read_input
 from saypaint.errors import SaypaintError
@@ -21,8 +21,10 @@ MAX_MEGAPIXELS = 100.0
 def decode_image(data: bytes, name: str, background: tuple[float, float, float],
                  max_megapixels: float = MAX_MEGAPIXELS) -> Image.Image:
     """Decode fully (so truncated files fail here), refusing a picture larger than
-    ``max_megapixels`` before its pixels are decompressed; flatten any alpha onto the background and
-    bring every mode (16-bit and 32-bit grey, float, palette, CMYK) to 8-bit RGB by its own range."""
+    ``max_megapixels`` before its pixels are decompressed; turn it as its EXIF orientation says (as
+    a viewer shows it) and bring its colours to sRGB from an embedded profile; flatten any alpha onto
+    the background and bring every mode (16-bit and 32-bit grey, float, palette, CMYK) to 8-bit RGB
+    by its own range."""
     pillow_limit = Image.MAX_IMAGE_PIXELS
     Image.MAX_IMAGE_PIXELS = None        # the size is checked here, against the option, before decoding
     try:
@@ -32,6 +34,7 @@ def decode_image(data: bytes, name: str, background: tuple[float, float, float],
                                 f"{max_megapixels:g} million saypaint decodes",
                                 "shrink the picture, or raise the limit with --set image.max_megapixels=N")
         img.load()
+        img = ImageOps.exif_transpose(img)
     except Image.DecompressionBombError as exc:
         raise SaypaintError(f"{name} is too large to decode safely ({exc})",
                             "shrink the picture, or raise the limit with --set image.max_megapixels=N") from None
@@ -40,6 +43,7 @@ def decode_image(data: bytes, name: str, background: tuple[float, float, float],
                             "give an intact PNG or JPEG file") from None
     finally:
         Image.MAX_IMAGE_PIXELS = pillow_limit
+    img = in_srgb(img, name)
     if img.mode.startswith("I") or img.mode == "F":
         img = Image.fromarray(_grey_to_8bit(img), "L")
     if img.mode in ("RGBA", "LA", "PA") or (img.mode == "P" and "transparency" in img.info):
@@ -47,6 +51,26 @@ def decode_image(data: bytes, name: str, background: tuple[float, float, float],
         base = Image.new("RGBA", rgba.size, tuple(round(c * 255) for c in background) + (255,))
         img = Image.alpha_composite(base, rgba)
     return img.convert("RGB")
+
+
+def in_srgb(img: Image.Image, name: str) -> Image.Image:
+    """The picture's colours in sRGB (what the renderer and the cans' colours are in), converted
+    from its embedded colour profile (a phone's Display P3, a camera's Adobe RGB) where it has one."""
+    icc = img.info.get("icc_profile")
+    if not icc or img.mode not in ("RGB", "RGBA", "L", "LA", "CMYK"):
+        return img
+    from PIL import ImageCms
+    alpha = img.getchannel("A") if img.mode in ("RGBA", "LA") else None
+    base = img.convert("RGB" if img.mode == "RGBA" else "L" if img.mode == "LA" else img.mode)
+    try:
+        out = ImageCms.profileToProfile(base, ImageCms.ImageCmsProfile(io.BytesIO(icc)),
+                                        ImageCms.createProfile("sRGB"), outputMode="RGB")
+    except (ImageCms.PyCMSError, OSError, ValueError) as exc:
+        raise SaypaintError(f"{name}'s embedded colour profile cannot be used ({str(exc).strip() or 'unreadable'})",
+                            "save the picture in sRGB, or without a colour profile") from None
+    if alpha is not None:
+        out.putalpha(alpha)
+    return out
 
 
 def _grey_to_8bit(img: Image.Image) -> np.ndarray:

@@ -10,6 +10,7 @@ import base64
 import dataclasses
 import json
 import math
+import zlib
 from typing import Any
 
 import numpy as np
@@ -87,17 +88,25 @@ PACKED_DTYPES = {"<f8": np.float64, "<i8": np.int64, "|b1": np.bool_}
 """The dtypes a per-sample array may be packed as."""
 
 
-def _packed(a: np.ndarray) -> dict:
+def _packed(a: np.ndarray, sink: list[np.ndarray] | None = None) -> dict:
     """A per-sample array as its little-endian bytes in base64: exact, and a fraction of the text
-    and memory of a list of numbers (a wall-sized job has millions of samples)."""
+    and memory of a list of numbers (a wall-sized job has millions of samples). With ``sink`` the
+    bytes stay out of the document: the array is appended there and the document holds its index
+    and CRC-32 (the job file stores them as raw bytes beside the document)."""
     a = np.ascontiguousarray(a, dtype=np.dtype(a.dtype).newbyteorder("<"))
-    return {"dtype": a.dtype.str, "shape": list(a.shape), "base64": base64.b64encode(a.tobytes()).decode("ascii")}
+    if sink is None:
+        return {"dtype": a.dtype.str, "shape": list(a.shape), "base64": base64.b64encode(a.tobytes()).decode("ascii")}
+    sink.append(a)
+    return {"dtype": a.dtype.str, "shape": list(a.shape), "array": len(sink) - 1,
+            "crc32": zlib.crc32(memoryview(a).cast("B"))}
 
 
 def _array(value):
     """A list of numbers as written by ``job_to_dict``, or an array written by ``_packed``."""
     if not isinstance(value, dict):
         return value
+    if "array" in value:
+        raise ValueError("an array kept beside the document, read without it")
     dtype = PACKED_DTYPES.get(value.get("dtype"))
     shape = value.get("shape")
     if dtype is None or not isinstance(shape, list) or not all(isinstance(v, int) and v >= 0 for v in shape):
@@ -108,11 +117,12 @@ def _array(value):
     return np.frombuffer(raw, dtype=np.dtype(dtype).newbyteorder("<")).reshape(shape).astype(dtype)
 
 
-def job_to_dict(job: Job, timings: bool = True, packed: bool = False) -> dict:
+def job_to_dict(job: Job, timings: bool = True, packed: bool = False,
+                sink: list[np.ndarray] | None = None) -> dict:
     """The job as JSON-ready data; ``timings=False`` zeroes wall-clock figures (for comparisons);
-    ``packed``: the per-sample arrays (trajectory, joint trajectory) as base64 bytes, as the job
-    file stores them, instead of lists."""
-    arr = _packed if packed else (lambda a: a.tolist())
+    ``packed``: the per-sample arrays (trajectory, joint trajectory) as base64 bytes instead of
+    lists, or with ``sink`` appended there and referred to by index."""
+    arr = (lambda a: _packed(a, sink)) if packed else (lambda a: a.tolist())
     c = job.canvas
     out: dict[str, Any] = {
         "schema_version": job.schema_version,
@@ -162,6 +172,44 @@ def job_to_dict(job: Job, timings: bool = True, packed: bool = False) -> dict:
 def dumps(job: Job, timings: bool = True) -> bytes:
     return json.dumps(job_to_dict(job, timings, packed=True), sort_keys=True, separators=(",", ":"),
                       allow_nan=False, ensure_ascii=False).encode("utf-8")
+
+
+def dumps_split(job: Job) -> tuple[bytes, list[np.ndarray]]:
+    """The job document with its per-sample arrays kept out of it, and those arrays (little-endian,
+    contiguous) in the order the document's ``"array"`` indices name them."""
+    sink: list[np.ndarray] = []
+    doc = json.dumps(job_to_dict(job, True, packed=True, sink=sink), sort_keys=True, separators=(",", ":"),
+                     allow_nan=False, ensure_ascii=False).encode("utf-8")
+    return doc, sink
+
+
+ARRAY_SECTIONS = ("trajectory", "joint_trajectory")
+"""The document's sections whose values may be arrays kept beside it."""
+
+
+def _placed(doc: dict, arrays: list[bytes]) -> dict:
+    """The document with every array reference in its array sections replaced by the array, its
+    length and CRC-32 checked."""
+    out = dict(doc)
+    for name in ARRAY_SECTIONS:
+        section = doc.get(name)
+        if isinstance(section, dict):
+            out[name] = {k: _from_raw(v, arrays) if isinstance(v, dict) and "array" in v else v
+                         for k, v in section.items()}
+    return out
+
+
+def _from_raw(value: dict, arrays: list[bytes]) -> np.ndarray:
+    dtype, shape, index = PACKED_DTYPES.get(value.get("dtype")), value.get("shape"), value.get("array")
+    if dtype is None or not isinstance(shape, list) or not all(isinstance(v, int) and v >= 0 for v in shape) \
+            or not isinstance(index, int) or not 0 <= index < len(arrays):
+        raise ValueError(f"array reference {index!r} with dtype {value.get('dtype')!r} and shape {shape!r}")
+    raw = arrays[index]
+    if len(raw) != int(np.prod(shape)) * np.dtype(dtype).itemsize:
+        raise ValueError(f"array {index} has {len(raw)} bytes for shape {shape}")
+    if zlib.crc32(raw) != value.get("crc32"):
+        raise ValueError(f"array {index} fails its CRC-32")
+    return np.frombuffer(raw, dtype=np.dtype(dtype).newbyteorder("<")).reshape(shape).astype(dtype, copy=False)
 
 
 def _target(d: dict) -> np.ndarray:
@@ -315,7 +363,8 @@ def migrate_machine(doc: dict) -> dict:
     return {**doc, "machine": machine}
 
 
-def loads(data: bytes) -> Job:
+def loads(data: bytes, arrays: list[bytes] | None = None) -> Job:
+    """The job in document ``data``; ``arrays``: the raw bytes of the arrays it keeps beside it."""
     try:
         doc = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -330,4 +379,9 @@ def loads(data: bytes) -> Job:
         doc = migrate_v1(doc)
     if "machine" not in doc:
         doc = migrate_machine(doc)
+    if arrays is not None:
+        try:
+            doc = _placed(doc, arrays)
+        except ValueError as exc:
+            raise SaypaintError(f"invalid job: {exc}", "rebuild the job with 'saypaint compile'") from None
     return job_from_dict(doc)

@@ -17,6 +17,7 @@ import gc
 import io
 import json
 import os
+import struct
 import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
@@ -36,6 +37,14 @@ from saypaint.job.ir import Job
 
 JOB_TOPIC = "/saypaint/job"
 FILES_TOPIC = "/saypaint/files"
+ARRAYS_TOPIC = "/saypaint/arrays"
+ARRAY_ENCODING = "saypaint.array"
+"""The per-sample arrays' channel: each message an 8-byte header (the array's index in the job
+document and the part's number, uint32 little-endian) and then raw little-endian bytes."""
+ARRAY_SCHEMA = (b"uint32 little-endian: the array's index in /saypaint/job; uint32 little-endian: the part; "
+                b"then the part's raw little-endian bytes (dtype, shape and CRC-32 in the job document)")
+ARRAY_PART_BYTES = 8 << 20
+"""An array is logged in parts of at most this many bytes (chunks stay a few MiB)."""
 JOB_SCHEMA = {"title": "saypaint.Job", "description": "The saypaint job IR (see the README)", "type": "object"}
 FILE_SCHEMA = {"title": "saypaint.File", "description": "A program file written by a back end", "type": "object",
                "properties": {"name": {"type": "string"}, "media_type": {"type": "string"},
@@ -142,7 +151,16 @@ def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list,
                         channel.log(_encode(msg), log_time=t_ns)
             channel = foxglove.Channel(JOB_TOPIC, schema=json_schema("saypaint.Job", JOB_SCHEMA),
                                        message_encoding="json", context=context)
-            channel.log(jobjson.dumps(job), log_time=0)
+            doc, arrays = jobjson.dumps_split(job)
+            channel.log(doc, log_time=0)
+            if arrays:
+                channel = foxglove.Channel(ARRAYS_TOPIC, message_encoding=ARRAY_ENCODING, context=context,
+                                           schema=foxglove.Schema(name="saypaint.Array", encoding=ARRAY_ENCODING,
+                                                                  data=ARRAY_SCHEMA))
+                for index, a in enumerate(arrays):
+                    raw = memoryview(a).cast("B")
+                    for part, at in enumerate(range(0, max(len(raw), 1), ARRAY_PART_BYTES)):
+                        channel.log(struct.pack("<II", index, part) + bytes(raw[at:at + ARRAY_PART_BYTES]), log_time=0)
             files = sorted(attachments, key=lambda a: a.name)
             if files:
                 channel = foxglove.Channel(FILES_TOPIC, schema=json_schema("saypaint.File", FILE_SCHEMA),
@@ -340,6 +358,7 @@ def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, .
     seen_schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     files: dict[str, Attachment] = {}
+    parts: dict[int, dict[int, bytes]] = {}
     job_bytes = None
     complete = False
     try:
@@ -360,6 +379,9 @@ def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, .
                 topic = channels[record.channel_id].topic
                 if topic == JOB_TOPIC:
                     job_bytes = bytes(record.data)
+                elif topic == ARRAYS_TOPIC:
+                    index, part = struct.unpack_from("<II", record.data)
+                    parts.setdefault(index, {})[part] = record.data[8:]
                 elif topic == FILES_TOPIC:
                     f = file_from_message(json.loads(record.data))
                     files[f.name] = f
@@ -379,10 +401,14 @@ def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, .
         raise _corrupt(path, "it ends before its footer")
     if header.profile != PROFILE or job_bytes is None:
         raise _corrupt(path, "it holds no saypaint job")
-    for internal in (JOB_TOPIC, FILES_TOPIC):
+    for internal in (JOB_TOPIC, FILES_TOPIC, ARRAYS_TOPIC):
         topics.pop(internal, None)
         schemas.pop(internal, None)
-    return JobFile(jobjson.loads(job_bytes), files, attachments, topics, schemas, metadata)
+    arrays = [b"".join(bytes(p[k]) for k in sorted(p)) for _, p in sorted(parts.items())]
+    if any(i != k for k, (i, _) in enumerate(sorted(parts.items()))) or \
+            any(sorted(p) != list(range(len(p))) for p in parts.values()):
+        raise _corrupt(path, "its per-sample arrays are incomplete")
+    return JobFile(jobjson.loads(job_bytes, arrays), files, attachments, topics, schemas, metadata)
 
 
 def _decoded(channel: Channel, schemas: dict[int, Schema], data: bytes) -> dict:

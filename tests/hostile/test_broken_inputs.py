@@ -154,7 +154,7 @@ def test_a_job_nested_too_deeply_is_one_line(cli, tmp_path, monkeypatch):
     doc = json.dumps(jobjson.job_to_dict(job), separators=(",", ":"))
     deep = doc.replace('"prompt":null', '"prompt":' + "[" * 100_000 + "]" * 100_000).encode()
     assert len(deep) > 200_000
-    monkeypatch.setattr(mcapio.jobjson, "dumps", lambda job, timings=True: deep)
+    monkeypatch.setattr(mcapio.jobjson, "dumps_split", lambda job: (deep, []))
     mcapio.write_job(job, tmp_path / "deep.mcap")
     monkeypatch.undo()
     one_line_error(cli("inspect", tmp_path / "deep.mcap"), "nested too deeply")

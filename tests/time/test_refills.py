@@ -9,7 +9,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "backends"))
 from test_backends import PALETTE, default_motion, on_machine, timed  # noqa: E402
 
-from saypaint.compiler.analysis.paint_use import paint_use_figures, volumes_per_can  # noqa: E402
+from saypaint.compiler.time.paint_use import paint_use_figures, volumes_per_can  # noqa: E402
 from saypaint.compiler.time.refills import can_numbers, plan_refills  # noqa: E402
 from saypaint.errors import SaypaintError  # noqa: E402
 from saypaint.job.ir import Canvas, Job, Stroke  # noqa: E402

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "backends"))
 from test_backends import on_machine, timed, tiny_job  # noqa: E402
 
 from saypaint.backends.sim import SimConfig, simulate  # noqa: E402
-from saypaint.compiler.analysis.paint_use import paint_use_figures  # noqa: E402
+from saypaint.compiler.time.paint_use import paint_use_figures  # noqa: E402
 from saypaint.job.summary import format_summary, job_summary  # noqa: E402
 
 

@@ -93,8 +93,9 @@ def test_a_broken_colour_profile_is_refused_with_the_fix():
 
 
 def test_the_image_front_end_lays_a_portrait_photo_on_a_portrait_canvas(tmp_path):
-    import saypaint
     from skimage import data
+
+    import saypaint
     exif = Image.Exif()
     exif[0x0112] = 6
     path = tmp_path / "coffee.jpg"

@@ -74,6 +74,10 @@ STEPS: dict[str, StepEntry] = {
         "pass", f"{_C}.palette.assign:palette_pass", f"{_C}.palette.assign:PaletteConfig",
         requires=("strokes",), provides=("palette", "paints"),
         summary="Give every stroke a spray can: fixed cans, cans selected from a catalogue, or designed colours."),
+    "testsheet": StepEntry(
+        "pass", f"{_C}.frontends.testsheet:testsheet_pass", f"{_C}.frontends.testsheet:TestsheetConfig",
+        requires=("palette", "motion"), provides=("strokes",),
+        summary="The calibration sheet's strokes for the job's cans, cap and motion model, on its own canvas."),
     "stations": StepEntry(
         "pass", f"{_C}.stations.plan:stations_pass", f"{_C}.stations.plan:StationsConfig",
         requires=("strokes", "motion"), provides=("stations",),

@@ -367,6 +367,58 @@ def inside(folder: Path, name: str) -> Path:
     return folder.joinpath(*parts)
 
 
+@main.command("testsheet")
+@click.option("-o", "--output", "output", required=True, type=click.Path(),
+              help="Job file to write (.mcap); the markers' page (NAME-markers.png) is written beside it.")
+@click.option("--cans", default="", metavar="NAMES",
+              help="Comma-separated names of the palette's cans to calibrate (default: its first three).")
+@click.option("--palette", "palette", default="default-24", show_default=True, metavar="NAME|FILE",
+              help="The cans the sheet is sprayed from (a shipped name or a .gpl/.json file).")
+@click.option("--robot", default=None, metavar="NAME|URDF", help="The robot (machine.robot; default the UR5).")
+@click.option("--backend", "backends", default=None, metavar="NAMES",
+              help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
+@set_option
+@device_option
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
+@friendly
+def testsheet_cmd(output, cans, palette, robot, backends, assignments, device, quiet):
+    """A job that sprays a calibration sheet: passes, dots and layered patches per can, between ArUco markers."""
+    from saypaint.compiler.frontends.testsheet import MARKER_CORNERS, MARKER_M, marker_page, sheet_layout, sheet_record
+    from saypaint.compiling import write_outputs
+    from saypaint.job.ir import Canvas, Job
+    from saypaint.job.mcapio import atomic_write
+    from saypaint.options import parse_assignments
+    from saypaint.palettes import load_palette
+    from saypaint.passes import registry
+    from saypaint.pipelines import DEFAULT_BACKENDS, run_pipeline, split_options
+
+    out = Path(output)
+    check_output_path(out, ".mcap")
+    steps = registry()
+    chosen = DEFAULT_BACKENDS if backends is None else tuple(b.strip() for b in backends.split(",")
+                                                            if b.strip() and b.strip() != "none")
+    for b in chosen:
+        if b not in steps or steps[b].kind != "backend":
+            raise SaypaintError(f"unknown back end '{b}'", "choose from arm, cable, gcode, plotter, ros2, sim or none")
+    specs = [steps[n] for n in ("machine", "motion", "testsheet", "order", "time", *chosen)]
+    options = split_options(parse_assignments(assignments), specs)
+    options["testsheet"].setdefault("cans", cans)
+    if robot:
+        options["machine"].setdefault("robot", robot)
+    start = Job(canvas=Canvas(width_m=1.0, height_m=1.0), palette=load_palette(palette))
+    result = run_pipeline(start, specs, options, seed=0, device=device, check=False, show_progress=False)
+    job = result.job
+    canvas, _, roles = sheet_layout(job, options["testsheet"]["cans"])
+    write_outputs(result, out, metadata={"testsheet": sheet_record(roles, canvas)})
+    page = out.with_name(out.stem + "-markers.png")
+    atomic_write(page, marker_page())
+    if not quiet:
+        click.echo(f"wrote {out} ({len(job.strokes)} strokes on a {canvas.width_m:g} × {canvas.height_m:g} m canvas) "
+                   f"and {page.name}: print it at 100 % and fix each {MARKER_M * 1000:.0f} mm marker inside the "
+                   f"canvas with its outer corner on the corner it names "
+                   f"({', '.join(f'{k} {v}' for k, v in MARKER_CORNERS.items())})", err=True)
+
+
 @main.command("resume")
 @click.argument("job_path", metavar="JOB")
 @click.option("--at", "place", required=True, metavar="PLACE",

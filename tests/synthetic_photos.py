@@ -1,0 +1,69 @@
+"""Photos of a painted canvas as a phone would take them, for the tests: the canvas with its four
+ArUco markers, seen through a random perspective, under uneven light and lens vignetting, with
+sensor noise and JPEG compression. Each comes with the true map from the canvas to the photo."""
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image
+
+from saypaint.compiler.calibrate.rectify import marker_points
+from saypaint.compiler.frontends.testsheet import MARKER_DICTIONARY
+from saypaint.job.ir import Canvas
+
+
+@dataclass(frozen=True)
+class Photo:
+    image: np.ndarray          # (H, W, 3) uint8, as a JPEG decodes
+    canvas_to_photo: np.ndarray  # 3×3: canvas metres (x right, y up) → photo pixels
+    jpeg: bytes
+
+
+def with_markers(painting: np.ndarray, canvas: Canvas, px_per_m: float, hide: tuple[int, ...] = ()) -> np.ndarray:
+    """The painting (H, W, 3 in [0, 1]) at ``px_per_m`` with the markers printed on it (but ``hide``)."""
+    import cv2
+    w, h = round(canvas.width_m * px_per_m), round(canvas.height_m * px_per_m)
+    out = np.asarray(Image.fromarray(np.round(np.clip(painting, 0, 1) * 255).astype(np.uint8)).resize(
+        (w, h), Image.Resampling.BICUBIC), dtype=np.float64) / 255.0
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, MARKER_DICTIONARY))
+    for k in range(4):
+        if k in hide:
+            continue
+        tl = marker_points(k, canvas)[0]
+        x, y = round(tl[0] * px_per_m), round((canvas.height_m - tl[1]) * px_per_m)
+        side = round(marker_points(k, canvas)[1, 0] * px_per_m) - x
+        marker = cv2.aruco.generateImageMarker(dictionary, k, side).astype(np.float64) / 255.0
+        out[y:y + side, x:x + side] = marker[..., None]
+    return out
+
+
+def photograph(painting: np.ndarray, canvas: Canvas, seed: int, size=(1600, 1200), noise: float = 0.01,
+               quality: int = 88, hide: tuple[int, ...] = (), wall: float = 0.85) -> Photo:
+    """The painted canvas photographed: a random perspective filling about 70 % of the frame, light
+    falling off across it and towards the frame's edges, Gaussian sensor noise, JPEG."""
+    import cv2
+    rng = np.random.default_rng(seed)
+    px_per_m = 1500.0
+    flat = with_markers(painting, canvas, px_per_m, hide)
+    fw, fh = size
+    cw, ch = flat.shape[1], flat.shape[0]
+    scale = 0.7 * min(fw / cw, fh / ch)
+    centre = np.array([fw / 2, fh / 2]) + rng.uniform(-0.05, 0.05, 2) * [fw, fh]
+    box = np.array([[-cw / 2, -ch / 2], [cw / 2, -ch / 2], [cw / 2, ch / 2], [-cw / 2, ch / 2]]) * scale
+    quad = centre + box + rng.uniform(-0.06, 0.06, (4, 2)) * [cw * scale, ch * scale]
+    src = np.array([[0, 0], [cw, 0], [cw, ch], [0, ch]], dtype=np.float64) - 0.5
+    flat_to_photo = cv2.getPerspectiveTransform(src.astype(np.float32), quad.astype(np.float32))
+    scene = cv2.warpPerspective(flat, flat_to_photo, (fw, fh), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=(wall, wall, wall))
+    yy, xx = np.mgrid[0:fh, 0:fw]
+    r2 = ((xx - fw / 2) ** 2 + (yy - fh / 2) ** 2) / ((fw / 2) ** 2 + (fh / 2) ** 2)
+    tilt = rng.uniform(-0.12, 0.12, 2)
+    light = (1 - 0.25 * r2) * (1 + tilt[0] * (xx / fw - 0.5) + tilt[1] * (yy / fh - 0.5))
+    shot = np.clip(scene * light[..., None] + rng.normal(0, noise, scene.shape), 0, 1)
+    buf = io.BytesIO()
+    Image.fromarray(np.round(shot * 255).astype(np.uint8)).save(buf, "JPEG", quality=quality)
+    canvas_to_flat = np.array([[px_per_m, 0, -0.5], [0, -px_per_m, canvas.height_m * px_per_m - 0.5], [0, 0, 1]])
+    return Photo(np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB")), flat_to_photo @ canvas_to_flat,
+                 buf.getvalue())

@@ -61,3 +61,25 @@ def test_three_markers_are_enough_and_fewer_are_refused(sheet):
         rectify(photograph(img, canvas, 8, hide=(0, 3)).image, canvas, "photo.jpg")
     with pytest.raises(SaypaintError, match="shows 0 of"):
         rectify(np.full((300, 400, 3), 128, np.uint8), canvas)
+
+
+def test_the_light_is_taken_out_by_the_unpainted_canvas(sheet):
+    from saypaint.compiler.calibrate.exposure import light_field, normalised
+    canvas, img = sheet
+    painted = img.copy()
+    h, w = painted.shape[:2]
+    bare = np.ones((h, w), dtype=bool)
+    bare[h // 4:3 * h // 4, w // 5:4 * w // 5] = False                # the painted middle, the margins bare
+    painted[bare] = 1.0
+    r = rectify(photograph(painted, canvas, 3).image, canvas)
+    m = round(MARGIN_M * canvas.raster_width / canvas.width_m)
+    inner = (slice(m, -m), slice(m, -m))
+    unpainted = bare.copy()
+    unpainted[:m], unpainted[-m:], unpainted[:, :m], unpainted[:, -m:] = False, False, False, False   # markers
+    before = float(np.mean((r.image[inner] - painted[inner]) ** 2))
+    after = float(np.mean((normalised(r.image, unpainted, canvas.background)[inner] - painted[inner]) ** 2))
+    assert after < before / 5 and after < 3e-4, (before, after)              # found: 7–10× lower, ~1.2e-4
+    gain = light_field(r.image, unpainted, canvas.background)
+    assert 0.6 < gain.min() < gain.max() < 1.2                         # vignetting and a tilted lamp, no more
+    with pytest.raises(SaypaintError, match="unpainted.*margins bare"):
+        light_field(r.image, np.zeros((h, w), dtype=bool), canvas.background)

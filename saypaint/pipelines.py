@@ -14,6 +14,7 @@ from typing import Any
 
 from saypaint.catalog import BACKEND_ALIASES
 from saypaint.errors import SaypaintError
+from saypaint.job.ir import Job
 from saypaint.options import build_config
 from saypaint.passes import StepResult, StepSpec, frontend_for, registry, run_step
 
@@ -38,6 +39,18 @@ def pipeline_for(path: Path, stop_after: str | None = None, backends: str | None
         if front.name != "prompt":
             raise SaypaintError("--images only applies to a .txt prompt", "leave it out for pictures and SVGs")
         names = [x for n in names for x in (("retrieve", "vectorize") if n == "draw" else (n,))]
+    names += list(backend_names(backends))
+    if stop_after is not None:
+        if stop_after not in names:
+            raise SaypaintError(f"'{stop_after}' is not a step of the {front.name} pipeline",
+                                f"choose one of: {', '.join(names)}")
+        names = names[:names.index(stop_after) + 1]
+    return [steps[n] for n in names]
+
+
+def backend_names(backends: str | None) -> tuple[str, ...]:
+    """The back ends ``backends`` names ('a,b' or 'none'; None: the default ones), each checked."""
+    steps = registry()
     chosen = DEFAULT_BACKENDS if backends is None else \
         tuple(BACKEND_ALIASES.get(b.strip(), b.strip()) for b in backends.split(",")
               if b.strip() and b.strip() != "none")
@@ -45,13 +58,7 @@ def pipeline_for(path: Path, stop_after: str | None = None, backends: str | None
         if b not in steps or steps[b].kind != "backend":
             known = sorted(n for n, s in steps.items() if s.kind == "backend")
             raise SaypaintError(f"unknown back end '{b}'", f"choose from {', '.join(known)} or none")
-    names += [b for b in chosen if b in steps]
-    if stop_after is not None:
-        if stop_after not in names:
-            raise SaypaintError(f"'{stop_after}' is not a step of the {front.name} pipeline",
-                                f"choose one of: {', '.join(names)}")
-        names = names[:names.index(stop_after) + 1]
-    return [steps[n] for n in names]
+    return chosen
 
 
 def split_options(assignments: dict[str, str], steps: list[StepSpec]) -> dict[str, dict[str, str]]:
@@ -96,12 +103,12 @@ def check_options(steps: list[StepSpec], options: dict[str, dict[str, Any]]) -> 
         build_config(spec.config, dict(options.get(spec.name, {})), spec.name, set_prefix=f"{spec.name}.")
 
 
-def run_pipeline(path: Path, steps: list[StepSpec], options: dict[str, dict[str, Any]], *, seed: int,
+def run_pipeline(path: Path | Job, steps: list[StepSpec], options: dict[str, dict[str, Any]], *, seed: int,
                  device: str, check: bool, show_progress: bool,
                  on_step: Callable[[int, int, StepSpec, float | None], None] | None = None
                  ) -> StepResult:
-    """Run the front end on ``path`` then every step; returns the job with every back end's files
-    and channels."""
+    """Run the front end on ``path`` (or start from a job, ``path`` a Job, with passes only) then
+    every step; returns the job with every back end's files and channels."""
     check_options(steps, options)
     subject: Any = path
     files: dict[str, bytes] = {}

@@ -390,17 +390,12 @@ def testsheet_cmd(output, cans, palette, robot, backends, assignments, device, q
     from saypaint.options import parse_assignments
     from saypaint.palettes import load_palette
     from saypaint.passes import registry
-    from saypaint.pipelines import DEFAULT_BACKENDS, run_pipeline, split_options
+    from saypaint.pipelines import backend_names, run_pipeline, split_options
 
     out = Path(output)
     check_output_path(out, ".mcap")
     steps = registry()
-    chosen = DEFAULT_BACKENDS if backends is None else tuple(b.strip() for b in backends.split(",")
-                                                            if b.strip() and b.strip() != "none")
-    for b in chosen:
-        if b not in steps or steps[b].kind != "backend":
-            raise SaypaintError(f"unknown back end '{b}'", "choose from arm, cable, gcode, plotter, ros2, sim or none")
-    specs = [steps[n] for n in ("machine", "motion", "testsheet", "order", "time", *chosen)]
+    specs = [steps[n] for n in ("machine", "motion", "testsheet", "order", "time", *backend_names(backends))]
     options = split_options(parse_assignments(assignments), specs)
     options["testsheet"].setdefault("cans", cans)
     if robot:

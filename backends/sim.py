@@ -101,6 +101,18 @@ def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, spray_an
     return p[:, 0], p[:, 1], spray.spot_width(p[:, 2], spray_angle_rad), volume[owner] / count[owner]
 
 
+def sprayed_runs(spray_on: np.ndarray) -> list[np.ndarray]:
+    """The sample indices of each run of consecutive spraying samples, in painting order."""
+    spraying = np.flatnonzero(spray_on)
+    return np.split(spraying, np.flatnonzero(np.diff(spraying) != 1) + 1) if len(spraying) else []
+
+
+def with_neighbours(run: np.ndarray, n: int) -> np.ndarray:
+    """A run's samples with the silent ones just before and after it, where there are such."""
+    ext = np.r_[run[0] - 1, run, run[-1] + 1]
+    return ext[(ext >= 0) & (ext < n)]
+
+
 def simulate(job: Job, cfg: SimConfig) -> SimResult:
     traj, canvas, motion = job.trajectory, job.canvas, job.motion
     if job.palette is None:
@@ -113,8 +125,7 @@ def simulate(job: Job, cfg: SimConfig) -> SimResult:
     img[:] = canvas.background
     film = np.zeros((h, w))
     colors = job.palette.rgb_array()
-    spraying = np.flatnonzero(traj.spray)
-    runs = np.split(spraying, np.flatnonzero(np.diff(spraying) != 1) + 1) if len(spraying) else []
+    runs = sprayed_runs(traj.spray)
     frame_times = list(np.linspace(traj.t[0], traj.t[-1], cfg.frames + 1)[1:])
     frames, f = [], 0
     thickest, over = 0.0, np.zeros((h, w), dtype=bool)
@@ -125,8 +136,7 @@ def simulate(job: Job, cfg: SimConfig) -> SimResult:
         can = int(traj.paint[run[0]])
         if not 0 <= can < len(colors):
             continue                        # verify reports spraying with no can loaded
-        ext = np.r_[run[0] - 1, run, run[-1] + 1]
-        ext = ext[(ext >= 0) & (ext < len(traj.t))]
+        ext = with_neighbours(run, len(traj.t))
         x, y, spot_w, vol = deposits(traj.t[ext], traj.position[ext], traj.spray[ext], motion.spray_angle_rad,
                                      motion.flow_m3_s, 1.0 / traj.rate_hz)
         if len(x) == 0:

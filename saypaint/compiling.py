@@ -31,6 +31,7 @@ class CompileOptions:
     clip_dir: str | None = None
     backends: str | None = None
     palette: str | None = None
+    calibration: str | None = None
     executor: str | None = None
     workers: int | None = None
     ray_address: str | None = None
@@ -67,6 +68,8 @@ COMPILE_FLAGS: tuple[Flag, ...] = (
          metavar="NAMES"),
     Flag("--palette", "palette", "Cans for every step that takes a palette (default-24 unless set; 'free' fits "
          "free colours).", metavar="NAME|FILE"),
+    Flag("--calibration", "calibration", "A calibration.json from 'saypaint calibrate': the cap, the paint and "
+         "the cans' colours as measured.", metavar="FILE"),
     Flag("--executor", "executor", "Where a step's independent pieces (vectorize's tiles) run: here (default), "
          "local worker processes, or Ray tasks. The job is the same bytes on each.",
          choices=("serial", "local", "ray")),
@@ -117,8 +120,8 @@ def compile_file(path: Path, out: Path, opts: CompileOptions, show_progress: boo
     options = split_options(parse_assignments(opts.assignments), steps)
     if opts.palette is not None:
         apply_palette_option(opts.palette, steps, options)
-    for key in ("images", "clip_model", "clip_pretrained", "clip_checkpoint", "clip_dir", "executor", "workers",
-                "ray_address"):
+    for key in ("images", "calibration", "clip_model", "clip_pretrained", "clip_checkpoint", "clip_dir", "executor",
+                "workers", "ray_address"):
         value = getattr(opts, key)
         if value is not None:
             apply_shared_option(key, value, steps, options)

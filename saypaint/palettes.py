@@ -121,8 +121,12 @@ def check_palette_option(spec: str, allow_free: bool = True, max_paints: int = M
         load_palette(spec, max_paints)
 
 
-def load_palette(spec: str, max_paints: int = MAX_CANS) -> Palette:
-    """A shipped palette by name, or a ``.gpl`` / ``.json`` file."""
+def load_palette(spec: str, max_paints: int = MAX_CANS, calibration: str = "") -> Palette:
+    """A shipped palette by name, or a ``.gpl`` / ``.json`` file; with a ``calibration`` file, each
+    can it measured in its colour as painted."""
+    if calibration:
+        from saypaint.calibrations import calibrated_palette
+        return calibrated_palette(load_palette(spec, max_paints), calibration)
     if spec in SHIPPED:
         text = resources.files("saypaint").joinpath("data", f"{spec}.gpl").read_text(encoding="utf-8")
         name, entries = parse_gpl(text, spec)

@@ -4,14 +4,16 @@ sensor noise and JPEG compression. Each comes with the true map from the canvas 
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 from PIL import Image
 
 from saypaint.compiler.calibrate.rectify import marker_points
 from saypaint.compiler.frontends.testsheet import MARKER_DICTIONARY
-from saypaint.job.ir import Canvas
+from saypaint.job.ir import Canvas, Job, Paint
+from saypaint.physics import spray
 
 
 @dataclass(frozen=True)
@@ -40,11 +42,15 @@ def with_markers(painting: np.ndarray, canvas: Canvas, px_per_m: float, hide: tu
 
 
 def photograph(painting: np.ndarray, canvas: Canvas, seed: int, size=(1600, 1200), noise: float = 0.01,
-               quality: int = 88, hide: tuple[int, ...] = (), wall: float = 0.85) -> Photo:
+               quality: int = 88, hide: tuple[int, ...] = (), wall: float = 0.85, noise_seed: int | None = None,
+               blur_px: float = 0.0) -> Photo:
     """The painted canvas photographed: a random perspective filling about 70 % of the frame, light
-    falling off across it and towards the frame's edges, Gaussian sensor noise, JPEG."""
+    falling off across it and towards the frame's edges, Gaussian sensor noise, JPEG. ``seed``
+    places the camera and the lamp, ``noise_seed`` (default: the same) draws the noise, so one
+    scene can be photographed twice; ``blur_px`` defocuses the lens (σ, photo pixels)."""
     import cv2
     rng = np.random.default_rng(seed)
+    noise_rng = rng if noise_seed is None else np.random.default_rng([seed, noise_seed])
     px_per_m = 1500.0
     flat = with_markers(painting, canvas, px_per_m, hide)
     fw, fh = size
@@ -61,9 +67,47 @@ def photograph(painting: np.ndarray, canvas: Canvas, seed: int, size=(1600, 1200
     r2 = ((xx - fw / 2) ** 2 + (yy - fh / 2) ** 2) / ((fw / 2) ** 2 + (fh / 2) ** 2)
     tilt = rng.uniform(-0.12, 0.12, 2)
     light = (1 - 0.25 * r2) * (1 + tilt[0] * (xx / fw - 0.5) + tilt[1] * (yy / fh - 0.5))
-    shot = np.clip(scene * light[..., None] + rng.normal(0, noise, scene.shape), 0, 1)
+    scene = cv2.GaussianBlur(scene, (0, 0), blur_px) if blur_px > 0 else scene
+    shot = np.clip(scene * light[..., None] + noise_rng.normal(0, noise, scene.shape), 0, 1)
     buf = io.BytesIO()
     Image.fromarray(np.round(shot * 255).astype(np.uint8)).save(buf, "JPEG", quality=quality)
     canvas_to_flat = np.array([[px_per_m, 0, -0.5], [0, -px_per_m, canvas.height_m * px_per_m - 0.5], [0, 0, 1]])
     return Photo(np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB")), flat_to_photo @ canvas_to_flat,
                  buf.getvalue())
+
+
+@dataclass(frozen=True)
+class MisSet:
+    """A cap, paint and cans other than the job's: what the robot really sprays with."""
+
+    job: Job
+    flow: float
+    """Each as a multiple of the job's: the flow, the cone's full angle θ, the hiding power k."""
+    cone: float
+    power: float
+    colour_shift: dict[int, float]
+    """Can → how far (ΔE76 in Lab) its colour was moved."""
+
+
+def mis_set(job: Job, rng: np.random.Generator, flow=0.4, cone=0.3, power=0.5, colour_de=8.0,
+            cans: tuple[int, ...] | None = None) -> MisSet:
+    """``job`` with its flow, cone and hiding power each moved by up to ± the share given, and
+    the colours of ``cans`` (default: those its trajectory sprays) by up to ``colour_de``."""
+    from skimage.color import lab2rgb, rgb2lab
+    m = job.motion
+    fa, fc, fk = (1 + rng.uniform(-s, s) for s in (flow, cone, power))
+    k = spray.hiding_k(m.film_m, m.hiding) * fk
+    motion = replace(m, flow_m3_s=m.flow_m3_s * fa, spray_angle_rad=m.spray_angle_rad * fc,
+                     hiding=-math.expm1(-k * m.film_m))
+    rgb = job.palette.rgb_array().copy()
+    cans = tuple(int(c) for c in np.unique(job.trajectory.paint) if c >= 0) if cans is None else cans
+    moved = {}
+    for c in cans:
+        lab = rgb2lab(rgb[c][None, None])[0, 0]
+        step = rng.normal(size=3)
+        want = rng.uniform(0.5, 1.0) * colour_de
+        shifted = np.clip(lab2rgb((lab + step / np.linalg.norm(step) * want)[None, None])[0, 0], 0, 1)
+        moved[c] = float(np.linalg.norm(rgb2lab(shifted[None, None])[0, 0] - lab))
+        rgb[c] = shifted
+    palette = replace(job.palette, paints=tuple(Paint(p.name, tuple(rgb[i])) for i, p in enumerate(job.palette.paints)))
+    return MisSet(job.replace(motion=motion, palette=palette), fa, fc, fk, moved)

@@ -57,8 +57,10 @@ def find_markers(photo: np.ndarray) -> dict[int, np.ndarray]:
     return found
 
 
-def rectify(photo: np.ndarray, canvas: Canvas, name: str = "the photo") -> Rectified:
-    """``photo`` (H, W, 3 uint8, as decoded) on ``canvas``'s raster."""
+def rectify(photo: np.ndarray, canvas: Canvas, name: str = "the photo", scale: float = 1.0) -> Rectified:
+    """``photo`` (H, W, 3 uint8, as decoded) on ``canvas``'s raster at ``scale``: each raster
+    pixel the photo's value at its centre (interpolated, not averaged, so that a fit that samples
+    the sim at pixel centres sees the same thing)."""
     import cv2
     found = find_markers(photo)
     if len(found) < FEWEST_MARKERS:
@@ -67,23 +69,29 @@ def rectify(photo: np.ndarray, canvas: Canvas, name: str = "the photo") -> Recti
     ids = sorted(found)
     src = np.concatenate([found[k] for k in ids])
     dst = np.concatenate([marker_points(k, canvas) for k in ids])
-    onto = raster_of(canvas)
+    onto = raster_of(canvas, scale)
     raster = dst @ onto[:2, :2].T + onto[:2, 2]
-    photo_ppm, ppm = _px_per_m(src, dst), canvas.raster_width / canvas.width_m
+    photo_ppm, ppm = _px_per_m(src, dst), onto[0, 0]
     to_raster, _ = cv2.findHomography(src, raster, cv2.RANSAC, RANSAC_PX * ppm / max(photo_ppm, 1e-9))
     if to_raster is None:
         raise SaypaintError(f"{name}'s markers do not lie where a flat canvas puts them",
                             "photograph the canvas flat and whole, its four markers in view")
-    image = cv2.warpPerspective(np.ascontiguousarray(photo), to_raster, (canvas.raster_width, canvas.raster_height),
-                                flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
+    size = raster_size(canvas, scale)
+    image = cv2.warpPerspective(np.ascontiguousarray(photo), to_raster, (size[1], size[0]),
+                                flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     back = cv2.perspectiveTransform(src[None], to_raster)[0]
     worst = float(np.max(np.linalg.norm(back - raster, axis=1)) * photo_ppm / ppm)
     return Rectified(image.astype(np.float64) / 255.0, np.linalg.inv(onto) @ to_raster, tuple(ids), worst)
 
 
-def raster_of(canvas: Canvas) -> np.ndarray:
+def raster_size(canvas: Canvas, scale: float = 1.0) -> tuple[int, int]:
+    """(rows, columns) of the canvas raster at ``scale``, as the sim sizes it."""
+    return max(1, round(canvas.raster_height * scale)), max(1, round(canvas.raster_width * scale))
+
+
+def raster_of(canvas: Canvas, scale: float = 1.0) -> np.ndarray:
     """Canvas metres (x right, y up) → raster pixel centres (column, row from the top), as a 3×3."""
-    ppm = canvas.raster_width / canvas.width_m
+    ppm = raster_size(canvas, scale)[1] / canvas.width_m
     return np.array([[ppm, 0.0, -0.5], [0.0, -ppm, canvas.height_m * ppm - 0.5], [0.0, 0.0, 1.0]])
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
+from saypaint.calibrations import CALIBRATION_HELP
 from saypaint.compiler.fit.config import (
     CAN_RUNS_HELP,
     REPORT_LR_COLORS,
@@ -75,6 +76,7 @@ class DrawConfig(ClipOptions):
     workers: int = option(0, "local processes or Ray CPUs for the restarts (0: one per core)", where=True)
     ray_address: str = option("", "a Ray cluster to join for the restarts (empty: start one here)", where=True)
     palette: str = option("default-24", "cans the colours are tied to (name or file), or 'free'")
+    calibration: str = option("", CALIBRATION_HELP)
     can_runs: str = option(VectorizeConfig.can_runs, CAN_RUNS_HELP)
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section")
     report_every: int = option(10, "steps between progress-bar similarity updates (each one syncs)")

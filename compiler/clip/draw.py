@@ -247,7 +247,7 @@ def draw_pass(job: Job, cfg: DrawConfig, ctx: PassContext) -> Job:
     torch.manual_seed(ctx.step_seed("augment"))  # the augmentations draw from torch's global generator
     text = clip.encode_texts([job.prompt])[0]
     neg = clip.encode_texts(list(cfg.negative)) if cfg.negative else None
-    palette = None if cfg.palette == "free" else load_palette(cfg.palette)
+    palette = None if cfg.palette == "free" else load_palette(cfg.palette, calibration=cfg.calibration)
     cans = None if palette is None else torch.tensor(palette.rgb_array(), dtype=torch.float32, device=device)
     canvas = job.canvas
     if cfg.background == "auto":

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from saypaint.calibrations import CALIBRATION_HELP
 from saypaint.errors import SaypaintError
 from saypaint.options import check_range, option
 from saypaint.palettes import check_palette_option
@@ -65,6 +66,7 @@ class VectorizeConfig:
     renderer: Literal["saypaint", "diffvg"] = option("saypaint", "differentiable renderer (diffvg needs pydiffvg)")
     palette: str = option("default-24", "cans the fit is constrained to (shipped name or .gpl/.json file), "
                           "or 'free' for unconstrained colours")
+    calibration: str = option("", CALIBRATION_HELP)
     regions: int = option(50, "gaussian: SLIC regions K (the report suggests 20–70)")
     points: int = option(8, "gaussian: Gaussians per region trajectory N")
     adaptive_points: bool = option(False, "gaussian: N per region from its area and boundary raggedness")

@@ -74,7 +74,7 @@ def fit_palette(cfg: VectorizeConfig) -> Palette | None:
     """The cans the fit is tied to, or None for free colours."""
     if cfg.palette == "free":
         return None
-    return load_palette(cfg.palette)
+    return load_palette(cfg.palette, calibration=cfg.calibration)
 
 
 def gaussian_settings(cfg: VectorizeConfig) -> GaussianSettings:

@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 
+from saypaint.calibrations import CALIBRATION_HELP, with_record
 from saypaint.compiler.palette import colours as pm
 from saypaint.compiler.palette.films import composite_thin_films
 from saypaint.errors import SaypaintError
@@ -39,13 +40,14 @@ class PaletteConfig:
     solver: Literal["auto", "milp", "lp"] = option("auto", "select: MILP when a solver is installed, or force the "
                                                    "LP relaxation + rounding + local improvement")
     design_iterations: int = option(20, "design: alternations of assignment and QP centre update")
+    calibration: str = option("", CALIBRATION_HELP)
 
     def __post_init__(self):
         check_range("cans", self.cans, 1, MAX_CANS)
         check_range("design_iterations", self.design_iterations, 1, 1000)
         if self.mode == "design":
             return
-        paints = len(load_palette(self.palette, max_paints=MAX_CATALOGUE).paints)   # fails early if unreadable
+        paints = len(load_palette(self.palette, max_paints=MAX_CATALOGUE, calibration=self.calibration).paints)
         if self.mode == "fixed" and paints > self.cans:
             raise SaypaintError(f"palette '{self.palette}' has {paints} cans, more than cans={self.cans}",
                                 "use --set mode=select to choose that many from it, or a palette with fewer cans")
@@ -73,11 +75,12 @@ def _already_assigned(job: Job, palette: Palette) -> bool:
 
 def palette_pass(job: Job, cfg: PaletteConfig, ctx: PassContext) -> Job:
     """Give every stroke a spray can: fixed cans, cans selected from a catalogue, or designed colours."""
+    job = with_record(job, cfg.calibration)
     job = composite_thin_films(job, ctx)
     colors = np.array([s.color for s in job.strokes])
     target_lab = pm.lab(colors)
     if cfg.mode == "fixed":
-        palette = load_palette(cfg.palette, max_paints=cfg.cans)
+        palette = load_palette(cfg.palette, max_paints=cfg.cans, calibration=cfg.calibration)
         if _already_assigned(job, palette):
             ctx.log(f"strokes already use the {len(palette.paints)} cans of '{palette.name}' (constrained fit)")
             return job
@@ -91,7 +94,7 @@ def palette_pass(job: Job, cfg: PaletteConfig, ctx: PassContext) -> Job:
 
     weights = stroke_weights(job, ctx.device)
     if cfg.mode == "select":
-        catalogue = load_palette(cfg.palette, max_paints=MAX_CATALOGUE)
+        catalogue = load_palette(cfg.palette, max_paints=MAX_CATALOGUE, calibration=cfg.calibration)
         cost_w = pm.delta_e(target_lab, pm.lab(catalogue.rgb_array())) * weights[:, None]
         try:
             sel = pm.select(cost_w, cfg.cans, cfg.solver, points=target_lab, rng=ctx.rng("select"))

@@ -9,9 +9,11 @@ holds SI units.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
+from saypaint.calibrations import CALIBRATION_HELP, read_calibration, with_record
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import MAX_SLOTS, Job, Machine, Motion
 from saypaint.options import check_range, option
@@ -41,6 +43,7 @@ class MotionConfig:
     slots: int = option(1, "cans the tool holds at once (a turret or a multi-valve head); order then loads and "
                            "unloads them like pages of memory")
     slot_switch_s: float = option(0.5, "time to select another loaded slot (s)")
+    calibration: str = option("", CALIBRATION_HELP + " (they replace spray_angle_deg, flow_ml_s, hiding and film_um)")
 
     def __post_init__(self):
         check_range("spray_angle_deg", self.spray_angle_deg, 1, 170)
@@ -59,6 +62,8 @@ class MotionConfig:
         check_range("can_change_s", self.can_change_s, 0, None)
         check_range("slots", self.slots, 1, MAX_SLOTS)
         check_range("slot_switch_s", self.slot_switch_s, 0, None)
+        if self.calibration:
+            read_calibration(self.calibration)          # a bad file fails before the first step runs
 
     def motion(self, machine: Machine | None = None) -> Motion:
         """These options in the job's SI units; the axis bounds not set here are ``machine``'s (by
@@ -66,6 +71,9 @@ class MotionConfig:
         if machine is None:
             from saypaint.robot.machine import default_machine
             machine = default_machine()
+        if self.calibration:
+            measured = read_calibration(self.calibration).motion
+            return dataclasses.replace(self, calibration="", **measured).motion(machine)
         return Motion(spray_angle_rad=math.radians(self.spray_angle_deg), min_standoff_m=self.min_standoff_m,
                       max_standoff_m=self.max_standoff_m, flow_m3_s=self.flow_ml_s * 1e-6,
                       film_m=self.film_um * 1e-6, max_velocity=self.max_velocity or machine.axis_velocity,
@@ -78,6 +86,7 @@ class MotionConfig:
 def motion_pass(job: Job, cfg: MotionConfig, ctx: PassContext) -> Job:
     """Set the job's motion model: cap, film, standoffs, axis bounds, lift, can changes, the tool's slots."""
     motion = cfg.motion(job.machine)
+    job = with_record(job, cfg.calibration)
     if job.motion is None or job.motion == motion or job.trajectory is None:
         return job.replace(motion=motion)
     ctx.log("the motion model changed: the job's trajectory and joint trajectory were dropped; run 'time' again",

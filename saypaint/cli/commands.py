@@ -7,6 +7,7 @@ no file behind.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import functools
 import json
 import math
@@ -116,6 +117,7 @@ def compile_flags(command):
 device_option = click_option(FLAGS["--device"])
 seed_option = click_option(FLAGS["--seed"])
 set_option = click_option(FLAGS["--set"])
+calibration_option = click_option(FLAGS["--calibration"])
 check_option = click_option(FLAGS["--check"])
 progress_option = click.option("--progress/--no-progress", default=None,
                                help="Show progress bars (default: when stderr is a terminal).")
@@ -179,10 +181,11 @@ def compile_cmd(input_path, output, progress, quiet, **flags):
 @seed_option
 @device_option
 @set_option
+@calibration_option
 @check_option
 @progress_option
 @friendly
-def run_cmd(step_name, input_path, output, seed, device, assignments, check, progress):
+def run_cmd(step_name, input_path, output, seed, device, assignments, calibration, check, progress):
     """Run one PASS (or back end) on the job file IN and write the result to OUT."""
     from saypaint.job.mcapio import read_job_file
     from saypaint.options import parse_assignments
@@ -190,6 +193,11 @@ def run_cmd(step_name, input_path, output, seed, device, assignments, check, pro
 
     spec = get_step(step_name)
     options = parse_assignments(assignments)
+    if calibration is not None:
+        if "calibration" not in {f.name for f in dataclasses.fields(spec.config)}:
+            raise SaypaintError(f"'{step_name}' takes no calibration",
+                                "give --calibration to motion, palette, vectorize or draw, or to compile")
+        options.setdefault("calibration", calibration)
     out = Path(output)
     check_output_path(out, ".mcap")
     if spec.kind == "frontend":
@@ -378,10 +386,11 @@ def inside(folder: Path, name: str) -> Path:
 @click.option("--backend", "backends", default=None, metavar="NAMES",
               help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
 @set_option
+@calibration_option
 @device_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 @friendly
-def testsheet_cmd(output, cans, palette, robot, backends, assignments, device, quiet):
+def testsheet_cmd(output, cans, palette, robot, backends, assignments, calibration, device, quiet):
     """A job that sprays a calibration sheet: passes, dots and layered patches per can, between ArUco markers."""
     from saypaint.compiler.frontends.testsheet import MARKER_CORNERS, MARKER_M, marker_page, sheet_layout, sheet_record
     from saypaint.compiling import write_outputs
@@ -400,7 +409,9 @@ def testsheet_cmd(output, cans, palette, robot, backends, assignments, device, q
     options["testsheet"].setdefault("cans", cans)
     if robot:
         options["machine"].setdefault("robot", robot)
-    start = Job(canvas=Canvas(width_m=1.0, height_m=1.0), palette=load_palette(palette))
+    if calibration:
+        options["motion"].setdefault("calibration", calibration)
+    start = Job(canvas=Canvas(width_m=1.0, height_m=1.0), palette=load_palette(palette, calibration=calibration or ""))
     result = run_pipeline(start, specs, options, seed=0, device=device, check=False, show_progress=False)
     job = result.job
     canvas, _, roles = sheet_layout(job, options["testsheet"]["cans"])
@@ -412,6 +423,50 @@ def testsheet_cmd(output, cans, palette, robot, backends, assignments, device, q
                    f"and {page.name}: print it at 100 % and fix each {MARKER_M * 1000:.0f} mm marker inside the "
                    f"canvas with its outer corner on the corner it names "
                    f"({', '.join(f'{k} {v}' for k, v in MARKER_CORNERS.items())})", err=True)
+
+
+@main.command("calibrate")
+@click.argument("sheet_path", metavar="SHEET")
+@click.argument("photos", metavar="PHOTO...", nargs=-1, required=True)
+@click.option("-o", "--output", "output", required=True, type=click.Path(),
+              help="Calibration file to write (.json); the side-by-side picture (NAME-fit.png) goes beside it.")
+@click.option("--wet-film-um", type=click.FloatRange(1, 5000), default=None, metavar="UM",
+              help="A wet-film gauge's reading (µm) at the centre of the first can's three-layer patch: it "
+                   "measures the cap's flow apart from the paint's hiding, which a photo sees only together.")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
+@friendly
+def calibrate_cmd(sheet_path, photos, output, wet_film_um, quiet):
+    """Fit the cap's cone and flow, the paint's hiding and the cans' colours to photos of a sprayed test sheet."""
+    import numpy as np
+
+    from saypaint.compiler.calibrate.sheet_calibration import SheetPhoto, calibrate_sheet
+    from saypaint.compiler.calibrate.sheet_report import document, side_by_side
+    from saypaint.compiler.frontends.image import decode_image
+    from saypaint.job.mcapio import atomic_write, read_job_file
+    from saypaint.job.pictures import png_bytes
+
+    out = Path(output)
+    check_output_path(out, ".json")
+    sheet = _input_file(sheet_path)
+    jf = read_job_file(sheet, messages=False)
+    shots, raw = [], []
+    for name in photos:
+        data = _input_file(name).read_bytes()
+        image = decode_image(data, name, jf.job.canvas.background)
+        shots.append(SheetPhoto(name, np.asarray(image, dtype=np.uint8)))
+        raw.append((name, data))
+    cal = calibrate_sheet(jf.job, jf.metadata, shots, wet_film_um)
+    doc = document(cal, jf.job, (str(sheet), sheet.read_bytes()), raw)
+    picture = out.with_name(out.stem + "-fit.png")
+    atomic_write(picture, png_bytes(side_by_side(cal)))
+    atomic_write(out, (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode())
+    if not quiet:
+        m = doc["motion"]
+        flow = "measured" if cal.flow_measured else "the motion model's: give --wet-film-um to measure it"
+        click.echo(f"wrote {out} and {picture.name}: cone {m['spray_angle_deg']:.2f}°, flow {m['flow_ml_s']:.4f} mL/s "
+                   f"({flow}), hiding {m['hiding']:.4f} under {m['film_um']:g} µm; "
+                   + ", ".join(f"{c['name']} ΔE00 {c['delta_e00_from_palette']:.1f} from its palette colour"
+                               for c in doc["cans"]) + f"; residual MSE {cal.fit.mse:.2e}", err=True)
 
 
 @main.command("resume")

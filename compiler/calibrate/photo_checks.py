@@ -18,6 +18,18 @@ PAINTED = 0.2
 """A pixel this far (in any channel) from the canvas colour is clearly painted."""
 
 
+BRIGHTEST_DARK = 0.25
+"""A photo whose brightest twentieth is below this (of white) is too dark for its markers to be found."""
+
+
+def check_brightness(photo: np.ndarray, name: str) -> None:
+    """Before the markers are looked for: a photo too dark to show them is named as such."""
+    level = float(np.percentile(photo.mean(axis=2) if photo.ndim == 3 else photo, 95)) / 255.0
+    if level < BRIGHTEST_DARK:
+        raise SaypaintError(f"{name} is too dark: its brightest parts are at {level:.0%} of white",
+                            "photograph the sheet in brighter, even light (no flash), exposed for the canvas")
+
+
 def check_exposure(raw: np.ndarray, bare: np.ndarray, name: str) -> None:
     """``raw``: the rectified photo before its light is taken out; ``bare``: the canvas's bare pixels."""
     level = float(np.median(raw[bare].mean(axis=1))) if bare.any() else 0.0

@@ -20,7 +20,7 @@ import torch
 
 from saypaint.compiler.calibrate.deposit_model import WIDEST, deposit_model, run_deposits
 from saypaint.compiler.calibrate.exposure import normalised
-from saypaint.compiler.calibrate.photo_checks import check_exposure, check_same_sheet, check_sharpness
+from saypaint.compiler.calibrate.photo_checks import check_brightness, check_exposure, check_same_sheet, check_sharpness
 from saypaint.compiler.calibrate.rectify import marker_points, raster_of, rectify
 from saypaint.compiler.calibrate.sheet_fit import SheetFit, fit_sheet
 from saypaint.errors import SaypaintError
@@ -138,6 +138,7 @@ def calibrate_sheet(job: Job, metadata: dict[str, dict[str, str]], photos: list[
     sums = [np.zeros((m.height, m.width, 3)) for m in models]
     seen = []
     for photo in photos:
+        check_brightness(photo.image, photo.name)
         for level, (scale, model) in enumerate(zip(SCALES, models)):
             final = level == len(SCALES) - 1
             image, r = normalised_photo(photo, canvas, scale, model, usable[level], checks=final)

@@ -40,6 +40,8 @@ class SimConfig:
     scale: float = option(1.0, "simulated raster size as a multiple of the canvas raster")
     frames: int = option(40, "time-lapse frames")
     frame_ms: int = option(100, "time-lapse frame duration (ms)")
+    over: str = option("", "a picture (PNG) of the canvas as it stands, painted over instead of the bare canvas: "
+                           "a touch-up's photo")
 
     def __post_init__(self):
         check_range("scale", self.scale, 0.1, 8)
@@ -101,6 +103,17 @@ def deposits(t: np.ndarray, position: np.ndarray, spray_on: np.ndarray, spray_an
     return p[:, 0], p[:, 1], spray.spot_width(p[:, 2], spray_angle_rad), volume[owner] / count[owner]
 
 
+def canvas_as_it_stands(path: str, width: int, height: int) -> np.ndarray:
+    """The picture at ``path``, on the sim's raster, in [0, 1]."""
+    from saypaint.compiler.frontends.image import decode_image
+    try:
+        data = open(path, "rb").read()
+    except OSError as exc:
+        raise SaypaintError(f"cannot read sim.over {path}: {exc.strerror}", "give the photo touchup wrote") from None
+    picture = decode_image(data, path, (1.0, 1.0, 1.0)).resize((width, height), Image.Resampling.LANCZOS)
+    return np.asarray(picture, dtype=np.float64) / 255.0
+
+
 def sprayed_runs(spray_on: np.ndarray) -> list[np.ndarray]:
     """The sample indices of each run of consecutive spraying samples, in painting order."""
     spraying = np.flatnonzero(spray_on)
@@ -122,7 +135,7 @@ def simulate(job: Job, cfg: SimConfig) -> SimResult:
     ppm = w / canvas.width_m
     k_hide = spray.hiding_k(motion.film_m, motion.hiding)
     img = np.empty((h, w, 3))
-    img[:] = canvas.background
+    img[:] = canvas.background if not cfg.over else canvas_as_it_stands(cfg.over, w, h)
     film = np.zeros((h, w))
     colors = job.palette.rgb_array()
     runs = sprayed_runs(traj.spray)

@@ -100,3 +100,13 @@ def calibration_document(motion: dict[str, float], cans: list[dict], sources: di
     """The calibration file's JSON document."""
     return {"format": FORMAT, "version": VERSION, "motion": motion, "cans": cans, "sources": sources,
             "figures": figures}
+
+
+def calibrated_job(job: Job, calibration: str) -> Job:
+    """``job`` with its cap and paint as the calibration measured them and its cans in their colours
+    as painted: for work on a job compiled before its robot was calibrated."""
+    cal = read_calibration(calibration)
+    m = cal.motion
+    motion = dataclasses.replace(job.motion, spray_angle_rad=math.radians(m["spray_angle_deg"]),
+                                 flow_m3_s=m["flow_ml_s"] * 1e-6, hiding=m["hiding"], film_m=m["film_um"] * 1e-6)
+    return with_record(job.replace(motion=motion, palette=calibrated_palette(job.palette, calibration)), calibration)

@@ -78,6 +78,10 @@ STEPS: dict[str, StepEntry] = {
         "pass", f"{_C}.frontends.testsheet:testsheet_pass", f"{_C}.frontends.testsheet:TestsheetConfig",
         requires=("palette", "motion"), provides=("strokes",),
         summary="The calibration sheet's strokes for the job's cans, cap and motion model, on its own canvas."),
+    "touchup": StepEntry(
+        "pass", f"{_C}.fit.touchup:touchup_pass", f"{_C}.fit.touchup:TouchupConfig",
+        requires=("target", "palette", "motion", "trajectory"), provides=("strokes",),
+        summary="Extra strokes, in the job's cans, fitted over a photo of its painted canvas towards its target."),
     "stations": StepEntry(
         "pass", f"{_C}.stations.plan:stations_pass", f"{_C}.stations.plan:StationsConfig",
         requires=("strokes", "motion"), provides=("stations",),

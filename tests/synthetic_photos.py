@@ -11,7 +11,7 @@ import numpy as np
 from PIL import Image
 
 from saypaint.compiler.calibrate.rectify import marker_points
-from saypaint.compiler.frontends.testsheet import MARKER_DICTIONARY
+from saypaint.compiler.frontends.testsheet import MARKER_DICTIONARY, QUIET_M
 from saypaint.job.ir import Canvas, Job, Paint
 from saypaint.physics import spray
 
@@ -37,6 +37,9 @@ def with_markers(painting: np.ndarray, canvas: Canvas, px_per_m: float, hide: tu
         x, y = round(tl[0] * px_per_m), round((canvas.height_m - tl[1]) * px_per_m)
         side = round(marker_points(k, canvas)[1, 0] * px_per_m) - x
         marker = cv2.aruco.generateImageMarker(dictionary, k, side).astype(np.float64) / 255.0
+        quiet = round(QUIET_M * px_per_m)                      # the white margin towards the canvas
+        y0, x0 = (max(y - quiet, 0), max(x - quiet, 0))
+        out[y0:y + side + quiet, x0:x + side + quiet] = 1.0
         out[y:y + side, x:x + side] = marker[..., None]
     return out
 

@@ -23,14 +23,15 @@ from saypaint.compiler.calibrate.exposure import normalised
 from saypaint.compiler.calibrate.photo_checks import check_brightness, check_exposure, check_same_sheet, check_sharpness
 from saypaint.compiler.calibrate.rectify import marker_points, raster_of, rectify
 from saypaint.compiler.calibrate.sheet_fit import SheetFit, fit_sheet
+from saypaint.compiler.frontends.testsheet import QUIET_M
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Canvas, Job
 from saypaint.physics import spray
 
 SCALES = (1.0, 2.0)
 """The fit's rasters, as multiples of the sheet's: coarse for the start, fine to finish."""
-MARKER_CLEAR_M = 0.004
-"""Around each marker, left out of the fit and of the light (its print's edge, its shadow)."""
+MARKER_CLEAR_M = QUIET_M + 0.003
+"""Around each marker, left out of the fit and of the light: its white margin, its paper's edge."""
 GAUGE_SQUARE_M = 0.02
 """Side of the square at the patch's centre over which a gauge's reading is compared."""
 

@@ -104,6 +104,22 @@ def vectorize_gaussian(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     return job.replace(strokes=strokes, palette=palette, plan=None, trajectory=None, joint_trajectory=None)
 
 
+def bezier_settings(job: Job, cfg: VectorizeConfig, ctx: PassContext,
+                    palette: Palette | None) -> tuple[FitSettings, tuple[float, float]]:
+    """The Bézier fit's settings for ``job``'s cap and canvas, and the widths (m) it may paint."""
+    ppm = job.canvas.pixels_per_m
+    min_width_m, max_width_m = paintable_widths(job, cfg.min_width_m, cfg.max_width_m, ctx)
+    settings = FitSettings(iterations=cfg.fit_iterations(), lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
+                           lr_colors=cfg.lr_colors, min_width_px=min_width_m * ppm,
+                           max_width_px=max_width_m * ppm, learn_opacity=cfg.learn_opacity,
+                           profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
+                           palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
+                           opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
+                           smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight,
+                           can_runs=cfg.fit_can_runs())
+    return settings, (min_width_m, max_width_m)
+
+
 def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     renderer = render
     if cfg.renderer == "diffvg":
@@ -114,18 +130,9 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     canvas = job.canvas
     target = target_tensor(job, ctx.device)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=ctx.device)
-    ppm = canvas.pixels_per_m
     iterations = cfg.fit_iterations()
     palette = fit_palette(cfg)
-    min_width_m, max_width_m = paintable_widths(job, cfg.min_width_m, cfg.max_width_m, ctx)
-    settings = FitSettings(iterations=iterations, lr_points=cfg.lr_points, lr_widths=cfg.lr_widths,
-                           lr_colors=cfg.lr_colors, min_width_px=min_width_m * ppm,
-                           max_width_px=max_width_m * ppm, learn_opacity=cfg.learn_opacity,
-                           profile=cfg.profile, samples=cfg.samples, edge_weight=cfg.edge_weight,
-                           palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
-                           opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
-                           smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight,
-                           can_runs=cfg.fit_can_runs())
+    settings, (min_width_m, max_width_m) = bezier_settings(job, cfg, ctx, palette)
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     h, w = target.shape[:2]
     if cfg.tile_px and max(h, w) > cfg.tile_px:

@@ -26,6 +26,9 @@ from saypaint.physics import spray
 MARKER_DICTIONARY = "DICT_4X4_50"
 MARKER_M = 0.04
 """A printed marker's side (m)."""
+QUIET_M = MARKER_M / 6
+"""The white margin a marker keeps on its two sides inside the canvas (one of its cells): a
+detector finds a marker only against white, and a painting may reach the canvas's corners."""
 MARGIN_M = MARKER_M + 0.02
 """Clear of the markers: no stroke comes nearer a canvas edge."""
 STANDOFFS_M = (0.02, 0.04, 0.07)
@@ -146,7 +149,8 @@ def marker_page(dpi: int = 300) -> bytes:
         page.paste(Image.fromarray(cv2.aruco.generateImageMarker(dictionary, k, side)), (x, y))
         draw.text((x, y + side + 12), f"marker {k}: the canvas's {corner} corner", fill=0, font=font)
     draw.text((round(0.03 * px_per_m), round(0.26 * px_per_m)),
-              f"Print at 100 %: each marker {MARKER_M * 1000:.0f} mm.\nFix it inside the canvas, its outer "
+              f"Print at 100 %: each marker {MARKER_M * 1000:.0f} mm.\nCut it out with a {QUIET_M * 1000:.0f} mm "
+              "white margin on the two sides that face into the canvas,\nand fix it inside the canvas, its outer "
               "corner on the canvas corner", fill=0, font=font)
     return png_bytes(np.stack([np.asarray(page)] * 3, axis=-1))
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import functools
+import hashlib
 import json
 import math
 import os
@@ -392,7 +393,14 @@ def inside(folder: Path, name: str) -> Path:
 @friendly
 def testsheet_cmd(output, cans, palette, robot, backends, assignments, calibration, device, quiet):
     """A job that sprays a calibration sheet: passes, dots and layered patches per can, between ArUco markers."""
-    from saypaint.compiler.frontends.testsheet import MARKER_CORNERS, MARKER_M, marker_page, sheet_layout, sheet_record
+    from saypaint.compiler.frontends.testsheet import (
+        MARKER_CORNERS,
+        MARKER_M,
+        QUIET_M,
+        marker_page,
+        sheet_layout,
+        sheet_record,
+    )
     from saypaint.compiling import write_outputs
     from saypaint.job.ir import Canvas, Job
     from saypaint.job.mcapio import atomic_write
@@ -420,8 +428,9 @@ def testsheet_cmd(output, cans, palette, robot, backends, assignments, calibrati
     atomic_write(page, marker_page())
     if not quiet:
         click.echo(f"wrote {out} ({len(job.strokes)} strokes on a {canvas.width_m:g} × {canvas.height_m:g} m canvas) "
-                   f"and {page.name}: print it at 100 % and fix each {MARKER_M * 1000:.0f} mm marker inside the "
-                   f"canvas with its outer corner on the corner it names "
+                   f"and {page.name}: print it at 100 %, cut out each {MARKER_M * 1000:.0f} mm marker with a "
+                   f"{QUIET_M * 1000:.0f} mm white margin on its inner sides and fix it inside the canvas with its "
+                   f"outer corner on the corner it names "
                    f"({', '.join(f'{k} {v}' for k, v in MARKER_CORNERS.items())})", err=True)
 
 
@@ -467,6 +476,67 @@ def calibrate_cmd(sheet_path, photos, output, wet_film_um, quiet):
                    f"({flow}), hiding {m['hiding']:.4f} under {m['film_um']:g} µm; "
                    + ", ".join(f"{c['name']} ΔE00 {c['delta_e00_from_palette']:.1f} from its palette colour"
                                for c in doc["cans"]) + f"; residual MSE {cal.fit.mse:.2e}", err=True)
+
+
+@main.command("touchup")
+@click.argument("job_path", metavar="JOB")
+@click.argument("photos", metavar="PHOTO...", nargs=-1, required=True)
+@click.option("-o", "--output", "output", required=True, type=click.Path(),
+              help="Job file to write (.mcap); the photo as the fit saw it (NAME-photo.png) goes beside it.")
+@click.option("--bare", "bare", multiple=True, metavar="PHOTO",
+              help="A photo of the canvas before it was painted, from the same place under the same light; repeatable.")
+@click.option("--strokes", type=click.IntRange(1, 10_000), default=64, show_default=True, help="Most extra strokes.")
+@click.option("--backend", "backends", default=None, metavar="NAMES",
+              help="Back ends to end with, comma-separated (default: arm,sim; 'none' for none).")
+@set_option
+@calibration_option
+@seed_option
+@device_option
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
+@friendly
+def touchup_cmd(job_path, photos, output, bare, strokes, backends, assignments, calibration, seed, device, quiet):
+    """Extra strokes painted over a photo of the painted canvas, fitted towards the job's target: a new job."""
+    from saypaint.calibrations import calibrated_job
+    from saypaint.compiler.calibrate.painting_photo import painting_photo
+    from saypaint.compiler.fit.touchup import logged_photo_mse, over_photo_mse
+    from saypaint.job.mcapio import atomic_write, read_job_file
+    from saypaint.job.pictures import png_bytes
+    from saypaint.options import parse_assignments
+    from saypaint.passes import registry
+    from saypaint.pipelines import backend_names, run_pipeline, split_options
+
+    out = Path(output)
+    check_output_path(out, ".mcap")
+    job = read_job_file(_input_file(job_path), messages=False).job
+    names = [str(_input_file(p)) for p in photos]
+    bares = [str(_input_file(p)) for p in bare]
+    if calibration:
+        job = calibrated_job(job, calibration)
+    steps = registry()
+    specs = [steps[n] for n in ("touchup", "stations", "order", "time", *backend_names(backends)) if n in steps]
+    options = split_options(parse_assignments(assignments), specs)
+    options["touchup"].update({"photos": ",".join(names), "bare": ",".join(bares), "strokes": str(strokes)})
+    picture = out.with_name(out.stem + "-photo.png")
+    if "sim" in options:
+        atomic_write(picture, png_bytes(painting_photo(job, names, bares).image))
+        options["sim"].setdefault("over", str(picture))
+    try:
+        result = run_pipeline(job, specs, options, seed=0 if seed is None else seed, device=device, check=False,
+                              show_progress=False)
+        before, after = logged_photo_mse(result.job), over_photo_mse(result)
+        record = {"photo_mse": f"{before:.6g}", "strokes": str(len(result.job.strokes)),
+                  "photos": json.dumps([{"path": n, "sha256": hashlib.sha256(Path(n).read_bytes()).hexdigest()}
+                                        for n in names + bares])}
+        if after is not None:
+            record["touched_up_mse"] = f"{after:.6g}"
+        write_outputs(result, out, metadata={"touchup": record})
+    except BaseException:
+        picture.unlink(missing_ok=True)
+        raise
+    if not quiet:
+        sim = f", the sim's painting of them over it {after:.5f}" if after is not None else ""
+        click.echo(f"wrote {out}: {len(result.job.strokes)} touch-up strokes; MSE against the target: the photo "
+                   f"{before:.5f}{sim}", err=True)
 
 
 @main.command("resume")

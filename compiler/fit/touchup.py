@@ -1,0 +1,115 @@
+"""``touchup`` pass: extra strokes fitted over a photo of the painted canvas, so that the painting
+comes nearer its target.
+
+The renderer starts from the photographed canvas (``calibrate.painting_photo``: rectified by the
+markers, its light taken out), not from the bare one, and the strokes are fitted as ``vectorize``
+fits them — Bézier strokes with the spray cross-section, each can's colour, the widths and films
+the job's cap can lay — to the job's own target. Under the markers nothing is fitted (the target
+stands in for the photo there). The job's strokes become the touch-up's, in painting order;
+``order``, ``time`` and the back ends follow as for any job, and the sim paints them over the
+photo (``sim.over``).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from saypaint.compiler.fit.config import CAN_RUNS_HELP, VectorizeConfig, can_runs_budget
+from saypaint.compiler.fit.initial import default_length_px, image_strokes
+from saypaint.compiler.fit.params import to_ir_strokes
+from saypaint.compiler.fit.raster import final_mse, fit_strokes
+from saypaint.compiler.fit.vectorize import bezier_settings, target_tensor
+from saypaint.errors import SaypaintError
+from saypaint.job.ir import Job
+from saypaint.options import check_range, option
+from saypaint.passes import PassContext
+
+PHOTO_MSE_LOGGED = "the photo's MSE against the target"
+
+
+@dataclass(frozen=True)
+class TouchupConfig:
+    photos: str = option("", "comma-separated photos of the painted canvas, its four markers in view")
+    bare: str = option("", "comma-separated photos of the canvas before it was painted, from the same place under "
+                           "the same light (its light is measured there; default: on the canvas the job leaves bare)")
+    strokes: int = option(64, "most extra strokes")
+    iterations: int = option(400, "optimisation steps")
+    can_runs: str = option(VectorizeConfig.can_runs, CAN_RUNS_HELP)
+    min_width_m: float = option(0.008, "narrowest extra stroke (m)")
+    max_width_m: float = option(0.08, "widest extra stroke (m): wider than a fit from a bare canvas, since a "
+                                      "touch-up corrects broad areas (a cap mis-set paints a whole picture light) "
+                                      "as well as edges")
+
+    def __post_init__(self):
+        check_range("strokes", self.strokes, 1, 10_000)
+        check_range("iterations", self.iterations, 1, 100_000)
+        check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
+        can_runs_budget(self.can_runs, "touchup")
+        if self.max_width_m < self.min_width_m:
+            raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
+                                "set max_width_m ≥ min_width_m")
+        if not self.photos.strip():
+            raise SaypaintError("touchup needs a photo of the painted canvas", "give touchup.photos=PHOTO")
+
+
+def _names(text: str) -> list[str]:
+    return [p.strip() for p in text.split(",") if p.strip()]
+
+
+def touchup_pass(job: Job, cfg: TouchupConfig, ctx: PassContext) -> Job:
+    """Extra strokes, in the job's cans, fitted over a photo of its painted canvas towards its target."""
+    from saypaint.compiler.calibrate.painting_photo import painting_photo
+    if job.target is None or job.palette is None or job.motion is None:
+        raise SaypaintError("touchup needs the compiled job of the painting (its target, cans and cap)",
+                            "give the job file the painting was compiled to")
+    photo = painting_photo(job, _names(cfg.photos), _names(cfg.bare))
+    target = target_tensor(job, ctx.device)
+    usable = torch.as_tensor(photo.usable, device=ctx.device)[..., None]
+    background = torch.where(usable, torch.as_tensor(photo.image, dtype=torch.float32, device=ctx.device), target)
+    vcfg = VectorizeConfig(strokes=cfg.strokes, iterations=cfg.iterations, min_width_m=cfg.min_width_m,
+                           max_width_m=cfg.max_width_m, can_runs=cfg.can_runs)
+    settings, widths = bezier_settings(job, vcfg, ctx, job.palette)
+    width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
+    h, w = target.shape[:2]
+    gen = torch.Generator().manual_seed(ctx.step_seed())
+    params = image_strokes(target, background, cfg.strokes, vcfg.segments, width_px, default_length_px(h, w), gen,
+                           vcfg.profile)
+    before = float(((photo.image - target.cpu().numpy()) ** 2)[photo.usable].mean())
+    params, _ = fit_strokes(params, target, background, settings,
+                            progress=lambda it: ctx.progress(it, total=cfg.iterations, desc="touchup"))
+    after = final_mse(params, target, background, settings)
+    ctx.log(f"{PHOTO_MSE_LOGGED} {before:.5f} (markers left out); {params.count} touch-up strokes fitted over it: "
+            f"the fit's MSE {after:.5f}")
+    strokes = tuple(dataclasses.replace(s, widths=np.clip(s.widths, *widths))
+                    for s in to_ir_strokes(params, job.canvas, job.palette))
+    return job.replace(strokes=strokes, plan=None, trajectory=None, joint_trajectory=None, stations=None)
+
+
+def logged_photo_mse(job: Job) -> float | None:
+    for record in reversed(job.provenance.passes):
+        if record.name == "touchup":
+            for _, text in record.messages:
+                if PHOTO_MSE_LOGGED in text:
+                    return float(text.split(PHOTO_MSE_LOGGED, 1)[1].split()[0])
+    return None
+
+
+def over_photo_mse(result) -> float | None:
+    """The MSE against the target of the sim's painting (``painting.png``, painted over the photo)
+    of a touch-up step's result, the markers left out; None where the sim did not run."""
+    from PIL import Image
+
+    from saypaint.compiler.calibrate.sheet_calibration import marker_mask
+    data = result.files.get("painting.png")
+    if data is None:
+        return None
+    import io
+    painting = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=np.float64) / 255.0
+    job = result.job
+    target = np.asarray(Image.fromarray(job.target).resize(painting.shape[1::-1], Image.Resampling.LANCZOS),
+                        dtype=np.float64) / 255.0
+    usable = marker_mask(job.canvas, painting.shape[1] / job.canvas.raster_width)
+    return float(((painting - target) ** 2)[usable].mean())

@@ -79,7 +79,7 @@ STEPS: dict[str, StepEntry] = {
         requires=("palette", "motion"), provides=("strokes",),
         summary="The calibration sheet's strokes for the job's cans, cap and motion model, on its own canvas."),
     "touchup": StepEntry(
-        "pass", f"{_C}.fit.touchup:touchup_pass", f"{_C}.fit.touchup:TouchupConfig",
+        "pass", f"{_C}.fit.touchup:touchup_pass", f"{_C}.fit.config:TouchupConfig",
         requires=("target", "palette", "motion", "trajectory"), provides=("strokes",),
         summary="Extra strokes, in the job's cans, fitted over a photo of its painted canvas towards its target."),
     "stations": StepEntry(

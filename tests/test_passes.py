@@ -71,7 +71,8 @@ def test_run_pass_records_provenance_and_checks_requirements(demo_pass, simple_s
     assert rec.messages == (("info", "scaling by 3.0"),)
     assert job.strokes[0].widths[0] != out.strokes[0].widths[0]  # the input job is untouched
     empty = job.replace(strokes=())
-    with pytest.raises(SaypaintError, match="needs strokes.*run 'draw' or 'svg' or 'testsheet' or 'vectorize' first"):
+    with pytest.raises(SaypaintError,
+                       match="needs strokes.*run 'draw' or 'svg' or 'testsheet' or 'touchup' or 'vectorize' first"):
         saypaint.run_pass(demo_pass, empty)
     with pytest.raises(SaypaintError, match="unknown step 'nope'"):
         saypaint.run_pass("nope", job)

@@ -1,4 +1,4 @@
-"""``vectorize``'s options, apart from the fitting code so that listing them imports no torch."""
+"""``vectorize``'s and ``touchup``'s options, apart from the fitting code so that listing them imports no torch."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -127,3 +127,26 @@ class VectorizeConfig:
         if self.iterations is not None:
             return self.iterations
         return GAUSSIAN_ITERATIONS if self.method == "gaussian" else BEZIER_ITERATIONS
+
+
+@dataclass(frozen=True)
+class TouchupConfig:
+    photos: str = option("", "comma-separated photos of the painted canvas, its four markers in view")
+    bare: str = option("", "comma-separated photos of the canvas before it was painted, from the same place under "
+                           "the same light (its light is measured there; default: on the canvas the job leaves bare)")
+    strokes: int = option(64, "most extra strokes")
+    iterations: int = option(400, "optimisation steps")
+    can_runs: str = option(VectorizeConfig.can_runs, CAN_RUNS_HELP)
+    min_width_m: float = option(0.008, "narrowest extra stroke (m)")
+    max_width_m: float = option(0.08, "widest extra stroke (m): wider than a fit from a bare canvas, since a "
+                                      "touch-up corrects broad areas (a cap mis-set paints a whole picture light) "
+                                      "as well as edges")
+
+    def __post_init__(self):
+        check_range("strokes", self.strokes, 1, 10_000)
+        check_range("iterations", self.iterations, 1, 100_000)
+        check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
+        can_runs_budget(self.can_runs, "touchup")
+        if self.max_width_m < self.min_width_m:
+            raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
+                                "set max_width_m ≥ min_width_m")

@@ -12,47 +12,20 @@ photo (``sim.over``).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from saypaint.compiler.fit.config import CAN_RUNS_HELP, VectorizeConfig, can_runs_budget
+from saypaint.compiler.fit.config import TouchupConfig, VectorizeConfig
 from saypaint.compiler.fit.initial import default_length_px, image_strokes
 from saypaint.compiler.fit.params import to_ir_strokes
 from saypaint.compiler.fit.raster import final_mse, fit_strokes
 from saypaint.compiler.fit.vectorize import bezier_settings, target_tensor
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job
-from saypaint.options import check_range, option
 from saypaint.passes import PassContext
 
 PHOTO_MSE_LOGGED = "the photo's MSE against the target"
-
-
-@dataclass(frozen=True)
-class TouchupConfig:
-    photos: str = option("", "comma-separated photos of the painted canvas, its four markers in view")
-    bare: str = option("", "comma-separated photos of the canvas before it was painted, from the same place under "
-                           "the same light (its light is measured there; default: on the canvas the job leaves bare)")
-    strokes: int = option(64, "most extra strokes")
-    iterations: int = option(400, "optimisation steps")
-    can_runs: str = option(VectorizeConfig.can_runs, CAN_RUNS_HELP)
-    min_width_m: float = option(0.008, "narrowest extra stroke (m)")
-    max_width_m: float = option(0.08, "widest extra stroke (m): wider than a fit from a bare canvas, since a "
-                                      "touch-up corrects broad areas (a cap mis-set paints a whole picture light) "
-                                      "as well as edges")
-
-    def __post_init__(self):
-        check_range("strokes", self.strokes, 1, 10_000)
-        check_range("iterations", self.iterations, 1, 100_000)
-        check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
-        can_runs_budget(self.can_runs, "touchup")
-        if self.max_width_m < self.min_width_m:
-            raise SaypaintError(f"max_width_m ({self.max_width_m}) is below min_width_m ({self.min_width_m})",
-                                "set max_width_m ≥ min_width_m")
-        if not self.photos.strip():
-            raise SaypaintError("touchup needs a photo of the painted canvas", "give touchup.photos=PHOTO")
 
 
 def _names(text: str) -> list[str]:
@@ -62,6 +35,8 @@ def _names(text: str) -> list[str]:
 def touchup_pass(job: Job, cfg: TouchupConfig, ctx: PassContext) -> Job:
     """Extra strokes, in the job's cans, fitted over a photo of its painted canvas towards its target."""
     from saypaint.compiler.calibrate.painting_photo import painting_photo
+    if not _names(cfg.photos):
+        raise SaypaintError("touchup needs a photo of the painted canvas", "give touchup.photos=PHOTO")
     if job.target is None or job.palette is None or job.motion is None:
         raise SaypaintError("touchup needs the compiled job of the painting (its target, cans and cap)",
                             "give the job file the painting was compiled to")

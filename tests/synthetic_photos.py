@@ -19,7 +19,7 @@ from saypaint.physics import spray
 @dataclass(frozen=True)
 class Photo:
     image: np.ndarray          # (H, W, 3) uint8, as a JPEG decodes
-    canvas_to_photo: np.ndarray  # 3×3: canvas metres (x right, y up) → photo pixels
+    canvas_to_photo: np.ndarray  # 3×3: canvas metres (x right, y up) → photo pixels (before any distortion)
     jpeg: bytes
 
 
@@ -44,26 +44,51 @@ def with_markers(painting: np.ndarray, canvas: Canvas, px_per_m: float, hide: tu
     return out
 
 
+def _camera(rng: np.random.Generator, canvas: Canvas, size) -> tuple[np.ndarray, np.ndarray]:
+    """(intrinsics K, canvas metres → photo pixels) of a camera looking at the canvas from in front."""
+    fw, fh = size
+    f = 1.1 * fw                                             # one phone, one lens: its focal length fixed
+    k = np.array([[f, 0.0, (fw - 1) / 2], [0.0, f, (fh - 1) / 2], [0.0, 0.0, 1.0]])
+    ax, ay, az = rng.uniform(-0.25, 0.25), rng.uniform(-0.25, 0.25), rng.uniform(-0.08, 0.08)
+    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+    rz = np.array([[math.cos(az), -math.sin(az), 0], [math.sin(az), math.cos(az), 0], [0, 0, 1]])
+    rot = rz @ rx @ ry @ np.diag([1.0, -1.0, -1.0])          # canvas (x right, y up, z out) → camera
+    distance = f * max(canvas.width_m / (0.7 * fw), canvas.height_m / (0.7 * fh))
+    centre = np.array([canvas.width_m / 2, canvas.height_m / 2, 0.0]) + rng.uniform(-0.03, 0.03, 3) * distance
+    eye = centre - distance * rot.T @ np.array([0.0, 0.0, 1.0])
+    t = -rot @ eye
+    return k, k @ np.c_[rot[:, :2], t]
+
+
+def _distorted(scene: np.ndarray, camera: np.ndarray, k: tuple[float, float]) -> np.ndarray:
+    """``scene`` as a lens with radial terms ``k`` shows it."""
+    import cv2
+    h, w = scene.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    pts = np.stack([xx.ravel(), yy.ravel()], -1)[:, None, :]
+    source = cv2.undistortPoints(pts, camera, np.array([k[0], k[1], 0.0, 0.0, 0.0]), P=camera).reshape(h, w, 2)
+    return cv2.remap(scene, source[..., 0], source[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
 def photograph(painting: np.ndarray, canvas: Canvas, seed: int, size=(1600, 1200), noise: float = 0.01,
                quality: int = 88, hide: tuple[int, ...] = (), wall: float = 0.85, noise_seed: int | None = None,
-               blur_px: float = 0.0) -> Photo:
-    """The painted canvas photographed: a random perspective filling about 70 % of the frame, light
-    falling off across it and towards the frame's edges, Gaussian sensor noise, JPEG. ``seed``
-    places the camera and the lamp, ``noise_seed`` (default: the same) draws the noise, so one
-    scene can be photographed twice; ``blur_px`` defocuses the lens (σ, photo pixels)."""
+               blur_px: float = 0.0, distortion: tuple[float, float] | None = None) -> Photo:
+    """The painted canvas photographed by a pinhole camera from a random place (tilted up to 14°
+    either way, the canvas filling about 70 % of the frame), light falling off across it and
+    towards the frame's edges, Gaussian sensor noise, JPEG. ``seed`` places the camera and the
+    lamp, ``noise_seed`` (default: the same) draws the noise, so one scene can be photographed
+    twice; ``blur_px`` defocuses the lens (σ, photo pixels); ``distortion`` (k₁, k₂, OpenCV's
+    radial terms) bends it as a real lens does, after ``canvas_to_photo``'s pinhole."""
     import cv2
     rng = np.random.default_rng(seed)
     noise_rng = rng if noise_seed is None else np.random.default_rng([seed, noise_seed])
     px_per_m = 1500.0
     flat = with_markers(painting, canvas, px_per_m, hide)
     fw, fh = size
-    cw, ch = flat.shape[1], flat.shape[0]
-    scale = 0.7 * min(fw / cw, fh / ch)
-    centre = np.array([fw / 2, fh / 2]) + rng.uniform(-0.05, 0.05, 2) * [fw, fh]
-    box = np.array([[-cw / 2, -ch / 2], [cw / 2, -ch / 2], [cw / 2, ch / 2], [-cw / 2, ch / 2]]) * scale
-    quad = centre + box + rng.uniform(-0.06, 0.06, (4, 2)) * [cw * scale, ch * scale]
-    src = np.array([[0, 0], [cw, 0], [cw, ch], [0, ch]], dtype=np.float64) - 0.5
-    flat_to_photo = cv2.getPerspectiveTransform(src.astype(np.float32), quad.astype(np.float32))
+    canvas_to_flat = np.array([[px_per_m, 0, -0.5], [0, -px_per_m, canvas.height_m * px_per_m - 0.5], [0, 0, 1]])
+    camera, canvas_to_photo = _camera(rng, canvas, size)
+    flat_to_photo = canvas_to_photo @ np.linalg.inv(canvas_to_flat)
     scene = cv2.warpPerspective(flat, flat_to_photo, (fw, fh), flags=cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_CONSTANT, borderValue=(wall, wall, wall))
     yy, xx = np.mgrid[0:fh, 0:fw]
@@ -71,12 +96,11 @@ def photograph(painting: np.ndarray, canvas: Canvas, seed: int, size=(1600, 1200
     tilt = rng.uniform(-0.12, 0.12, 2)
     light = (1 - 0.25 * r2) * (1 + tilt[0] * (xx / fw - 0.5) + tilt[1] * (yy / fh - 0.5))
     scene = cv2.GaussianBlur(scene, (0, 0), blur_px) if blur_px > 0 else scene
+    scene = _distorted(scene, camera, distortion) if distortion else scene
     shot = np.clip(scene * light[..., None] + noise_rng.normal(0, noise, scene.shape), 0, 1)
     buf = io.BytesIO()
     Image.fromarray(np.round(shot * 255).astype(np.uint8)).save(buf, "JPEG", quality=quality)
-    canvas_to_flat = np.array([[px_per_m, 0, -0.5], [0, -px_per_m, canvas.height_m * px_per_m - 0.5], [0, 0, 1]])
-    return Photo(np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB")), flat_to_photo @ canvas_to_flat,
-                 buf.getvalue())
+    return Photo(np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB")), canvas_to_photo, buf.getvalue())
 
 
 @dataclass(frozen=True)

@@ -1,13 +1,13 @@
 """A sprayed test sheet's photos → the cap's cone and flow, the paint's hiding, the cans' colours.
 
-Each photo is decoded as a viewer shows it (EXIF orientation, ICC profile), rectified onto the
-sheet's canvas by its markers, checked (dark, blurred, another sheet), and its light taken out
-on the canvas the sheet leaves bare; several photos are averaged. The sheet's own trajectory,
-replayed by the differentiable deposit model, is then fitted to it (``sheet_fit``). A photo shows
-the cap's flow Q and the paint's hiding power k only as their product (the alpha of every film
-is 1 − exp(−k·Q·F)), so the flow is measured apart only from a wet-film gauge's reading on the
-first can's three-layer patch; without one it stays the motion model's, and the hiding carries
-the product.
+Each photo is decoded as a viewer shows it (EXIF orientation, ICC profile), undistorted where
+three or more photos tell the lens (``lens``), rectified onto the sheet's canvas by its markers,
+checked (dark, blurred, another sheet), and its light taken out on the canvas the sheet leaves
+bare; several photos are averaged. The sheet's own trajectory, replayed by the differentiable
+deposit model, is then fitted to it (``sheet_fit``). A photo shows the cap's flow Q and the
+paint's hiding power k only as their product (the alpha of every film is 1 − exp(−k·Q·F)), so the
+flow is measured apart only from a wet-film gauge's reading on the first can's three-layer patch;
+without one it stays the motion model's, and the hiding carries the product.
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ import torch
 
 from saypaint.compiler.calibrate.deposit_model import WIDEST, deposit_model, run_deposits
 from saypaint.compiler.calibrate.exposure import normalised
+from saypaint.compiler.calibrate.lens import Lens, lens_from_photos, undistorted
 from saypaint.compiler.calibrate.photo_checks import check_brightness, check_exposure, check_same_sheet, check_sharpness
 from saypaint.compiler.calibrate.rectify import marker_points, raster_of, rectify
 from saypaint.compiler.calibrate.sheet_fit import SheetFit, fit_sheet
@@ -57,6 +58,8 @@ class SheetCalibration:
     """(H, W) bool: the pixels the fit compared (not the markers)."""
     markers: list[tuple[str, tuple[int, ...], float]]
     """Per photo: its name, the markers seen, their corners' largest error (photo px)."""
+    lens: Lens | None = None
+    """The lens's distortion, where the photos told it (and it was taken out of them)."""
 
 
 def sheet_roles(metadata: dict[str, dict[str, str]]) -> list[dict]:
@@ -140,6 +143,10 @@ def calibrate_sheet(job: Job, metadata: dict[str, dict[str, str]], photos: list[
     seen = []
     for photo in photos:
         check_brightness(photo.image, photo.name)
+    lens = lens_from_photos([p.image for p in photos], canvas)
+    if lens is not None:
+        photos = [SheetPhoto(p.name, undistorted(p.image, lens)) for p in photos]
+    for photo in photos:
         for level, (scale, model) in enumerate(zip(SCALES, models)):
             final = level == len(SCALES) - 1
             image, r = normalised_photo(photo, canvas, scale, model, usable[level], checks=final)
@@ -162,7 +169,7 @@ def calibrate_sheet(job: Job, metadata: dict[str, dict[str, str]], photos: list[
     k = fit.power_scale * k0 * motion.flow_m3_s / flow
     hiding = -math.expm1(-k * motion.film_m)
     return SheetCalibration(fit, math.degrees(angle), flow * 1e6, measured, hiding, motion.film_m * 1e6,
-                            means[-1], usable[-1], seen)
+                            means[-1], usable[-1], seen, lens)
 
 
 def _solid(model, palette, power0: float) -> np.ndarray:

@@ -35,6 +35,11 @@ def document(cal: SheetCalibration, job: Job, sheet: tuple[str, bytes], photos: 
     figures = {"residual_mse": cal.fit.mse, "blur_mm": round(cal.fit.blur_m * 1000, 4),
                "flow_measured": cal.flow_measured,
                "cone_scale": round(cal.fit.cone_scale, 6), "hiding_power_scale": round(cal.fit.power_scale, 6)}
+    lens = cal.lens
+    figures["lens"] = None if lens is None else {
+        "k1": round(float(lens.distortion[0]), 6), "k2": round(float(lens.distortion[1]), 6),
+        "focal_px": round(float(lens.camera[0, 0]), 3), "corner_rms_px": round(lens.rms_px, 4),
+        "pinhole_corner_rms_px": round(lens.pinhole_rms_px, 4)}
     return calibration_document(motion, cans, sources, figures)
 
 

@@ -168,3 +168,19 @@ def test_a_job_that_is_not_a_sheet_and_bad_calibration_files_are_refused(sheet, 
         r = cli("compile", simple_svg, "-o", tmp_path / "out.mcap", "--calibration", bad)
         assert r.exit_code == 2 and words in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert not (tmp_path / "out.mcap").exists()
+
+
+def test_a_lens_seen_in_three_photos_is_taken_out(sheet, mis_set_photo):
+    from saypaint.compiler.calibrate.lens import lens_from_photos
+    _, f = sheet
+    truth, _, film_um = mis_set_photo
+    painted = simulate(truth.job, SimConfig(scale=4, frames=1)).painting
+    bent = [photograph(painted, f.job.canvas, seed=s, distortion=(-0.15, 0.0)).image for s in (21, 22, 23)]
+    straight = [photograph(painted, f.job.canvas, seed=s).image for s in (21, 22, 23)]
+    assert lens_from_photos(straight, f.job.canvas) is None           # a pinhole explains them
+    assert lens_from_photos(bent[:2], f.job.canvas) is None           # two photos cannot tell a lens
+    cal = calibrate_sheet(f.job, f.metadata, [SheetPhoto(f"p{i}", b) for i, b in enumerate(bent)],
+                          wet_film_um=round(film_um))
+    assert cal.lens is not None and cal.lens.distortion[0] < 0 and cal.lens.rms_px < 0.4 * cal.lens.pinhole_rms_px
+    assert math.radians(cal.spray_angle_deg) == pytest.approx(truth.job.motion.spray_angle_rad, rel=0.005)
+    assert cal.fit.mse < 5e-4

@@ -14,7 +14,8 @@ parameters (``photo_mse_before``) and with the calibration's (``photo_mse_after`
 against the noise floor: the MSE between two photos of the same scene that differ only in their
 noise (``noise_floor``).
 
-Touch-up (unless ``--no-touchup``): the astronaut compiled with the defaults is painted by a robot
+Touch-up (unless ``--no-touchup``): the astronaut compiled with the defaults (the UR5's
+trajectory, as a user compiles it) is painted by a robot
 whose cap and paint are mis-set — at the far corner of the sheet's ranges (flow −40 %, cone +30 %,
 hiding power −50 %) and, with the keys prefixed ``mild_``, a milder one (−30 %, +20 %, −40 %). The
 robot's sheet is photographed and calibrated (``robot.json``), the canvas photographed bare and
@@ -71,7 +72,6 @@ def sheet_figures(tmp: str, photos: int, seed: int) -> dict:
     )
     from saypaint.job.mcapio import read_job_file
     from saypaint.palettes import load_palette
-    saypaint("testsheet", "-o", "sheet.mcap", "--backend", "none", "-q", cwd=tmp)
     jf = read_job_file(Path(tmp) / "sheet.mcap", messages=False)
     job, canvas = jf.job, jf.job.canvas
     box = gauge_patch(job, sheet_roles(jf.metadata))
@@ -170,8 +170,7 @@ def touchup_figures(tmp: str, seed: int, mis: dict, prefix: str) -> dict:
     saypaint("calibrate", "sheet.mcap", "robot-sheet.jpg", "-o", "robot.json", "--wet-film-um",
              f"{gauge_reading(sheet.job, sheet.metadata, painted_sheet):g}", "-q", cwd=tmp)
     if not (folder / "astronaut.mcap").exists():
-        saypaint("compile", str(ROOT / "examples" / "astronaut.png"), "-o", "astronaut.mcap", "--backend", "none",
-                 "-q", cwd=tmp)
+        saypaint("compile", str(ROOT / "examples" / "astronaut.png"), "-o", "astronaut.mcap", "-q", cwd=tmp)
     job = read_job_file(folder / "astronaut.mcap", messages=False).job
     robot = mis_set_by(job, **mis)
     painting = simulate(robot, SimConfig(scale=2, frames=1)).painting
@@ -214,7 +213,8 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        out = sheet_figures(tmp, args.photos, args.seed)
+        saypaint("testsheet", "-o", "sheet.mcap", "--backend", "none", "-q", cwd=tmp)
+        out = sheet_figures(tmp, args.photos, args.seed) if args.photos > 0 else {}
         if not args.no_touchup:
             for prefix, mis in TOUCHUP_MIS_SETS.items():
                 out.update(touchup_figures(tmp, args.seed, mis, prefix))

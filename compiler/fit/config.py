@@ -136,6 +136,10 @@ class TouchupConfig:
                            "the same light (its light is measured there; default: on the canvas the job leaves bare)")
     strokes: int = option(64, "most extra strokes")
     iterations: int = option(400, "optimisation steps")
+    segments: int = option(4, "cubic segments per extra stroke")
+    starts: int = option(3, "fits from different starts, the best kept (a few strokes' fit varies with its start)")
+    start_length: float = option(0.36, "each extra stroke's length at the start, as a share of the canvas's mean "
+                                       "side: long strokes carry a broad correction")
     can_runs: str = option(VectorizeConfig.can_runs, CAN_RUNS_HELP)
     min_width_m: float = option(0.008, "narrowest extra stroke (m)")
     max_width_m: float = option(0.08, "widest extra stroke (m): wider than a fit from a bare canvas, since a "
@@ -145,6 +149,9 @@ class TouchupConfig:
     def __post_init__(self):
         check_range("strokes", self.strokes, 1, 10_000)
         check_range("iterations", self.iterations, 1, 100_000)
+        check_range("segments", self.segments, 1, 16)
+        check_range("start_length", self.start_length, 0, 4, lo_open=True)
+        check_range("starts", self.starts, 1, 100)
         check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
         can_runs_budget(self.can_runs, "touchup")
         if self.max_width_m < self.min_width_m:

@@ -4,7 +4,8 @@ comes nearer its target.
 The renderer starts from the photographed canvas (``calibrate.painting_photo``: rectified by the
 markers, its light taken out), not from the bare one, and the strokes are fitted as ``vectorize``
 fits them — Bézier strokes with the spray cross-section, each can's colour, the widths and films
-the job's cap can lay — to the job's own target. Under the markers nothing is fitted (the target
+the job's cap can lay — to the job's own target, but longer and wider at the start (a mis-set
+cap leaves whole areas light, not only edges). Under the markers nothing is fitted (the target
 stands in for the photo there). The job's strokes become the touch-up's, in painting order;
 ``order``, ``time`` and the back ends follow as for any job, and the sim paints them over the
 photo (``sim.over``).
@@ -12,12 +13,13 @@ photo (``sim.over``).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import torch
 
 from saypaint.compiler.fit.config import TouchupConfig, VectorizeConfig
-from saypaint.compiler.fit.initial import default_length_px, image_strokes
+from saypaint.compiler.fit.initial import image_strokes
 from saypaint.compiler.fit.params import to_ir_strokes
 from saypaint.compiler.fit.raster import final_mse, fit_strokes
 from saypaint.compiler.fit.vectorize import bezier_settings, target_tensor
@@ -44,20 +46,26 @@ def touchup_pass(job: Job, cfg: TouchupConfig, ctx: PassContext) -> Job:
     target = target_tensor(job, ctx.device)
     usable = torch.as_tensor(photo.usable, device=ctx.device)[..., None]
     background = torch.where(usable, torch.as_tensor(photo.image, dtype=torch.float32, device=ctx.device), target)
-    vcfg = VectorizeConfig(strokes=cfg.strokes, iterations=cfg.iterations, min_width_m=cfg.min_width_m,
+    vcfg = VectorizeConfig(strokes=cfg.strokes, iterations=cfg.iterations, segments=cfg.segments,
+                           min_width_m=cfg.min_width_m,
                            max_width_m=cfg.max_width_m, can_runs=cfg.can_runs)
     settings, widths = bezier_settings(job, vcfg, ctx, job.palette)
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
     h, w = target.shape[:2]
-    gen = torch.Generator().manual_seed(ctx.step_seed())
-    params = image_strokes(target, background, cfg.strokes, vcfg.segments, width_px, default_length_px(h, w), gen,
-                           vcfg.profile)
+    length_px = cfg.start_length * math.hypot(h, w) / math.sqrt(2)
     before = float(((photo.image - target.cpu().numpy()) ** 2)[photo.usable].mean())
-    params, _ = fit_strokes(params, target, background, settings,
-                            progress=lambda it: ctx.progress(it, total=cfg.iterations, desc="touchup"))
-    after = final_mse(params, target, background, settings)
+    fits = []
+    for start in range(cfg.starts):
+        gen = torch.Generator().manual_seed(ctx.step_seed(f"start {start}"))
+        params = image_strokes(target, background, cfg.strokes, vcfg.segments, width_px, length_px, gen,
+                               vcfg.profile)
+        params, _ = fit_strokes(params, target, background, settings,
+                                progress=lambda it: ctx.progress(it, total=cfg.iterations, desc="touchup"))
+        fits.append((final_mse(params, target, background, settings), start, params))
+    after, _, params = min(fits, key=lambda f: f[:2])
     ctx.log(f"{PHOTO_MSE_LOGGED} {before:.5f} (markers left out); {params.count} touch-up strokes fitted over it: "
-            f"the fit's MSE {after:.5f}")
+            f"the fit's MSE {after:.5f} (the best of {cfg.starts} starts: "
+            f"{', '.join(f'{f[0]:.5f}' for f in fits)})")
     strokes = tuple(dataclasses.replace(s, widths=np.clip(s.widths, *widths))
                     for s in to_ir_strokes(params, job.canvas, job.palette))
     return job.replace(strokes=strokes, plan=None, trajectory=None, joint_trajectory=None, stations=None)

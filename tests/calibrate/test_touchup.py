@@ -40,13 +40,15 @@ def test_a_touch_up_comes_nearer_the_target_and_is_an_ordinary_job(painted, cli)
     folder, job = painted
     out = folder / "touchup.mcap"
     r = cli("touchup", folder / "job.mcap", folder / "painted.jpg", "--bare", folder / "bare.jpg", "-o", out,
-            "--strokes", "12", "--set", "touchup.iterations=120", "--backend", "arm,sim")
+            "--strokes", "12", "--set", "touchup.iterations=120", "--set", "touchup.starts=2", "--backend", "arm,sim")
     assert r.exit_code == 0, r.stderr
     f = read_job_file(out, messages=False)
     record = f.metadata["touchup"]
     before, after = float(record["photo_mse"]), float(record["touched_up_mse"])
     assert 0 < len(f.job.strokes) <= 12 and int(record["strokes"]) == len(f.job.strokes)
     assert after < 0.8 * before, (before, after)
+    said = [t for r in f.job.provenance.passes if r.name == "touchup" for _, t in r.messages]
+    assert any("the best of 2 starts" in t for t in said), said
     assert [p["path"] for p in json.loads(record["photos"])] == [str(folder / "painted.jpg"), str(folder / "bare.jpg")]
     assert {s.paint for s in f.job.strokes} <= set(range(len(job.palette.paints)))
     assert f.job.palette == job.palette and f.job.trajectory is not None and f.job.joint_trajectory is not None
@@ -61,7 +63,7 @@ def test_the_light_comes_from_the_bare_canvas_the_painting_leaves(painted, cli):
     folder, _ = painted
     out = folder / "no-bare.mcap"
     r = cli("touchup", folder / "job.mcap", folder / "painted.jpg", "-o", out, "--strokes", "4",
-            "--set", "touchup.iterations=20", "--backend", "none")
+            "--set", "touchup.iterations=20", "--set", "touchup.starts=1", "--backend", "none")
     assert r.exit_code == 0, r.stderr
     assert "photo_mse" in read_job_file(out, messages=False).metadata["touchup"]
 

@@ -81,6 +81,23 @@ def test_every_damaged_byte_is_detected(tmp_path, simple_svg):
             read_job_file(bad)
 
 
+def test_a_reader_keeps_only_what_it_asks_for_and_still_checks_every_byte(tmp_path):
+    from saypaint.job.mcapio import Attachment
+    job = random_job()
+    write_job(job, tmp_path / "j.mcap", [Attachment("program.script", "text/plain", b"def job():\nend\n")],
+              [Attachment("robot.urdf", "application/xml", b"<robot name='r'/>")])
+    whole = read_job_file(tmp_path / "j.mcap")
+    assert whole.files and whole.attachments and whole.topics["/saypaint/strokes"]
+    lean = read_job_file(tmp_path / "j.mcap", messages=False, files=False, attachments=False)
+    assert lean.files == {} and lean.attachments == {} and not lean.topics["/saypaint/strokes"]
+    assert jobjson.dumps(lean.job) == jobjson.dumps(whole.job)
+    data = bytearray((tmp_path / "j.mcap").read_bytes())
+    data[len(data) // 3] ^= 0x41                              # damage where the files and channels lie
+    (tmp_path / "bad.mcap").write_bytes(bytes(data))
+    with pytest.raises(SaypaintError, match="truncated or corrupt"):
+        saypaint.read_job(tmp_path / "bad.mcap")
+
+
 def test_quaternion_from_rotation():
     for angle in (0.0, 0.3, np.pi - 1e-3, -2.0):
         c, s = np.cos(angle), np.sin(angle)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import base64
 import errno
 import gc
-import io
 import json
 import os
 import struct
@@ -306,12 +305,15 @@ _MAGIC_LEN = 8
 _FOOTER_CRC_END = _MAGIC_LEN + 4  # the summary CRC and the closing magic follow the covered bytes
 
 
-def _check_summary_crc(data: bytes, footer: Footer) -> None:
-    """The stream reader skips the summary section's CRC; check it as the MCAP spec defines it."""
+def _check_summary_crc(stream, footer: Footer) -> None:
+    """The stream reader skips the summary section's CRC; check it as the MCAP spec defines it
+    (from the file, the summary being small)."""
     if footer.summary_crc == 0:
         return
-    start = footer.summary_start or (len(data) - _MAGIC_LEN - 29)
-    if zlib.crc32(data[start:len(data) - _FOOTER_CRC_END]) != footer.summary_crc:
+    size = os.fstat(stream.fileno()).st_size if hasattr(stream, "fileno") else len(stream.getbuffer())
+    start = footer.summary_start or (size - _MAGIC_LEN - 29)
+    stream.seek(start)
+    if zlib.crc32(stream.read(size - _FOOTER_CRC_END - start)) != footer.summary_crc:
         raise ValueError("crc validation failed in the summary section")
 
 
@@ -334,22 +336,26 @@ class JobFile:
     metadata: dict[str, dict[str, str]]
 
 
-def read_job_file(path: str | Path, messages: bool = True, topics: tuple[str, ...] = ()) -> JobFile:
-    """Read and CRC-validate a job file; every record is read, so corruption anywhere is caught.
-    Without ``messages``, only the ``topics`` named are decoded."""
+def read_job_file(path: str | Path, messages: bool = True, topics: tuple[str, ...] = (), files: bool = True,
+                  attachments: bool = True) -> JobFile:
+    """Read and CRC-validate a job file; every record is read, so corruption anywhere is caught,
+    but only what is asked for is kept: without ``messages`` only the ``topics`` named are
+    decoded, without ``files`` or ``attachments`` the back ends' files or the attachments are
+    left out. The file is streamed, not read whole, so reading it costs what is kept."""
     path = Path(path)
     try:
-        data = path.read_bytes()
+        stream = open(path, "rb", buffering=1 << 20)
     except FileNotFoundError:
         raise SaypaintError(f"job file not found: {path}", "check the path") from None
     except OSError as exc:
         raise SaypaintError(f"cannot read {path}: {exc.strerror}", "check the file's permissions") from None
-    with _collector_paused():
-        return _job_file_from(path, data, messages, topics)
+    with stream, _collector_paused():
+        return _job_file_from(path, stream, messages, topics, files, attachments)
 
 
-def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, ...] = ()) -> JobFile:
-    """The job file in ``data`` (read from ``path``, which error messages name)."""
+def _job_file_from(path: Path, stream, messages: bool, wanted: tuple[str, ...] = (), keep_files: bool = True,
+                   keep_attachments: bool = True) -> JobFile:
+    """The job file in the binary ``stream`` (read from ``path``, which error messages name)."""
     header = None
     attachments: dict[str, bytes] = {}
     metadata: dict[str, dict[str, str]] = {}
@@ -364,7 +370,7 @@ def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, .
     try:
         # The stream reader checks the data-section CRC (which covers attachments and metadata) and
         # every chunk's CRC as it goes; the seeking reader checks chunks only.
-        for record in StreamReader(io.BytesIO(data), validate_crcs=True).records:
+        for record in StreamReader(stream, validate_crcs=True).records:
             if isinstance(record, Header):
                 header = record
             elif isinstance(record, Schema):
@@ -383,18 +389,21 @@ def _job_file_from(path: Path, data: bytes, messages: bool, wanted: tuple[str, .
                     index, part = struct.unpack_from("<II", record.data)
                     parts.setdefault(index, {})[part] = record.data[8:]
                 elif topic == FILES_TOPIC:
-                    f = file_from_message(json.loads(record.data))
-                    files[f.name] = f
+                    if keep_files:
+                        f = file_from_message(json.loads(record.data))
+                        files[f.name] = f
                 elif messages or topic in wanted:
                     topics[topic].append((record.log_time, _decoded(channels[record.channel_id],
                                                                     seen_schemas, record.data)))
             elif isinstance(record, Attachment_):
-                attachments[record.name] = bytes(record.data)
+                if keep_attachments:
+                    attachments[record.name] = bytes(record.data)
             elif isinstance(record, Metadata):
                 metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Footer):
-                complete = True
-                _check_summary_crc(data, record)
+                complete, footer = True, record
+        if complete:
+            _check_summary_crc(stream, footer)                 # once the reader is done with the stream
     except Exception as exc:  # the mcap reader raises many types on damaged input
         raise _corrupt(path, f"{type(exc).__name__}: {exc}".strip(": ")) from None
     if not complete or header is None:
@@ -420,4 +429,5 @@ def _decoded(channel: Channel, schemas: dict[int, Schema], data: bytes) -> dict:
 
 
 def read_job(path: str | Path) -> Job:
-    return read_job_file(path, messages=False).job
+    """The job alone: no messages, files or attachments kept."""
+    return read_job_file(path, messages=False, files=False, attachments=False).job

@@ -28,7 +28,7 @@ from saypaint.job.ir import Job
 from saypaint.job.mcapio import CANVAS_FRAME, Topic
 from saypaint.job.pictures import gif_bytes, png_bytes
 from saypaint.options import check_range, option
-from saypaint.passes import PassContext
+from saypaint.passes import PassContext, logged_number
 from saypaint.physics import spray
 
 SUBSTEP_SIGMAS = 0.25
@@ -216,13 +216,7 @@ MSE_LOGGED = "MSE against the target"
 
 def logged_mse(job: Job) -> float | None:
     """The MSE the last sim run logged in the job's provenance (None if none ran or there was no target)."""
-    for record in reversed(job.provenance.passes):
-        if record.name == "sim":
-            for _, text in record.messages:
-                if MSE_LOGGED in text:
-                    return float(text.rsplit(MSE_LOGGED, 1)[1].split()[0])
-            return None
-    return None
+    return logged_number(job, "sim", MSE_LOGGED)
 
 
 def sim_backend(job: Job, cfg: SimConfig, ctx: PassContext):

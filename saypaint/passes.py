@@ -216,3 +216,15 @@ def load_input(path: str | Path, *, seed: int = 0, device: str = "auto", **optio
     if not p.is_file():
         raise SaypaintError(f"input file not found: {p}", "check the path")
     return run_step(frontend_for(p), p, options, seed=seed, device=device).job
+
+
+def logged_number(job, step: str, label: str) -> float | None:
+    """The number that follows ``label`` in the messages the last run of ``step`` logged in the
+    job's provenance (None where it did not run or did not say)."""
+    for record in reversed(job.provenance.passes):
+        if record.name == step:
+            for _, text in record.messages:
+                if label in text:
+                    return float(text.rsplit(label, 1)[1].split()[0])
+            return None
+    return None

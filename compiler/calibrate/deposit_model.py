@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from saypaint.backends.sim import deposits, sprayed_runs, with_neighbours
+from saypaint.compiler.calibrate.rectify import raster_size
 from saypaint.job.ir import Job
 from saypaint.physics import spray
 
@@ -140,7 +141,7 @@ def deposit_model(job: Job, scale: float, deps: RunDeposits | None = None) -> De
     """The pixel pairs of ``job``'s deposits on its canvas raster at ``scale``."""
     canvas, motion = job.canvas, job.motion
     deps = run_deposits(job) if deps is None else deps
-    h, w = max(1, round(canvas.raster_height * scale)), max(1, round(canvas.raster_width * scale))
+    h, w = raster_size(canvas, scale)
     ppm = w / canvas.width_m
     tan_half = math.tan(motion.spray_angle_rad / 2)
     keep = deps.can[deps.run] >= 0

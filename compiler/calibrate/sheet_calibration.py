@@ -22,7 +22,7 @@ from saypaint.compiler.calibrate.deposit_model import WIDEST, deposit_model, run
 from saypaint.compiler.calibrate.exposure import normalised
 from saypaint.compiler.calibrate.lens import Lens, lens_from_photos, undistorted
 from saypaint.compiler.calibrate.photo_checks import check_brightness, check_exposure, check_same_sheet, check_sharpness
-from saypaint.compiler.calibrate.rectify import marker_points, raster_of, rectify
+from saypaint.compiler.calibrate.rectify import marker_points, raster_of, raster_size, rectify
 from saypaint.compiler.calibrate.sheet_fit import SheetFit, fit_sheet
 from saypaint.compiler.frontends.testsheet import QUIET_M
 from saypaint.errors import SaypaintError
@@ -74,7 +74,7 @@ def sheet_roles(metadata: dict[str, dict[str, str]]) -> list[dict]:
 def marker_mask(canvas: Canvas, scale: float) -> np.ndarray:
     """(H, W) true away from the markers' squares (and MARKER_CLEAR_M round them)."""
     onto = raster_of(canvas, scale)
-    h, w = max(1, round(canvas.raster_height * scale)), max(1, round(canvas.raster_width * scale))
+    h, w = raster_size(canvas, scale)
     rows, cols = np.mgrid[0:h, 0:w]
     keep = np.ones((h, w), dtype=bool)
     for k in range(4):

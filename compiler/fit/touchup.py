@@ -25,7 +25,7 @@ from saypaint.compiler.fit.raster import final_mse, fit_strokes
 from saypaint.compiler.fit.vectorize import bezier_settings, target_tensor
 from saypaint.errors import SaypaintError
 from saypaint.job.ir import Job
-from saypaint.passes import PassContext
+from saypaint.passes import PassContext, logged_number
 
 PHOTO_MSE_LOGGED = "the photo's MSE against the target"
 
@@ -72,12 +72,8 @@ def touchup_pass(job: Job, cfg: TouchupConfig, ctx: PassContext) -> Job:
 
 
 def logged_photo_mse(job: Job) -> float | None:
-    for record in reversed(job.provenance.passes):
-        if record.name == "touchup":
-            for _, text in record.messages:
-                if PHOTO_MSE_LOGGED in text:
-                    return float(text.split(PHOTO_MSE_LOGGED, 1)[1].split()[0])
-    return None
+    """The photo's MSE against the target that the last touch-up logged."""
+    return logged_number(job, "touchup", PHOTO_MSE_LOGGED)
 
 
 def over_photo_mse(result) -> float | None:

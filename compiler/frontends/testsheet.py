@@ -157,7 +157,8 @@ def marker_page(dpi: int = 300) -> bytes:
 
 @dataclass(frozen=True)
 class TestsheetConfig:
-    cans: str = option("", "comma-separated names of the palette's cans to calibrate (empty: its first three)")
+    cans: str = option("", "comma-separated names of the palette's cans to calibrate (empty: the three that stand "
+                           "out most from the canvas)")
 
 
 def sheet_layout(job: Job, cans_spec: str) -> tuple[Canvas, tuple[Stroke, ...], list[SheetStroke]]:

@@ -380,7 +380,8 @@ def inside(folder: Path, name: str) -> Path:
 @click.option("-o", "--output", "output", required=True, type=click.Path(),
               help="Job file to write (.mcap); the markers' page (NAME-markers.png) is written beside it.")
 @click.option("--cans", default="", metavar="NAMES",
-              help="Comma-separated names of the palette's cans to calibrate (default: its first three).")
+              help="Comma-separated names of the palette's cans to calibrate (default: the three that stand out most "
+                   "from the canvas).")
 @click.option("--palette", "palette", default="default-24", show_default=True, metavar="NAME|FILE",
               help="The cans the sheet is sprayed from (a shipped name or a .gpl/.json file).")
 @click.option("--robot", default=None, metavar="NAME|URDF", help="The robot (machine.robot; default the UR5).")

@@ -113,6 +113,18 @@ def test_calibrate_writes_the_file_and_a_compile_takes_it(sheet, mis_set_photo, 
     import hashlib
     record = [i for i in job.provenance.inputs if i.kind == "calibration"]
     assert len(record) == 1 and record[0].sha256 == hashlib.sha256(out.read_bytes()).hexdigest()
+    plain = folder / "plain.mcap"
+    assert cli("compile", simple_svg, "-o", plain, "--stop-after", "motion").exit_code == 0
+    r = cli("run", "motion", plain, "-o", folder / "run.mcap", "--calibration", out)
+    assert r.exit_code == 0, r.stderr
+    assert read_job_file(folder / "run.mcap", messages=False).job.motion == job.motion
+    r = cli("run", "order", plain, "-o", folder / "x.mcap", "--calibration", out)
+    assert r.exit_code == 2 and "takes no calibration" in r.stderr
+    r = cli("testsheet", "-o", folder / "again.mcap", "--cans", "navy", "--calibration", out, "--backend", "none")
+    assert r.exit_code == 0, r.stderr
+    again = read_job_file(folder / "again.mcap", messages=False).job
+    assert again.motion.spray_angle_rad == job.motion.spray_angle_rad
+    assert again.palette.paints[[p.name for p in again.palette.paints].index("navy")].rgb == pytest.approx(navy["rgb"])
 
 
 def _jpeg(img: np.ndarray) -> bytes:

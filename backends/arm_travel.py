@@ -45,6 +45,12 @@ class Retimed:
     after_s: float
 
 
+def least_shut_periods(traj: Trajectory) -> int:
+    """The fewest control periods from a sprayed sample to the next with the valve shut between:
+    the open command, sent its latency early, must come after the close (``valve_commands``)."""
+    return int(math.floor(max(0.0, traj.valve_on_lead_s - traj.valve_off_lead_s) * traj.rate_hz + 1e-9)) + 2
+
+
 def shut_moves(spray: np.ndarray, q: np.ndarray) -> list[tuple[int, int]]:
     """(p, r): runs of valve-shut samples strictly between sprayed samples p and r in which the
     arm never stands still."""
@@ -165,7 +171,7 @@ def path_retimed(traj: Trajectory, q: np.ndarray, p: int, r: int, vlim: np.ndarr
               if (x := fastest_profile(q[p:r + 1], dt, vlim * share, alim * share)) is not None), None)
     if x is None:
         return None
-    periods = math.ceil(duration(x, dt) / dt - 1e-9)
+    periods = max(math.ceil(duration(x, dt) / dt - 1e-9), least_shut_periods(traj))
     while periods < steps:
         trial = capped(x, dt, periods * dt)
         if within_limits(trial, q[p:r + 1], dt, vlim, alim):
@@ -215,7 +221,7 @@ def joint_turns(traj: Trajectory, q: np.ndarray, moves: list[tuple[int, int]], v
     p_of = np.array([moves[k][0] for k in which])
     r_of = np.array([moves[k][1] for k in which])
     d = q[r_of] - q[p_of]
-    T = sync_time(d, v0, v1, vmax, amax, np.zeros(len(which)))
+    T = sync_time(d, v0, v1, vmax, amax, np.full(len(which), least_shut_periods(traj) * dt))
     for _ in range(8):                                 # onto the control clock
         whole = np.ceil(T / dt - 1e-9) * dt
         T = sync_time(d, v0, v1, vmax, amax, whole)

@@ -87,6 +87,13 @@ def check_trajectory(job: Job) -> list[str]:
     empty = tr.spray & (tr.paint < 0)
     if empty.any():
         out.append(f"spraying with no can loaded: {_first(empty, tr.t)}")
+    commands = np.array([t for t, _ in valve_commands(tr)])
+    early = np.flatnonzero(np.diff(commands) <= 0)
+    if len(early):
+        i = int(early[0])
+        out.append(f"the valve cannot shut and open again as quickly as the job asks: {len(early)} place(s), "
+                   f"first at t = {commands[i]:.3f} s, where a command must be sent before the one before it "
+                   f"(its latencies {tr.valve_on_lead_s} s to open, {tr.valve_off_lead_s} s to shut): compile it again")
     out += check_cans(job)
     return out
 

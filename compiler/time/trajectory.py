@@ -228,7 +228,8 @@ def exit_state(items: list) -> tuple[np.ndarray, np.ndarray]:
 
 
 def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[int, np.ndarray] | None = None,
-                switches: frozenset[int] = frozenset(), rests: frozenset[int] = frozenset()) -> list[list[Move]]:
+                switches: frozenset[int] = frozenset(), rests: frozenset[int] = frozenset(),
+                least_shut_s: float = 0.0) -> list[list[Move]]:
     """Per gap before each stroke (paint, items) the moves that lead to it — from rest before the
     first stroke and after each can change — and, last, the move to rest after the final stroke.
     A can change stops at the safe standoff either where braking flat out after the last stroke
@@ -237,7 +238,9 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[in
     starts that much further along (the rest spot chosen the same way). Before stroke k in
     ``switches`` the tool selects another loaded slot on the way: no stop, the move lasting at
     least ``slot_switch_s``. Before stroke k in ``rests`` the nozzle comes to rest as for a can
-    change (a full can of the same paint). All moves found in one vectorised search."""
+    change (a full can of the same paint). A move between two strokes without a stop lasts at
+    least ``least_shut_s``: the valve cannot shut and open again quicker. All moves found in one
+    vectorised search."""
     amax = np.array(motion.travel_acceleration)
     shifts = shifts or {}
     legs = []        # (p0, v0, p1, v1, safe, gap, choice, least) — gap: before stroke k, or len for the end
@@ -259,7 +262,7 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[in
         else:
             p0, v0 = exit_state(strokes[k - 1][1])
             turn = items[0].stroke == strokes[k - 1][1][-1].stroke     # a cusp's turn: no need to lift
-            least = motion.slot_switch_s if paint != strokes[k - 1][0] else 0.0
+            least = max(least_shut_s, motion.slot_switch_s if paint != strokes[k - 1][0] else 0.0)
             legs.append((p0, v0, p1, v1, max(p0[2], p1[2]) + (0.0 if turn else motion.retract_m), k, 0, least))
     p0, v0 = exit_state(strokes[-1][1])
     safe = p0[2] + motion.retract_m
@@ -272,6 +275,13 @@ def travel_plan(strokes: list[tuple[int, list]], motion: Motion, shifts: dict[in
     for move, gap, choice in zip(moves, cols[5], cols[6]):
         choices[gap].setdefault(choice, []).append(move)
     return [min(c.values(), key=lambda ms: sum(m.duration for m in ms)) for c in choices]
+
+
+def shortest_shut(cfg: TimeConfig) -> float:
+    """The shortest time the valve can be shut between two sprays: its open command, sent its
+    latency early, must come after the close (sent the close's latency early), by one control
+    period; one more period for the samples' rounding of the move."""
+    return max(0.0, cfg.valve_on_lead_s - cfg.valve_off_lead_s) + 2.0 / cfg.rate_hz
 
 
 def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
@@ -303,7 +313,7 @@ def time_pass(job: Job, cfg: TimeConfig, ctx: PassContext) -> Job:
                            {0} | {k for k in range(1, len(strokes))
                                   if strokes[k][0] != strokes[k - 1][0] and k not in switches},
                            job_machine(job).can_capacity_m3)
-    moves = travel_plan(strokes, motion, shifts, switches, refills.between)
+    moves = travel_plan(strokes, motion, shifts, switches, refills.between, shortest_shut(cfg))
     segments: list[Segment] = []
     full: list[tuple[int, int]] = []         # (segment index, paint): a full can goes in as it starts
     for k, (paint, items) in enumerate(strokes):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from saypaint.backends.arm_travel import capped, duration, fastest_profile, within_limits
+from saypaint.job.ir import Trajectory
 from saypaint.job.mcapio import read_job
 from saypaint.robot.torques import derivatives
 
@@ -115,3 +116,45 @@ def test_the_joints_bound_is_a_double_integrators_time():
     # A reversal in place: 1 rad/s one way to 1 rad/s the other takes at least 2 / a.
     t = move_bounds(rest, np.array([[1.0, 0.0]]), rest, np.array([[-1.0, 0.0]]), vlim, alim)[0]
     assert t >= 2 / alim - 1e-9
+
+
+def _two_sprays(gap: int, speed: float):
+    """One joint at ``speed`` rad/s throughout (the nozzle along x with it): 50 samples sprayed,
+    ``gap`` shut, 50 sprayed, one stroke."""
+    n, dt = 100 + gap, 0.008
+    q = (np.arange(n) * dt * speed)[:, None]
+    spray = np.ones(n, dtype=bool)
+    spray[50:50 + gap] = False
+    position = np.c_[q[:, 0] * 0.1, np.zeros(n), np.full(n, 0.02)]
+    traj = Trajectory(t=np.arange(n) * dt, position=position, spray=spray, paint=np.zeros(n, dtype=np.int64),
+                      rate_hz=1 / dt, valve_on_lead_s=0.04, valve_off_lead_s=0.02, path_grid_m=0.001,
+                      cusp_turns=True, bend_tolerance=0.0005, stroke=np.where(spray, 0, -1))
+    return traj, q
+
+
+def test_no_move_is_quicker_than_the_valve_can_shut_and_open_again():
+    from saypaint.backends.arm_travel import least_shut_periods, retime_travel
+    from saypaint.backends.programs import valve_commands
+    traj, q = _two_sprays(30, 0.5)
+    assert least_shut_periods(traj) == 4           # 20 ms between the latencies: 3 shut samples, 24 ms
+    # At the joint limits far above the move's speed, the move would take a period or two.
+    fast = retime_travel(traj, q, np.array([50.0]), 5000.0)
+    assert fast.moves == 1
+    tr = fast.traj
+    edges = np.diff(np.r_[0, tr.spray.astype(np.int8), 0])
+    shut, opened = np.flatnonzero(edges == -1)[0], np.flatnonzero(edges == 1)[1]
+    assert round((tr.t[opened] - tr.t[shut - 1]) * tr.rate_hz) == 4
+    commands = [t for t, _ in valve_commands(tr)]
+    assert np.all(np.diff(commands) > 0)
+
+
+def test_verify_fails_a_valve_shut_for_less_than_its_latencies_allow():
+    from saypaint.backends.verify import check_trajectory
+    from saypaint.compiler.time.motion import MotionConfig
+    from saypaint.job.ir import Canvas, Job
+    canvas = Canvas(width_m=1, height_m=1, raster_width=8, raster_height=8)
+    for gap, fails in ((1, True), (2, True), (3, False)):
+        traj, _ = _two_sprays(gap, 0.5)
+        job = Job(canvas=canvas, motion=MotionConfig().motion(), trajectory=traj)
+        said = [m for m in check_trajectory(job) if "cannot shut and open again" in m]
+        assert bool(said) == fails, (gap, said)

@@ -155,7 +155,7 @@ def check_safety(job: Job, model) -> list[str]:
         return [f"collisions and torques not checked: the job moves {', '.join(jt.joint_names)}, robot "
                 f"{model.name} has {', '.join(model.joint_names)}"]
     order = [jt.joint_names.index(n) for n in model.joint_names]
-    q = jt.q[:, order]
+    q = jt.q if order == list(range(len(order))) else jt.q[:, order]
     qd, qdd = derivatives(jt.t, q)
     return safety_problems(model, job.canvas.pose, jt.t, q, qd, qdd)
 

@@ -45,33 +45,87 @@ def mural_picture(width: int, height: int, path: Path) -> None:
     Image.fromarray(data.astronaut()).resize((width, height), Image.Resampling.LANCZOS).save(path)
 
 
-def run_mural(folder: Path, width: int, strokes: int, tile_px: int) -> dict:
-    """Compile the mural in a child process; its passes' wall times and its peak memory."""
+MURAL_ROBOT = ("motion.slots=6",)
+"""The mural's robot (the issue lets the benchmark choose one): the UR5 from stations, its tool a
+turret of six cans."""
+MURAL_ROBOT_NAME = "UR5 from stations (stations.poses=auto), a six-can turret (motion.slots=6)"
+FIT_LOG = re.compile(r"MSE ([0-9.]+); within \d+ px of a tile border ([0-9.]+), elsewhere ([0-9.]+)")
+
+
+PEAK_WRAPPER = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
+                "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
+                "sys.exit(r.returncode)")
+"""Runs a command as its only child, then prints that child's peak RSS (KiB, the largest of its
+processes) as its last line of stderr: each step's peak is its own, not the benchmark's so far."""
+
+
+def saypaint_cli(*args: str) -> tuple[subprocess.CompletedProcess, float, float]:
+    """``saypaint ARGS`` in a child process: its result, wall seconds and peak RSS (GiB)."""
+    cmd = [sys.executable, "-c", PEAK_WRAPPER, sys.executable, "-m", "saypaint.cli", *args]
+    start = time.perf_counter()
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    head, _, peak = result.stderr.rstrip("\n").rpartition("\n")
+    result = subprocess.CompletedProcess(cmd[3:], result.returncode, result.stdout, head)
+    return result, seconds, int(peak) / 2 ** 20
+
+
+def checked(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
+    if result.returncode != 0:
+        raise SystemExit(f"saypaint {result.args[3]} failed ({result.returncode}): "
+                         f"{(result.stdout + result.stderr).strip()[-1500:]}")
+    return result
+
+
+def astronaut_compile_s(folder: Path) -> float:
+    """The default compile of examples/astronaut.png, timed here so the mural's time has a yardstick."""
+    result, seconds, _ = saypaint_cli("compile", str(ROOT / "examples" / "astronaut.png"), "-o",
+                                      str(folder / "astronaut.mcap"), "-q")
+    checked(result)
+    return seconds
+
+
+def run_mural(folder: Path, width: int, strokes: int, tile_px: int, robot: tuple[str, ...] = MURAL_ROBOT) -> dict:
+    """The mural end to end, each step a child process: compile, export the arm's programs, verify
+    them against the job, and inspect it; each step's wall time and peak memory."""
     picture = folder / "mural.png"
     mural_picture(width, width // 2, picture)
     out = folder / "mural.mcap"
-    cmd = [sys.executable, "-m", "saypaint.cli", "compile", str(picture), "-o", str(out), "-q", "--backend",
-           "arm,cable,sim", "--executor", "local", "--workers", "2", "--set", "image.width_m=3", "--set",
-           f"image.raster={width}", "--set", f"vectorize.strokes={strokes}", "--set", f"vectorize.tile_px={tile_px}",
-           "--set", "stations.poses=auto"]
-    start = time.perf_counter()
-    subprocess.run(cmd, check=True)
-    total = time.perf_counter() - start
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss     # the compile's, before the checks
+    sets = ["image.width_m=3", f"image.raster={width}", f"vectorize.strokes={strokes}", f"vectorize.tile_px={tile_px}",
+            "stations.poses=auto", *robot]
+    compiled, compile_s, compile_gib = saypaint_cli(
+        "compile", str(picture), "-o", str(out), "-q", "--backend", "arm,cable,sim", "--executor", "local",
+        "--workers", "2", *[a for kv in sets for a in ("--set", kv)])
+    checked(compiled)
     job = read_job(out)
     programs = folder / "mural-programs"
-    subprocess.run([sys.executable, "-m", "saypaint.cli", "export", str(out), "--backend", "arm", "-o",
-                    str(programs)], check=True, capture_output=True)
+    exported, export_s, export_gib = saypaint_cli("export", str(out), "--backend", "arm", "-o", str(programs))
+    checked(exported)
     visits = sorted(str(p) for p in programs.glob("visit-*.script"))
-    verified = subprocess.run([sys.executable, "-m", "saypaint.cli", "verify", str(out), *visits],
-                              capture_output=True, text=True)
+    verified, verify_s, verify_gib = saypaint_cli("verify", str(out), *visits)
+    inspected, inspect_s, inspect_gib = saypaint_cli("inspect", str(out))
+    checked(inspected)
     said = {} if verified.returncode == 0 else {     # what went wrong (a -9: killed, out of memory)
         "verify_exit": verified.returncode, "verify_said": (verified.stdout + verified.stderr).strip()[-2000:]}
+    fit = next((m.group(1, 2, 3) for r in job.provenance.passes if r.name == "vectorize"
+                for _, text in r.messages if (m := FIT_LOG.search(text))), (None, None, None))
+    area = job.canvas.width_m * job.canvas.height_m
+    job_s = float(job.trajectory.duration_s)
     return {"strokes": len(job.strokes), "stations": len(job.stations.offsets), "visits": len(job.plan.visits),
-            "verified": verified.returncode == 0, **said, "visit_programs": len(visits), "total_s": total,
-            "peak_rss_gib": peak_kib / 2 ** 20, "canvas_m": [job.canvas.width_m, job.canvas.height_m],
+            "robot": MURAL_ROBOT_NAME if robot == MURAL_ROBOT else " ".join(robot) or "UR5 from stations",
+            "verified": verified.returncode == 0, "verify_ok": verified.returncode == 0, **said,
+            "visit_programs": len(visits), "total_s": compile_s, "compile_peak_rss_gib": compile_gib,
+            "export_s": export_s, "export_peak_rss_gib": export_gib, "verify_s": verify_s,
+            "verify_peak_rss_gib": verify_gib, "inspect_s": inspect_s, "inspect_peak_rss_gib": inspect_gib,
+            "end_to_end_s": compile_s + export_s + verify_s,
+            "peak_rss_gib": max(compile_gib, export_gib, verify_gib, inspect_gib),
+            "canvas_m": [job.canvas.width_m, job.canvas.height_m],
             "passes_s": {r.name: r.wall_s for r in job.provenance.passes},
-            "duration_s": job.trajectory.duration_s}
+            "fit_mse": None if fit[0] is None else float(fit[0]),
+            "fit_mse_near_tile_borders": None if fit[1] is None else float(fit[1]),
+            "fit_mse_elsewhere": None if fit[2] is None else float(fit[2]),
+            "duration_s": job_s, "job_s": job_s, "m2_per_h": area / (job_s / 3600.0),
+            "samples": len(job.trajectory.t), "job_file_mb": out.stat().st_size / 1e6}
 
 
 def _warm_worker() -> int:
@@ -163,6 +217,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--skip", default="", help="comma-separated parts to leave out: mural,tiles,batch,order")
+    ap.add_argument("--robot-set", action="append", default=None, metavar="STEP.KEY=VALUE",
+                    help="the mural's robot, as compile's --set options (default: " + " ".join(MURAL_ROBOT) + ")")
     ap.add_argument("--order-one", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.order_one:
@@ -174,8 +230,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         if "mural" not in skip:
+            out["astronaut_compile_s"] = astronaut_compile_s(folder)
+            robot = MURAL_ROBOT if args.robot_set is None else tuple(args.robot_set)
             out["mural"] = run_mural(folder, 512 if args.quick else 1024, 2048 if args.quick else 8192,
-                                     128 if args.quick else 256)
+                                     128 if args.quick else 256, robot)
+            out["mural"]["astronaut_compile_s"] = out["astronaut_compile_s"]
+            out["mural"]["end_to_end_over_astronaut"] = out["mural"]["end_to_end_s"] / out["astronaut_compile_s"]
         if "tiles" not in skip:
             size, strokes, iterations = (256, 256, 20) if args.quick else (512, 1024, 40)
             (one, one_cold), (two, two_cold) = (tiled_fit_seconds(size, strokes, iterations, 128, w) for w in (1, 2))
@@ -195,8 +255,12 @@ def main() -> None:
     for key, value in out.items():
         print(f"{key}: {json.dumps(value)}")
     if "mural" in out:
-        print(re.sub(r"\s+", " ", f"mural: {out['mural']['strokes']} strokes in {out['mural']['total_s']:.0f} s, "
-                                  f"peak {out['mural']['peak_rss_gib']:.2f} GiB"))
+        m = out["mural"]
+        print(f"mural ({m['robot']}): {m['strokes']} strokes, fit MSE {m['fit_mse']}; end to end "
+              f"{m['end_to_end_s']:.0f} s ({m['end_to_end_over_astronaut']:.1f}× the astronaut's "
+              f"{m['astronaut_compile_s']:.0f} s), peak {m['peak_rss_gib']:.2f} GiB; verify "
+              f"{'passes' if m['verify_ok'] else 'FAILS'} ({m['verify_peak_rss_gib']:.2f} GiB), inspect "
+              f"{m['inspect_peak_rss_gib']:.2f} GiB; job {m['job_s'] / 3600:.2f} h, {m['m2_per_h']:.3f} m²/h")
 
 
 if __name__ == "__main__":

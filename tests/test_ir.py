@@ -105,3 +105,21 @@ def test_polyline_to_bezier_is_exact_and_canvas_pixels_flip_y():
     c = Canvas(width_m=2.0, height_m=1.0, raster_width=200, raster_height=100)
     assert np.allclose(c.to_pixels([[0.0, 1.0], [2.0, 0.0]]), [[0, 0], [200, 100]])
     assert np.allclose(c.from_pixels(c.to_pixels([[0.3, 0.7]])), [[0.3, 0.7]])
+
+
+def test_the_irs_arrays_are_shared_between_jobs_only_where_nothing_can_write_to_them():
+    from saypaint.job.ir import frozen_array, immutable
+    mine = np.arange(6.0)
+    kept = frozen_array("x", mine, np.float64, (None,))
+    assert kept is not mine and not kept.flags.writeable
+    mine[0] = 99.0
+    assert kept[0] == 0.0                                           # a writable array is copied
+    assert frozen_array("x", kept, np.float64, (None,)) is kept     # a frozen one is shared
+    assert frozen_array("x", kept, np.float32, (None,)) is not kept
+    view = mine[1:]
+    view.setflags(write=False)
+    assert not immutable(view) and frozen_array("x", view, np.float64, (None,)) is not view
+    raw = np.frombuffer(b"\0" * 16, dtype=np.float64)                # a job file's bytes
+    assert immutable(raw) and frozen_array("x", raw, np.float64, (2,)) is raw
+    assert not immutable(np.frombuffer(bytearray(16), dtype=np.float64))
+    assert frozen_array("x", kept[::2], np.float64, (3,)).flags.c_contiguous

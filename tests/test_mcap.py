@@ -174,3 +174,39 @@ def test_an_array_whose_bytes_do_not_match_its_crc_is_refused():
         jobjson.loads(doc, damaged)
     with pytest.raises(SaypaintError, match="bytes for shape"):
         jobjson.loads(doc, [r[:-8] if k == 0 else r for k, r in enumerate(raw)])
+
+
+def test_a_large_program_file_rides_in_parts_and_reads_back_whole(tmp_path, monkeypatch):
+    """No chunk holds a whole large program: a file over the part size is split (text only
+    between characters), and the parts read back as the file; an incomplete file is refused."""
+    from mcap.reader import make_reader
+
+    from saypaint.job import mcapio
+    from saypaint.job.mcapio import Attachment
+    monkeypatch.setattr(mcapio, "FILE_PART_BYTES", 64)
+    text = ("servoj([0.1, 0.2], t=0.008)  # dépôt ✓\n" * 40).encode()
+    binary = bytes(range(256)) * 3
+    files = [Attachment("program.script", "text/plain", text),
+             Attachment("blob.bin", "application/octet-stream", binary), Attachment("empty.txt", "text/plain", b"")]
+    path = tmp_path / "j.mcap"
+    write_job(random_job(), path, files)
+    with open(path, "rb") as f:
+        messages = [json.loads(m.data) for _, c, m in make_reader(f, validate_crcs=True).iter_messages()
+                    if c.topic == "/saypaint/files"]
+    by_name = {}
+    for m in messages:
+        jsonschema.validate(m, mcapio.FILE_SCHEMA)
+        by_name.setdefault(m["name"], []).append(m)
+    script = by_name["program.script"]
+    assert len(script) >= -(-len(text) // 64) and all(m["parts"] == len(script) for m in script)
+    assert all(len(m["data"].encode()) <= 64 for m in script) and "".join(m["data"] for m in script).encode() == text
+    assert [m["part"] for m in by_name["blob.bin"]] == list(range(12)) and "part" not in by_name["empty.txt"][0]
+    got = read_job_file(path).files
+    assert got["program.script"].data == text and got["blob.bin"].data == binary and got["empty.txt"].data == b""
+    # One part lost: the file is refused, not read short.
+    real = mcapio.file_messages
+    monkeypatch.setattr(mcapio, "file_messages", lambda f: real(f)[:-1] if f.name == "blob.bin" else real(f))
+    write_job(random_job(), tmp_path / "short.mcap", files)
+    with pytest.raises(SaypaintError, match="program file 'blob.bin' is incomplete"):
+        read_job_file(tmp_path / "short.mcap")
+    assert read_job_file(tmp_path / "short.mcap", files=False).files == {}

@@ -32,10 +32,26 @@ def _invalid(where: str, problem: str) -> SaypaintError:
                          "rebuild the job with 'saypaint compile' or fix that field")
 
 
+def immutable(value: Any) -> bool:
+    """Whether ``value`` is an array nothing can write to: read-only, and so is every array it is
+    a view of, down to memory of its own or an immutable ``bytes`` (as a job file's arrays are)."""
+    while isinstance(value, np.ndarray):
+        if value.flags.writeable:
+            return False
+        if value.base is None:
+            return value.flags.owndata
+        value = value.base
+    return isinstance(value, bytes)
+
+
 def frozen_array(where: str, value: Any, dtype: Any, shape: tuple, finite: bool = True) -> np.ndarray:
-    """Copy ``value`` into a read-only array of ``dtype`` and check its shape (``None`` = any size)."""
+    """``value`` as a read-only array of ``dtype`` (a copy, unless it is one already that nothing
+    can write to: the IR's own arrays are shared between jobs, not copied), its shape checked
+    (``None`` = any size)."""
     try:
-        arr = np.array(value, dtype=dtype, copy=True)
+        shared = isinstance(value, np.ndarray) and value.dtype == np.dtype(dtype) and value.flags.c_contiguous \
+            and immutable(value)
+        arr = value if shared else np.array(value, dtype=dtype, copy=True)
     except (TypeError, ValueError) as exc:
         raise _invalid(where, f"is not an array of {np.dtype(dtype).name}: {exc}") from None
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
@@ -43,7 +59,8 @@ def frozen_array(where: str, value: Any, dtype: Any, shape: tuple, finite: bool 
         raise _invalid(where, f"has shape {arr.shape}, expected {want}")
     if finite and arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
         raise _invalid(where, "contains NaN or infinite values")
-    arr.setflags(write=False)
+    if not shared:
+        arr.setflags(write=False)
     return arr
 
 

@@ -258,14 +258,14 @@ def job_from_dict(d: dict) -> Job:
         if d.get("trajectory"):
             t = d["trajectory"]
             traj = Trajectory(t=_array(t["t"]),
-                              position=np.array(_array(t["position"]), dtype=np.float64).reshape(-1, 3),
+                              position=np.asarray(_array(t["position"]), dtype=np.float64).reshape(-1, 3),
                               spray=_array(t["spray"]), paint=_array(t["paint"]), rate_hz=t["rate_hz"],
                               stroke=_array(t["stroke"]),
                               valve_on_lead_s=t["valve_on_lead_s"], valve_off_lead_s=t["valve_off_lead_s"],
                               path_grid_m=t["path_grid_m"], cusp_turns=t.get("cusp_turns", False),
                               bend_tolerance=t.get("bend_tolerance", 0.0),
                               base_offset=None if t.get("base_offset") is None else
-                              np.array(_array(t["base_offset"]), dtype=np.float64).reshape(-1, 2),
+                              np.asarray(_array(t["base_offset"]), dtype=np.float64).reshape(-1, 2),
                               slot=None if t.get("slot") is None else _array(t["slot"]),
                               can=None if t.get("can") is None else _array(t["can"]))
         jt = None
@@ -273,9 +273,9 @@ def job_from_dict(d: dict) -> Job:
             j = d["joint_trajectory"]
             n = len(j["joint_names"])
             jt = JointTrajectory(robot=j["robot"], joint_names=tuple(j["joint_names"]), t=_array(j["t"]),
-                                 q=np.array(_array(j["q"]), dtype=np.float64).reshape(-1, n),
-                                 qd=np.array(_array(j["qd"]), dtype=np.float64).reshape(-1, n),
-                                 qdd=np.array(_array(j["qdd"]), dtype=np.float64).reshape(-1, n),
+                                 q=np.asarray(_array(j["q"]), dtype=np.float64).reshape(-1, n),
+                                 qd=np.asarray(_array(j["qd"]), dtype=np.float64).reshape(-1, n),
+                                 qdd=np.asarray(_array(j["qdd"]), dtype=np.float64).reshape(-1, n),
                                  urdf=j.get("urdf", ""),
                                  meshes=tuple(LinkMesh(str(m["link"]), base64.b64decode(m["glb_base64"], validate=True),
                                                        tuple(m["xyz"]), tuple(m["rpy"]))

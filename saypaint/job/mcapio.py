@@ -45,10 +45,15 @@ ARRAY_SCHEMA = (b"uint32 little-endian: the array's index in /saypaint/job; uint
 ARRAY_PART_BYTES = 8 << 20
 """An array is logged in parts of at most this many bytes (chunks stay a few MiB)."""
 JOB_SCHEMA = {"title": "saypaint.Job", "description": "The saypaint job IR (see the README)", "type": "object"}
-FILE_SCHEMA = {"title": "saypaint.File", "description": "A program file written by a back end", "type": "object",
+FILE_SCHEMA = {"title": "saypaint.File", "description": "A program file written by a back end (a large one in parts, "
+               "their data concatenated in order)", "type": "object",
                "properties": {"name": {"type": "string"}, "media_type": {"type": "string"},
-                              "data": {"type": "string"}, "encoding": {"type": "string", "enum": ["utf-8", "base64"]}},
+                              "data": {"type": "string"}, "encoding": {"type": "string", "enum": ["utf-8", "base64"]},
+                              "part": {"type": "integer", "minimum": 0}, "parts": {"type": "integer", "minimum": 1}},
                "required": ["name", "media_type", "data", "encoding"], "additionalProperties": False}
+FILE_PART_BYTES = 8 << 20
+"""A program file is logged in parts of at most this many bytes, so no chunk holds a whole large
+program and a reader that skips the files never holds one."""
 PROFILE = "saypaint"
 CANVAS_FRAME = "canvas"
 ROOT_FRAME = "world"
@@ -165,7 +170,8 @@ def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list,
                 channel = foxglove.Channel(FILES_TOPIC, schema=json_schema("saypaint.File", FILE_SCHEMA),
                                            message_encoding="json", context=context)
                 for f in files:
-                    channel.log(_encode(file_message(f)), log_time=0)
+                    for message in file_messages(f):
+                        channel.log(_encode(message), log_time=0)
             for name in sorted(derived):
                 att = derived[name]
                 writer.attach(log_time=0, create_time=0, name=att.name, media_type=att.media_type, data=att.data)
@@ -179,17 +185,42 @@ def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list,
         return path.read_bytes()
 
 
-def file_message(f: Attachment) -> dict:
+def file_pieces(data: bytes, text: bool, size: int = FILE_PART_BYTES) -> list[bytes]:
+    """``data`` cut into pieces of at most ``size`` bytes; text only between characters."""
+    pieces, at = [], 0
+    while at < len(data) or not pieces:
+        end = min(at + size, len(data))
+        while text and end < len(data) and end > at + 1 and (data[end] & 0xC0) == 0x80:
+            end -= 1                                  # not inside a UTF-8 character
+        pieces.append(data[at:end])
+        at = end
+    return pieces
+
+
+def file_messages(f: Attachment) -> list[dict]:
+    """A file's messages on ``/saypaint/files``: one, or its parts in order where it is larger
+    than ``FILE_PART_BYTES``."""
     try:
-        return {"name": f.name, "media_type": f.media_type, "data": f.data.decode("utf-8"), "encoding": "utf-8"}
+        f.data.decode("utf-8")
+        text = True
     except UnicodeDecodeError:
-        return {"name": f.name, "media_type": f.media_type, "data": base64.b64encode(f.data).decode("ascii"),
-                "encoding": "base64"}
+        text = False
+    pieces = file_pieces(f.data, text, FILE_PART_BYTES)
+    out = []
+    for k, piece in enumerate(pieces):
+        msg = {"name": f.name, "media_type": f.media_type,
+               "data": piece.decode("utf-8") if text else base64.b64encode(piece).decode("ascii"),
+               "encoding": "utf-8" if text else "base64"}
+        if len(pieces) > 1:
+            msg.update(part=k, parts=len(pieces))
+        out.append(msg)
+    return out
 
 
-def file_from_message(msg: dict) -> Attachment:
+def file_piece(msg: dict) -> tuple[str, str, bytes, int, int]:
+    """(name, media type, data, part, parts) of one message."""
     raw = msg["data"].encode("utf-8") if msg["encoding"] == "utf-8" else base64.b64decode(msg["data"])
-    return Attachment(msg["name"], msg["media_type"], raw)
+    return msg["name"], msg["media_type"], raw, int(msg.get("part", 0)), int(msg.get("parts", 1))
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -365,6 +396,7 @@ def _job_file_from(path: Path, stream, messages: bool, wanted: tuple[str, ...] =
     channels: dict[int, Channel] = {}
     files: dict[str, Attachment] = {}
     parts: dict[int, dict[int, bytes]] = {}
+    pieces: dict[str, tuple[str, int, dict[int, bytes]]] = {}
     job_bytes = None
     complete = False
     try:
@@ -390,8 +422,8 @@ def _job_file_from(path: Path, stream, messages: bool, wanted: tuple[str, ...] =
                     parts.setdefault(index, {})[part] = record.data[8:]
                 elif topic == FILES_TOPIC:
                     if keep_files:
-                        f = file_from_message(json.loads(record.data))
-                        files[f.name] = f
+                        name, media_type, raw, part, count = file_piece(json.loads(record.data))
+                        pieces.setdefault(name, (media_type, count, {}))[2][part] = raw
                 elif messages or topic in wanted:
                     topics[topic].append((record.log_time, _decoded(channels[record.channel_id],
                                                                     seen_schemas, record.data)))
@@ -413,10 +445,16 @@ def _job_file_from(path: Path, stream, messages: bool, wanted: tuple[str, ...] =
     for internal in (JOB_TOPIC, FILES_TOPIC, ARRAYS_TOPIC):
         topics.pop(internal, None)
         schemas.pop(internal, None)
-    arrays = [b"".join(bytes(p[k]) for k in sorted(p)) for _, p in sorted(parts.items())]
-    if any(i != k for k, (i, _) in enumerate(sorted(parts.items()))) or \
+    if any(i != k for k, i in enumerate(sorted(parts))) or \
             any(sorted(p) != list(range(len(p))) for p in parts.values()):
         raise _corrupt(path, "its per-sample arrays are incomplete")
+    for name, (media_type, count, got) in pieces.items():
+        if sorted(got) != list(range(count)):
+            raise _corrupt(path, f"its program file {name!r} is incomplete")
+        files[name] = Attachment(name, media_type, b"".join(got[k] for k in range(count)))
+    arrays = []
+    for index in sorted(parts):       # each array's parts let go as it is joined: one copy at a time
+        arrays.append(b"".join(v for _, v in sorted(parts.pop(index).items())))
     return JobFile(jobjson.loads(job_bytes, arrays), files, attachments, topics, schemas, metadata)
 
 

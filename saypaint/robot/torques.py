@@ -8,6 +8,8 @@ mass and shape checked.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from saypaint.robot.collisions import CollisionModel, describe_contacts
@@ -40,22 +42,38 @@ def torque_excess(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) 
     return tau, ratio
 
 
-def describe_torques(robot: Robot, ratio: np.ndarray, tau: np.ndarray, t: np.ndarray,
+SAFETY_CHUNK = 1 << 17
+"""Samples checked at a time: the check's own arrays stay tens of MB however long the job."""
+
+
+def describe_torques(robot: Robot, over: np.ndarray, first: np.ndarray, peak: np.ndarray, t: np.ndarray,
                      what: str = "joint trajectory") -> list[str]:
+    """Per joint: samples over its effort limit, the first of them, the largest torque."""
     out = []
     limit = robot.effort_limit
     for j, name in enumerate(robot.joint_names):
-        over = ratio[:, j] > 1 + TORQUE_TOLERANCE
-        if over.any():
-            i = int(np.flatnonzero(over)[0])
-            out.append(f"{what}: {name} needs {np.abs(tau[:, j]).max():.1f} N·m, more than its {limit[j]:.1f} N·m "
-                       f"limit, in {int(over.sum())} sample(s), first at t = {t[i]:.3f} s")
+        if over[j]:
+            out.append(f"{what}: {name} needs {peak[j]:.1f} N·m, more than its {limit[j]:.1f} N·m "
+                       f"limit, in {int(over[j])} sample(s), first at t = {t[first[j]]:.3f} s")
     return out
 
 
 def safety_problems(robot, canvas_pose: np.ndarray, t, q, qd, qdd,
                     collisions: CollisionModel | None = None) -> list[str]:
-    """Collisions (the arm with the wall and itself) and joint torques over the effort limits."""
-    contacts = (collisions or CollisionModel(robot, canvas_pose)).contacts(q)
-    tau, ratio = torque_excess(robot, q, qd, qdd)
-    return describe_contacts(contacts, t) + describe_torques(robot, ratio, tau, t)
+    """Collisions (the arm with the wall and itself) and joint torques over the effort limits,
+    a piece of the path at a time."""
+    model = collisions or CollisionModel(robot, canvas_pose)
+    contacts = []
+    n = len(q[0]) if len(q) else 0
+    over, first, peak = np.zeros(n, dtype=np.int64), np.full(n, -1), np.zeros(n)
+    for a in range(0, len(q), SAFETY_CHUNK):
+        b = min(a + SAFETY_CHUNK, len(q))
+        contacts += [replace(c, sample=c.sample + a) for c in model.contacts(q[a:b])]
+        tau, ratio = torque_excess(robot, q[a:b], qd[a:b], qdd[a:b])
+        high = ratio > 1 + TORQUE_TOLERANCE
+        for j in np.flatnonzero(high.any(axis=0)).tolist():
+            if first[j] < 0:
+                first[j] = a + int(np.flatnonzero(high[:, j])[0])
+            over[j] += int(high[:, j].sum())
+        peak = np.maximum(peak, np.abs(tau).max(axis=0))
+    return describe_contacts(contacts, t) + describe_torques(robot, over, first, peak, t)

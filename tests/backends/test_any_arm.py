@@ -173,3 +173,20 @@ def test_a_user_urdf_carries_its_own_meshes_into_the_job_file(tmp_path):
     again = tmp_path / "again.mcap"
     write_job(read_job(out), again)
     assert read_job_file(again).topics["/robot/meshes"] == read_job_file(out).topics["/robot/meshes"]
+
+
+def test_the_safety_check_says_the_same_read_a_piece_at_a_time(tmp_path, monkeypatch):
+    import re
+
+    from saypaint.robot import torques
+    job, _ = _run_backend("arm", timed(tiny_job("two_cans")), canvas_centre=(0.05, 0.0, 0.25))
+    weak = tmp_path / "ur5_weak.urdf"
+    weak.write_text(re.sub(r'effort="([0-9.]+)"', lambda m: f'effort="{float(m.group(1)) / 100:g}"',
+                           load_robot("ur5").urdf_text))
+    robot = load_robot(str(weak))
+    jt = job.joint_trajectory
+    qd, qdd = torques.derivatives(jt.t, jt.q)
+    whole = torques.safety_problems(robot, job.canvas.pose, jt.t, jt.q, qd, qdd)
+    assert any("collides with wall" in m for m in whole) and any("N·m, more than its" in m for m in whole)
+    monkeypatch.setattr(torques, "SAFETY_CHUNK", 7)               # many pieces, a run of one state split
+    assert torques.safety_problems(robot, job.canvas.pose, jt.t, jt.q, qd, qdd) == whole

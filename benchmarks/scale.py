@@ -219,6 +219,8 @@ def main() -> None:
     ap.add_argument("--skip", default="", help="comma-separated parts to leave out: mural,tiles,batch,order")
     ap.add_argument("--robot-set", action="append", default=None, metavar="STEP.KEY=VALUE",
                     help="the mural's robot, as compile's --set options (default: " + " ".join(MURAL_ROBOT) + ")")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR",
+                    help="write the jobs and programs into DIR and keep them (default: a temporary folder)")
     ap.add_argument("--order-one", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.order_one:
@@ -228,7 +230,8 @@ def main() -> None:
     skip = set(filter(None, args.skip.split(",")))
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
+        folder = Path(tmp) if args.keep is None else args.keep
+        folder.mkdir(parents=True, exist_ok=True)
         if "mural" not in skip:
             out["astronaut_compile_s"] = astronaut_compile_s(folder)
             robot = MURAL_ROBOT if args.robot_set is None else tuple(args.robot_set)

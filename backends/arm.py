@@ -27,6 +27,7 @@ from typing import Literal
 import numpy as np
 
 from saypaint.backends.arm_travel import retime_travel
+from saypaint.backends.held_samples import hold_still
 from saypaint.backends.programs import joint_text, joint_trajectory_csv, joint_trajectory_json, urscript
 from saypaint.backends.station_programs import manifest, program_stem, sliced, station_popup, visit_spans
 from saypaint.errors import SaypaintError
@@ -357,5 +358,9 @@ def arm_backend(job: Job, cfg: ArmConfig, ctx: PassContext):
                          urdf=robot.urdf_text, meshes=user_meshes(robot, machine, ctx))
     ctx.log(f"{robot.name}: {len(traj.t)} poses solved, largest nozzle error {err.max() * 1e3:.3f} mm; peak joint "
             f"speed {np.max(np.abs(qd) / robot.velocity_limit) * 100:.0f} % of the URDF limit")
+    solved = len(traj.t)
+    traj, jt = hold_still(traj, jt)
+    if len(traj.t) < solved:
+        ctx.log(f"standing still held, not sampled: {len(traj.t)} samples kept of {solved}")
     new = job.replace(canvas=canvas, trajectory=traj, joint_trajectory=jt)
     return new, arm_programs(new)

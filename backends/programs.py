@@ -5,7 +5,9 @@ SI units throughout (rad, rad/s, s); a format that wants other units converts he
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass
+from itertools import islice
 
 import numpy as np
 
@@ -20,17 +22,35 @@ def fmt(x: float) -> str:
     return "0.000000" if s == "-0.000000" else s
 
 
+TEXT_CHUNK = 1 << 16
+"""Rows formatted, and program text encoded, this many at a time: a long job's text is never held
+as one string beside its bytes."""
+
+
 def rows(values: np.ndarray, sep: str = ",") -> list[str]:
-    """Each row of a 2-D array as fixed 6-decimal text (one %-format over the whole array: fast for
+    """Each row of a 2-D array as fixed 6-decimal text (one %-format per chunk of rows: fast for
     big jobs; a 6-decimal field is never followed by a digit, so "-0.000000" is always a whole field)."""
     values = np.asarray(values, dtype=float)
     if values.ndim == 1:
         values = values[:, None]
-    if len(values) == 0:
-        return []
+    out: list[str] = []
     template = sep.join(["%.6f"] * values.shape[1])
-    text = "\n".join([template] * len(values)) % tuple(values.ravel().tolist())   # one format call in all
-    return text.replace("-0.000000", "0.000000").split("\n")
+    for at in range(0, len(values), TEXT_CHUNK):
+        part = values[at:at + TEXT_CHUNK]
+        text = "\n".join([template] * len(part)) % tuple(part.ravel().tolist())
+        out += text.replace("-0.000000", "0.000000").split("\n")
+    return out
+
+
+def encoded(head: str, lines: Iterable[str], sep: str, tail: str) -> bytes:
+    """``head + sep.join(lines) + tail`` as UTF-8, ``lines`` taken and encoded a chunk at a time."""
+    parts, first, lines = [head.encode()], True, iter(lines)
+    while chunk := list(islice(lines, TEXT_CHUNK)):
+        text = sep.join(chunk)
+        parts.append((text if first else sep + text).encode())
+        first = False
+    parts.append(tail.encode())
+    return b"".join(parts)
 
 
 def moving_samples(*arrays: np.ndarray) -> np.ndarray:
@@ -155,12 +175,12 @@ def joint_trajectory_json(jt: JointTrajectory, traj: Trajectory, text: JointText
     runs keep their first and last points."""
     text = text or joint_text(jt, traj)
     ns = np.round(jt.t[text.keep] * 1e9).astype(np.int64).tolist()
-    points = [f'{{"positions":[{a}],"velocities":[{b}],"accelerations":[{c}],"effort":[],'
+    points = (f'{{"positions":[{a}],"velocities":[{b}],"accelerations":[{c}],"effort":[],'
               f'"time_from_start":{{"sec":{n // 1_000_000_000},"nanosec":{n % 1_000_000_000}}}}}'
-              for a, b, c, n in zip(text.q, text.qd, text.qdd, ns)]
+              for a, b, c, n in zip(text.q, text.qd, text.qdd, ns))
     head = json.dumps({"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "base"}, separators=(",", ":"))
     names = json.dumps(list(jt.joint_names), separators=(",", ":"))
-    return f'{{"header":{head},"joint_names":{names},"points":[{",".join(points)}]}}\n'.encode()
+    return encoded(f'{{"header":{head},"joint_names":{names},"points":[', points, ",", "]}\n")
 
 
 def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText | None = None) -> bytes:
@@ -170,9 +190,9 @@ def joint_trajectory_csv(jt: JointTrajectory, traj: Trajectory, text: JointText 
     head = ["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names] + \
         ["spray", "paint"]
     k = text.keep
-    lines = [f"{t},{a},{b},{c},{s},{p}" for t, a, b, c, s, p in
-             zip(rows(jt.t[k]), text.q, text.qd, text.qdd, traj.spray[k].astype(int).tolist(), traj.paint[k].tolist())]
-    return (",".join(head) + "\n" + "\n".join(lines) + "\n").encode()
+    lines = (f"{t},{a},{b},{c},{s},{p}" for t, a, b, c, s, p in
+             zip(rows(jt.t[k]), text.q, text.qd, text.qdd, traj.spray[k].astype(int).tolist(), traj.paint[k].tolist()))
+    return encoded(",".join(head) + "\n", lines, "\n", "\n")
 
 
 def already_ran(name: str, register: int) -> str:
@@ -216,22 +236,25 @@ def urscript(jt: JointTrajectory, traj: Trajectory, palette: Palette | None, out
             events.append((t, -1, f"  set_digital_out({first_slot_output + tool.selects[k - 1][1]}, False)"))
         events.append((t, -1, f"  set_digital_out({first_slot_output + s}, True)"))
     events.sort(key=lambda e: (e[0], e[1]))
-    e = 0
     keep = text.keep
     tail = f"], t={fmt(dt)}, lookahead_time=0.1, gain=300)"
-    poses = ["  servoj([" + q.replace(",", ", ") + tail for q in text.q]
     loads = {round(t, 9) for t, _, _ in tool.loads}
-    for i, k in enumerate(keep):
-        while e < len(events) and events[e][0] <= float(jt.t[k]) + 1e-9:
-            lines.append(events[e][2])
-            e += 1
-        if i and k - keep[i - 1] > 1:
-            still = float(jt.t[k] - jt.t[keep[i - 1]]) - dt
-            waited = any(float(jt.t[keep[i - 1]]) - 1e-9 <= t <= float(jt.t[k]) + 1e-9 for t in loads)
-            if not waited:  # a can change waits for the operator's popup instead
-                lines.append(f"  sleep({fmt(still)})")
-        lines.append(f"  write_output_integer_register({progress_register}, {first_sample + int(k)})")
-        lines.append(poses[i])
-    lines += [line for _, _, line in events[e:]]
-    lines += [f"  set_digital_out({output}, False)", "end", f"{name}()"]
-    return ("\n".join(lines) + "\n").encode()
+    times = jt.t[keep].tolist()
+
+    def body():
+        yield from lines
+        e = 0
+        for i, k in enumerate(keep.tolist()):
+            while e < len(events) and events[e][0] <= times[i] + 1e-9:
+                yield events[e][2]
+                e += 1
+            still = times[i] - times[i - 1] - dt if i else 0.0
+            if still > 1e-9:                 # standing still: samples left out, or held (``hold_still``)
+                waited = any(times[i - 1] - 1e-9 <= t <= times[i] + 1e-9 for t in loads)
+                if not waited:  # a can change waits for the operator's popup instead
+                    yield f"  sleep({fmt(still)})"
+            yield f"  write_output_integer_register({progress_register}, {first_sample + k})"
+            yield "  servoj([" + text.q[i].replace(",", ", ") + tail
+        yield from (line for _, _, line in events[e:])
+        yield from (f"  set_digital_out({output}, False)", "end", f"{name}()")
+    return encoded("", body(), "\n", "\n")

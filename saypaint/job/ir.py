@@ -521,6 +521,9 @@ class Machine:
 class Trajectory:
     """Time-stamped nozzle states sampled at the control rate.
 
+    Samples are one control period apart, except where the nozzle stands still with the valve
+    shut and nothing changes (a can change, a wait): the arm's pass keeps such a run as its first
+    and last sample only (``hold_still``), so its time is not sampled at the paint rate.
     ``position[:, :2]`` is the nozzle's (x, y) on the canvas, ``position[:, 2]`` its standoff z (m);
     ``spray`` is whether paint is flowing (physical state: a program commands the valve
     ``valve_on_lead_s`` earlier and ``valve_off_lead_s`` earlier to get it); ``paint`` is the loaded

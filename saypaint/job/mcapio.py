@@ -16,6 +16,7 @@ import errno
 import gc
 import json
 import os
+import shutil
 import struct
 import tempfile
 import zlib
@@ -23,7 +24,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from mcap.records import Attachment as Attachment_
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
@@ -114,13 +115,13 @@ def write_job(job: Job, path: str | Path, attachments: Iterable[Attachment] = ()
     ``attachments`` are the back ends' program files; ``topics`` the channels back ends computed;
     ``metadata`` more metadata records (name → string map) beside the job's own."""
     with _collector_paused():
-        data = _job_file_bytes(job, attachments, list(topics), metadata or {})
-    atomic_write(Path(path), data)
+        _write_job_file(job, attachments, list(topics), metadata or {}, Path(path))
 
 
-def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list,
-                    metadata: dict[str, dict[str, str]]) -> bytes:
-    """The whole job file, written by the Foxglove SDK's MCAP writer: every channel the providers
+def _write_job_file(job: Job, attachments: Iterable[Attachment], extra: list,
+                    metadata: dict[str, dict[str, str]], target: Path) -> None:
+    """The whole job file, written by the Foxglove SDK's MCAP writer into a temporary folder, then
+    copied into place atomically (never held whole in memory): every channel the providers
     derive and the back ends computed (the SDK's typed messages as protobuf, the rest as JSON), the
     job, its files, attachments, metadata. Zstd chunks and CRCs everywhere; single-threaded, so the
     bytes are the same on every run."""
@@ -182,7 +183,8 @@ def _job_file_bytes(job: Job, attachments: Iterable[Attachment], extra: list,
                 writer.write_metadata(name, dict(metadata[name]))
         finally:
             writer.close()
-        return path.read_bytes()
+        with open(path, "rb") as written:
+            atomic_write(target, written)
 
 
 def file_pieces(data: bytes, text: bool, size: int = FILE_PART_BYTES) -> list[bytes]:
@@ -223,8 +225,9 @@ def file_piece(msg: dict) -> tuple[str, str, bytes, int, int]:
     return msg["name"], msg["media_type"], raw, int(msg.get("part", 0)), int(msg.get("parts", 1))
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write bytes to ``path`` so that it is either the old file or the whole new one, and nothing
+def atomic_write(path: Path, data: bytes | BinaryIO) -> None:
+    """Write bytes (or a binary file's contents, copied a block at a time) to ``path`` so that it
+    is either the old file or the whole new one, and nothing
     else is ever left: the data goes into an unnamed file (Linux ``O_TMPFILE``) that gets a name
     only once complete, so even a SIGKILL leaves nothing behind. Where the file system has no
     unnamed files, a named temporary is used, and the leftovers of a killed writer are removed the
@@ -250,7 +253,7 @@ def atomic_write(path: Path, data: bytes) -> None:
                             "choose an output folder you can write to") from None
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            _put(f, data)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
@@ -262,6 +265,13 @@ def atomic_write(path: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _put(f, data: bytes | BinaryIO) -> None:
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        f.write(data)
+    else:
+        shutil.copyfileobj(data, f, 8 << 20)
 
 
 class _NoUnnamedFiles(Exception):
@@ -280,7 +290,7 @@ def _write_unnamed(folder: Path, path: Path, data: bytes) -> None:
         raise
     try:
         with os.fdopen(fd, "wb", closefd=False) as f:
-            f.write(data)
+            _put(f, data)
             f.flush()
             os.fsync(fd)
         os.fchmod(fd, 0o644)

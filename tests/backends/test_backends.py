@@ -153,7 +153,7 @@ def test_joint_limits_slow_the_trajectory_down():
 def _longest_standstill_s(traj) -> float:
     still = np.all(np.diff(traj.position, axis=0) == 0, axis=1)
     edges = np.diff(np.r_[0, still.astype(int), 0])
-    return float((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max()) / traj.rate_hz
+    return float((traj.t[np.flatnonzero(edges == -1)] - traj.t[np.flatnonzero(edges == 1)]).max())
 
 
 def test_joint_limits_slow_only_the_fast_stretches():

@@ -1,9 +1,12 @@
 """Wall-sized jobs and many jobs: the mural, the tiled fit on Ray, a batch on Ray, order+time per stroke.
 
-(a) **mural**: ``saypaint compile`` of skimage's astronaut stretched to a 1024×512 picture on a
-3 m × 1.5 m canvas at 8 192 strokes, fitted as 256 px tiles on local workers, painted by the UR5
-from stations (``stations.poses=auto``), by the cable robot (which takes the whole wall) and the
-sim, with each pass's wall time and the peak memory of the process that compiled it. (b) the same kind of tiled fit
+(a) **mural**: end to end, each step a process of its own. ``saypaint compile`` of skimage's
+astronaut stretched to a 1024×512 picture on a 3 m × 1.5 m canvas at 8 192 strokes, fitted as
+256 px tiles on local workers, painted by the UR5 from stations (``stations.poses=auto``) with an
+eight-can turret (``--robot-set`` chooses another), by the cable robot (which takes the whole
+wall) and the sim; then ``export --backend arm``, ``verify`` of every visit's program and
+``inspect``: each step's wall time and peak memory, the fit's MSE, the job's length and m²/h, and
+the default compile of ``examples/astronaut.png`` timed in the same run as the yardstick. (b) the same kind of tiled fit
 (``vectorize`` alone) on Ray with 1 worker and with 2: the speed-up on a started cluster whose
 workers have imported torch, and with the start (``ray.init`` and the imports) counted.
 (c) ``saypaint batch`` of 8 jobs of the SVG example (seeds 1–8, the default back ends) serially and
@@ -13,7 +16,7 @@ canvas that grows with the count; the order pass's stroke limit raised to the co
 per stroke and peak memory, each count in a process of its own. ``--quick`` runs a 512×256 mural
 at 2 048 strokes, a smaller tiled fit, and (d) up to 4k strokes.
 
-    python benchmarks/scale.py [--quick] [--json]
+    python benchmarks/scale.py [--quick] [--skip PARTS] [--robot-set K=V ...] [--keep DIR] [--json]
 """
 from __future__ import annotations
 
@@ -45,10 +48,10 @@ def mural_picture(width: int, height: int, path: Path) -> None:
     Image.fromarray(data.astronaut()).resize((width, height), Image.Resampling.LANCZOS).save(path)
 
 
-MURAL_ROBOT = ("motion.slots=6",)
-"""The mural's robot (the issue lets the benchmark choose one): the UR5 from stations, its tool a
-turret of six cans."""
-MURAL_ROBOT_NAME = "UR5 from stations (stations.poses=auto), a six-can turret (motion.slots=6)"
+MURAL_ROBOT = ("motion.slots=8",)
+"""The mural's robot (the benchmark may choose one): the UR5 from stations, its tool a turret of
+eight cans, so that most colour changes are a slot switch (0.5 s) rather than a can swap (15 s)."""
+MURAL_ROBOT_NAME = "UR5 from stations (stations.poses=auto), an eight-can turret (motion.slots=8)"
 FIT_LOG = re.compile(r"MSE ([0-9.]+); within \d+ px of a tile border ([0-9.]+), elsewhere ([0-9.]+)")
 
 

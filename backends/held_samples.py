@@ -15,22 +15,27 @@ import numpy as np
 
 from saypaint.job.ir import JointTrajectory, Trajectory
 
+RATE_NOISE = 1e-9
+"""Joint rates (rad/s, rad/s²) this close are alike: finite differences of a pose held still over
+times a rounding apart from evenly spaced are zero to within ~1e-13, not exactly."""
+
 
 def still_inner(traj: Trajectory, jt: JointTrajectory | None = None) -> np.ndarray:
     """Per sample, whether it lies inside a run of samples alike in everything (nozzle, valve
-    shut, can, slot, stroke, base; joints, their rates) — neither end of the run."""
+    shut, can, slot, stroke, base and joints exactly; the joints' rates to ``RATE_NOISE``) —
+    neither end of the run."""
     n = len(traj.t)
     inner = np.zeros(n, dtype=bool)
     if n <= 2:
         return inner
     same = ~traj.spray[1:] & ~traj.spray[:-1]
-    arrays = [traj.position, traj.paint, traj.stroke, traj.slot, traj.can, traj.base_offset]
-    if jt is not None:
-        arrays += [jt.q, jt.qd, jt.qdd]
-    for a in arrays:
+    exact = [traj.position, traj.paint, traj.stroke, traj.slot, traj.can, traj.base_offset]
+    for a in exact + ([jt.q] if jt is not None else []):
         if a is not None:
             a = a.reshape(n, -1)
             same &= np.all(a[1:] == a[:-1], axis=1)
+    for a in ([jt.qd, jt.qdd] if jt is not None else []):
+        same &= np.all(np.abs(a[1:] - a[:-1]) <= RATE_NOISE, axis=1)
     inner[1:-1] = same[:-1] & same[1:]
     return inner
 

@@ -30,6 +30,7 @@ def test_a_can_change_is_held_not_sampled_and_nothing_else_changes(monkeypatch):
     # Between two held samples more than a period apart, every sample of the sampled job is alike.
     gaps = np.flatnonzero(np.diff(h.t) > 1.5 / h.rate_hz)
     assert len(gaps) and h.duration_s == s.duration_s
+    assert np.diff(h.t).max() >= 0.45 * held.motion.can_change_s      # each half of the change is one gap
     for g in gaps.tolist():
         run = slice(at[g], at[g + 1] + 1)
         assert not s.spray[run].any() and (s.position[run] == s.position[at[g]]).all()

@@ -187,7 +187,18 @@ def _write_job_file(job: Job, attachments: Iterable[Attachment], extra: list,
             atomic_write(target, written)
 
 
-def file_pieces(data: bytes, text: bool, size: int = FILE_PART_BYTES) -> list[bytes]:
+def is_utf8(data: bytes) -> bool:
+    """Whether ``data`` is UTF-8 text; ASCII (every program saypaint writes) without decoding it."""
+    if data.isascii():
+        return True
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
+def file_pieces(data: bytes, text: bool, size: int) -> list[bytes]:
     """``data`` cut into pieces of at most ``size`` bytes; text only between characters."""
     pieces, at = [], 0
     while at < len(data) or not pieces:
@@ -202,11 +213,7 @@ def file_pieces(data: bytes, text: bool, size: int = FILE_PART_BYTES) -> list[by
 def file_messages(f: Attachment) -> list[dict]:
     """A file's messages on ``/saypaint/files``: one, or its parts in order where it is larger
     than ``FILE_PART_BYTES``."""
-    try:
-        f.data.decode("utf-8")
-        text = True
-    except UnicodeDecodeError:
-        text = False
+    text = is_utf8(f.data)
     pieces = file_pieces(f.data, text, FILE_PART_BYTES)
     out = []
     for k, piece in enumerate(pieces):

@@ -175,6 +175,7 @@ def arm_programs(job: Job) -> dict[str, bytes]:
         files["program.script"] = urscript(jt, traj, job.palette, job_machine(job).spray_output, "saypaint_job", text,
                                            first_slot_output=first_slot_output(job),
                                            progress_register=job_machine(job).progress_register)
+    del text                                    # the visits format their own samples
     if job.stations is not None and traj.base_offset is not None:
         files.update(visit_programs(job))
     return files

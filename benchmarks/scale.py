@@ -2,7 +2,8 @@
 
 (a) **mural**: end to end, each step a process of its own. ``saypaint compile`` of skimage's
 astronaut stretched to a 1024×512 picture on a 3 m × 1.5 m canvas at 8 192 strokes, fitted as
-256 px tiles on local workers, painted by the UR5 from stations (``stations.poses=auto``) with an
+256 px tiles on local workers (150 of 225 steps at half resolution; ``--fit-set`` chooses another
+schedule), painted by the UR5 from stations (``stations.poses=auto``) with an
 eight-can turret (``--robot-set`` chooses another), by the cable robot (which takes the whole
 wall) and the sim; then ``export --backend arm``, ``verify`` of every visit's program and
 ``inspect``: each step's wall time and peak memory, the fit's MSE, the job's length and m²/h, and
@@ -16,7 +17,7 @@ canvas that grows with the count; the order pass's stroke limit raised to the co
 per stroke and peak memory, each count in a process of its own. ``--quick`` runs a 512×256 mural
 at 2 048 strokes, a smaller tiled fit, and (d) up to 4k strokes.
 
-    python benchmarks/scale.py [--quick] [--skip PARTS] [--robot-set K=V ...] [--keep DIR] [--json]
+    python benchmarks/scale.py [--quick] [--skip PARTS] [--robot-set K=V ...] [--fit-set K=V ...] [--keep DIR] [--json]
 """
 from __future__ import annotations
 
@@ -51,6 +52,10 @@ def mural_picture(width: int, height: int, path: Path) -> None:
 MURAL_ROBOT = ("motion.slots=8",)
 """The mural's robot (the benchmark may choose one): the UR5 from stations, its tool a turret of
 eight cans, so that most colour changes are a slot switch (0.5 s) rather than a can swap (15 s)."""
+MURAL_FIT = ("vectorize.iterations=225", "vectorize.coarse_share=0.667", "vectorize.layer_from=0")
+"""The mural's fit schedule (the benchmark may choose one): 150 of its 225 steps at half the
+resolution, where a step costs about a third, then 75 at full; the strokes kept in can layers
+from the first step. About the time of 150 steps at full, at a lower error."""
 MURAL_ROBOT_NAME = "UR5 from stations (stations.poses=auto), an eight-can turret (motion.slots=8)"
 FIT_LOG = re.compile(r"MSE ([0-9.]+); within \d+ px of a tile border ([0-9.]+), elsewhere ([0-9.]+)")
 
@@ -88,14 +93,15 @@ def astronaut_compile_s(folder: Path) -> float:
     return seconds
 
 
-def run_mural(folder: Path, width: int, strokes: int, tile_px: int, robot: tuple[str, ...] = MURAL_ROBOT) -> dict:
+def run_mural(folder: Path, width: int, strokes: int, tile_px: int, robot: tuple[str, ...] = MURAL_ROBOT,
+              fit: tuple[str, ...] = MURAL_FIT) -> dict:
     """The mural end to end, each step a child process: compile, export the arm's programs, verify
     them against the job, and inspect it; each step's wall time and peak memory."""
     picture = folder / "mural.png"
     mural_picture(width, width // 2, picture)
     out = folder / "mural.mcap"
     sets = ["image.width_m=3", f"image.raster={width}", f"vectorize.strokes={strokes}", f"vectorize.tile_px={tile_px}",
-            "stations.poses=auto", *robot]
+            "stations.poses=auto", *robot, *fit]
     compiled, compile_s, compile_gib = saypaint_cli(
         "compile", str(picture), "-o", str(out), "-q", "--backend", "arm,cable,sim", "--executor", "local",
         "--workers", "2", *[a for kv in sets for a in ("--set", kv)])
@@ -116,6 +122,7 @@ def run_mural(folder: Path, width: int, strokes: int, tile_px: int, robot: tuple
     job_s = float(job.trajectory.duration_s)
     return {"strokes": len(job.strokes), "stations": len(job.stations.offsets), "visits": len(job.plan.visits),
             "robot": MURAL_ROBOT_NAME if robot == MURAL_ROBOT else " ".join(robot) or "UR5 from stations",
+            "fit_schedule": " ".join(fit) or "the default",
             "verified": verified.returncode == 0, "verify_ok": verified.returncode == 0, **said,
             "visit_programs": len(visits), "total_s": compile_s, "compile_peak_rss_gib": compile_gib,
             "export_s": export_s, "export_peak_rss_gib": export_gib, "verify_s": verify_s,
@@ -222,6 +229,8 @@ def main() -> None:
     ap.add_argument("--skip", default="", help="comma-separated parts to leave out: mural,tiles,batch,order")
     ap.add_argument("--robot-set", action="append", default=None, metavar="STEP.KEY=VALUE",
                     help="the mural's robot, as compile's --set options (default: " + " ".join(MURAL_ROBOT) + ")")
+    ap.add_argument("--fit-set", action="append", default=None, metavar="vectorize.KEY=VALUE",
+                    help="the mural's fit schedule, as compile's --set options (default: " + " ".join(MURAL_FIT) + ")")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR",
                     help="write the jobs and programs into DIR and keep them (default: a temporary folder)")
     ap.add_argument("--order-one", type=int, default=0, help=argparse.SUPPRESS)
@@ -239,7 +248,8 @@ def main() -> None:
             out["astronaut_compile_s"] = astronaut_compile_s(folder)
             robot = MURAL_ROBOT if args.robot_set is None else tuple(args.robot_set)
             out["mural"] = run_mural(folder, 512 if args.quick else 1024, 2048 if args.quick else 8192,
-                                     128 if args.quick else 256, robot)
+                                     128 if args.quick else 256, robot,
+                                     MURAL_FIT if args.fit_set is None else tuple(args.fit_set))
             out["mural"]["astronaut_compile_s"] = out["astronaut_compile_s"]
             out["mural"]["end_to_end_over_astronaut"] = out["mural"]["end_to_end_s"] / out["astronaut_compile_s"]
         if "tiles" not in skip:
@@ -262,7 +272,8 @@ def main() -> None:
         print(f"{key}: {json.dumps(value)}")
     if "mural" in out:
         m = out["mural"]
-        print(f"mural ({m['robot']}): {m['strokes']} strokes, fit MSE {m['fit_mse']}; end to end "
+        print(f"mural ({m['robot']}; fit {m['fit_schedule']}): {m['strokes']} strokes, fit MSE {m['fit_mse']}; "
+              f"end to end "
               f"{m['end_to_end_s']:.0f} s ({m['end_to_end_over_astronaut']:.1f}× the astronaut's "
               f"{m['astronaut_compile_s']:.0f} s), peak {m['peak_rss_gib']:.2f} GiB; verify "
               f"{'passes' if m['verify_ok'] else 'FAILS'} ({m['verify_peak_rss_gib']:.2f} GiB), inspect "

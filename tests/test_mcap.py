@@ -205,7 +205,7 @@ def test_a_large_program_file_rides_in_parts_and_reads_back_whole(tmp_path, monk
     assert got["program.script"].data == text and got["blob.bin"].data == binary and got["empty.txt"].data == b""
     # One part lost: the file is refused, not read short.
     real = mcapio.file_messages
-    monkeypatch.setattr(mcapio, "file_messages", lambda f: real(f)[:-1] if f.name == "blob.bin" else real(f))
+    monkeypatch.setattr(mcapio, "file_messages", lambda f: list(real(f))[:-1] if f.name == "blob.bin" else real(f))
     write_job(random_job(), tmp_path / "short.mcap", files)
     with pytest.raises(SaypaintError, match="program file 'blob.bin' is incomplete"):
         read_job_file(tmp_path / "short.mcap")

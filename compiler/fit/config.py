@@ -60,6 +60,12 @@ class VectorizeConfig:
     smooth_joins: bool = option(False, "keep a stroke's direction continuous where its segments join: the nozzle "
                                 "must stop at a kink, which lays extra paint there")
     can_runs: str = option("2", "bezier " + CAN_RUNS_HELP)
+    layer_from: float = option(0.4, "bezier with can_runs: share of the steps fitted before the strokes are first "
+                                    "kept in can layers (0: layered from the start)")
+    coarse_share: float = option(0.0, "bezier: share of the steps fitted first at half the resolution, where a step "
+                                      "costs about a third: the strokes find their places and cans there, the "
+                                      "rest sharpen them at full resolution (0: every step at full; the last is always "
+                                      "at full)")
     profile: Literal["spray", "brush"] = option("spray", "stroke cross-section the fit renders with")
     edge_weight: float = option(0.0, "weight of the edge-aware term (Sobel gradients at 2 scales) added to MSE")
     samples: int = option(16, "line pieces per Bézier segment in the renderer")
@@ -99,6 +105,8 @@ class VectorizeConfig:
         check_range("min_width_m", self.min_width_m, 0, None, lo_open=True)
         check_range("edge_weight", self.edge_weight, 0, None)
         check_range("curl_weight", self.curl_weight, 0, None)
+        check_range("layer_from", self.layer_from, 0, 1)
+        check_range("coarse_share", self.coarse_share, 0, 1)
         check_range("regions", self.regions, 1, 10_000)
         check_range("points", self.points, 2, 1024)
         check_range("fit_resolution", self.fit_resolution, 8, 4096)

@@ -71,8 +71,11 @@ class FitSettings:
     can_runs: int | None = None
     """With a palette: each can's strokes kept in at most this many runs of the order (``fit.can_runs``);
     None: layered as the fit likes."""
-    layer_from: float = 0.4
+    layer_from: float = VectorizeConfig.layer_from
     """Share of the steps fitted free before the strokes are first layered by can."""
+    coarse_share: float = VectorizeConfig.coarse_share
+    """Share of the steps fitted first at half the resolution (``fit.coarse``; taken by
+    ``fit_schedule``, not by ``fit_strokes``)."""
 
 
 SPRAY_MOST_OPACITY = 0.999

@@ -75,8 +75,8 @@ def fit_tile(target: np.ndarray, background, tile: Tile, keep_in: tuple, count: 
     """One tile's fit (single-threaded, deterministic kernels): its kept strokes as arrays in the
     whole target's pixels: those centred in one of the ``keep_in`` boxes (y0, y1, x0, x1).
     ``target`` is the tile's crop of the target; ``background`` a colour or its crop of a picture."""
+    from saypaint.compiler.fit.coarse import fit_schedule
     from saypaint.compiler.fit.initial import image_strokes, random_strokes
-    from saypaint.compiler.fit.raster import fit_strokes
     from saypaint.run.reproducible import deterministic
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -93,7 +93,7 @@ def fit_tile(target: np.ndarray, background, tile: Tile, keep_in: tuple, count: 
         if opaque_start:
             params.opacity = torch.ones_like(params.opacity)
         with deterministic(str(crop.device.type)):
-            params, _ = fit_strokes(params, crop, bg, settings, renderer)
+            params, _ = fit_schedule(params, crop, bg, settings, renderer)
     finally:
         torch.set_num_threads(threads)
     params = params.detach()

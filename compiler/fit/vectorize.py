@@ -14,11 +14,12 @@ import torch
 from PIL import Image
 
 from saypaint.compiler.fit import bounds, can_runs, tiles
+from saypaint.compiler.fit.coarse import fit_schedule, schedule_text
 from saypaint.compiler.fit.config import VectorizeConfig
 from saypaint.compiler.fit.gaussian import GaussianSettings
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
 from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
-from saypaint.compiler.fit.raster import FitSettings, final_mse, fit_strokes, render_params
+from saypaint.compiler.fit.raster import FitSettings, final_mse, render_params
 from saypaint.compiler.fit.regions import fit_gaussian_regions, gaussian_strokes
 from saypaint.compiler.render import diffvg as diffvg_adapter
 from saypaint.compiler.render.strokes import render
@@ -116,7 +117,7 @@ def bezier_settings(job: Job, cfg: VectorizeConfig, ctx: PassContext,
                            palette=None if palette is None else tuple(map(tuple, palette.rgb_array())),
                            opacity_bounds=bounds.fit_bounds(job.motion, ppm) if cfg.profile == "spray" else None,
                            smooth_joins=cfg.smooth_joins, curl_weight=cfg.curl_weight,
-                           can_runs=cfg.fit_can_runs())
+                           can_runs=cfg.fit_can_runs(), layer_from=cfg.layer_from, coarse_share=cfg.coarse_share)
     return settings, (min_width_m, max_width_m)
 
 
@@ -130,7 +131,6 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     canvas = job.canvas
     target = target_tensor(job, ctx.device)
     background = torch.tensor(canvas.background, dtype=torch.float32, device=ctx.device)
-    iterations = cfg.fit_iterations()
     palette = fit_palette(cfg)
     settings, (min_width_m, max_width_m) = bezier_settings(job, cfg, ctx, palette)
     width_px = float(np.sqrt(settings.min_width_px * settings.max_width_px))
@@ -144,15 +144,15 @@ def vectorize_bezier(job: Job, cfg: VectorizeConfig, ctx: PassContext) -> Job:
     if not cfg.learn_opacity and cfg.init == "random":
         params.opacity = torch.ones_like(params.opacity)
     start_mse = final_mse(params, target, background, settings, renderer)
-    params, _ = fit_strokes(params, target, background, settings, renderer,
-                            progress=lambda it: ctx.progress(it, total=iterations, desc="vectorize"))
+    params, _ = fit_schedule(params, target, background, settings, renderer,
+                             progress=lambda it: ctx.progress(it, total=len(it), desc="vectorize"))
     mse = final_mse(params, target, background, settings, renderer)
     tied = f", colours tied to the {len(palette.paints)} cans of '{palette.name}'" if palette else ""
     if params.paint is not None:
         paint = params.paint.cpu().numpy()
         tied += (f", {len(np.unique(paint))} cans painted in at most {can_runs.runs_per_can(paint)} run(s) each "
                  f"({int(np.count_nonzero(paint[1:] != paint[:-1]))} can changes in the fit's order)")
-    ctx.log(f"fitted {params.count} strokes in {iterations} iterations{tied}: MSE {start_mse:.5f} → {mse:.5f}")
+    ctx.log(f"fitted {params.count} strokes in {schedule_text(settings)}{tied}: MSE {start_mse:.5f} → {mse:.5f}")
     # The fit works in single precision: a width at its bound may come out a few nm past it.
     strokes = tuple(dataclasses.replace(st, widths=np.clip(st.widths, min_width_m, max_width_m))
                     for st in to_ir_strokes(params, canvas, palette))
@@ -185,8 +185,8 @@ def vectorize_tiled(job: Job, cfg: VectorizeConfig, ctx: PassContext, settings: 
     with torch.no_grad():
         img = render_params(params, h, w, background, settings, renderer).numpy()
     band, rest = tiles.seam_figures(img, target, grid, SEAM_BAND_PX)
-    ctx.log(f"fitted {params.count} strokes as {len(grid)} tiles (halo {halo} px) in {settings.iterations} "
-            f"iterations: MSE {float(((img - target) ** 2).mean()):.5f}; within {SEAM_BAND_PX} px of a tile border "
+    ctx.log(f"fitted {params.count} strokes as {len(grid)} tiles (halo {halo} px) in {schedule_text(settings)}: "
+            f"MSE {float(((img - target) ** 2).mean()):.5f}; within {SEAM_BAND_PX} px of a tile border "
             f"{band:.5f}, elsewhere {rest:.5f}")
     strokes = tuple(dataclasses.replace(st, widths=np.clip(st.widths, *widths_m))
                     for st in to_ir_strokes(params, canvas, palette))

@@ -88,14 +88,17 @@ class Pieces:
         """Per piece: its length, the arc length where it starts and its stroke's whole length
         (differentiable), and whether it is its stroke's first or last piece (pieces are stroke-major)."""
         length = (self.b - self.a).pow(2).sum(-1).clamp(min=1e-12).sqrt()
-        before = torch.cumsum(length, 0) - length
+        # In float64: a running sum over every stroke's pieces (a wall's run to 10⁶ px) would, in
+        # float32, put a late stroke's ends off by a hundredth of a pixel.
+        wide = length.double()
+        before = torch.cumsum(wide, 0) - wide
         index = torch.arange(len(length), device=length.device)
         first_index = torch.full((n,), len(length), dtype=torch.long, device=length.device).scatter_reduce(
             0, self.stroke, index, reduce="amin")
         last_index = torch.full((n,), -1, dtype=torch.long, device=length.device).scatter_reduce(
             0, self.stroke, index, reduce="amax")
         total = torch.zeros(n, dtype=length.dtype, device=length.device).index_add(0, self.stroke, length)
-        start = before - before[first_index.clamp(max=len(length) - 1)][self.stroke]
+        start = (before - before[first_index.clamp(max=len(length) - 1)][self.stroke]).to(length.dtype)
         first, last = index == first_index[self.stroke], index == last_index[self.stroke]
         ends = first.to(torch.int8) + 2 * last.to(torch.int8)
         return length, start, total[self.stroke], ends
@@ -358,15 +361,25 @@ def pack_strokes(strokes, canvas, order: Sequence[int] | None = None, device: st
     return StrokeTensors(t(pts), t(wid), t(colors), t(opac), torch.as_tensor(nseg, device=device))
 
 
+RENDER_CHUNK = 1024
+"""Strokes ``render_strokes`` composites at once: a wall's thousands are painted a chunk at a
+time, each over the picture of those before it (painting over is associative), so memory grows
+with a chunk's footprints, not with every stroke's at once."""
+
+
 def render_strokes(strokes, canvas, *, order: Sequence[int] | None = None, profile: str = "brush",
-                   scale: float = 1.0, device: str = "cpu", samples: int = 16) -> np.ndarray:
+                   scale: float = 1.0, device: str = "cpu", samples: int = 16,
+                   chunk: int = RENDER_CHUNK) -> np.ndarray:
     """Render IR strokes at the canvas raster resolution × ``scale``; returns float64 H×W×3 in [0, 1]."""
     st = pack_strokes(strokes, canvas, order, device=device)
     h = max(1, round(canvas.raster_height * scale))
     w = max(1, round(canvas.raster_width * scale))
+    img = canvas.background
     with torch.no_grad():
-        img = render(st.points * scale, st.widths * scale, st.colors, st.opacity, st.n_segments,
-                     h, w, canvas.background, profile=profile, samples=samples)
+        for lo in range(0, max(len(st.colors), 1), chunk):
+            part = slice(lo, lo + chunk)
+            img = render(st.points[part] * scale, st.widths[part] * scale, st.colors[part], st.opacity[part],
+                         st.n_segments[part], h, w, img, profile=profile, samples=samples)
     return img.clamp(0, 1).cpu().double().numpy()
 
 

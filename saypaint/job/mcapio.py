@@ -198,32 +198,33 @@ def is_utf8(data: bytes) -> bool:
     return True
 
 
-def file_pieces(data: bytes, text: bool, size: int) -> list[bytes]:
-    """``data`` cut into pieces of at most ``size`` bytes; text only between characters."""
+def file_pieces(data: bytes, text: bool, size: int) -> list[tuple[int, int]]:
+    """Where ``data`` is cut into pieces of at most ``size`` bytes (start, end); text only between
+    characters."""
     pieces, at = [], 0
     while at < len(data) or not pieces:
         end = min(at + size, len(data))
         while text and end < len(data) and end > at + 1 and (data[end] & 0xC0) == 0x80:
             end -= 1                                  # not inside a UTF-8 character
-        pieces.append(data[at:end])
+        pieces.append((at, end))
         at = end
     return pieces
 
 
-def file_messages(f: Attachment) -> list[dict]:
+def file_messages(f: Attachment) -> Iterator[dict]:
     """A file's messages on ``/saypaint/files``: one, or its parts in order where it is larger
-    than ``FILE_PART_BYTES``."""
+    than ``FILE_PART_BYTES``; made one at a time, so a large file is never held twice."""
     text = is_utf8(f.data)
     pieces = file_pieces(f.data, text, FILE_PART_BYTES)
-    out = []
-    for k, piece in enumerate(pieces):
+    view = memoryview(f.data)
+    for k, (start, end) in enumerate(pieces):
+        piece = view[start:end]
         msg = {"name": f.name, "media_type": f.media_type,
-               "data": piece.decode("utf-8") if text else base64.b64encode(piece).decode("ascii"),
+               "data": str(piece, "utf-8") if text else base64.b64encode(piece).decode("ascii"),
                "encoding": "utf-8" if text else "base64"}
         if len(pieces) > 1:
             msg.update(part=k, parts=len(pieces))
-        out.append(msg)
-    return out
+        yield msg
 
 
 def file_piece(msg: dict) -> tuple[str, str, bytes, int, int]:

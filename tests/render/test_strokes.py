@@ -121,3 +121,34 @@ def test_without_gradients_the_alpha_is_the_differentiable_one_exactly(profile):
     assert slow.alpha.requires_grad and not fast.alpha.requires_grad
     assert torch.equal(slow.tile, fast.tile) and torch.equal(slow.stroke, fast.stroke)
     assert torch.equal(slow.alpha.detach(), fast.alpha) and fast.alpha.max() > 0.3
+
+
+def test_a_stroke_after_a_wall_of_others_renders_as_alone_in_float32():
+    """Arc lengths run over every piece of every stroke: a stroke after 2 000 long ones off the
+    picture (over 10⁶ px of pieces before it) renders as it does alone."""
+    pts, w = _line(y=16.0, x0=4.1, x1=27.7, width=6.0, dtype=torch.float32)     # lengths no float rounds exactly
+    far = torch.stack([torch.linspace(1000.3, 1613.7, 4), torch.linspace(5000.0, 5100.7, 4)], -1)
+    many = torch.cat([far[None].expand(2000, 4, 2), pts])
+    widths = torch.full((2001, 4), 6.0)
+    colors, opacity = torch.zeros(2001, 3), torch.full((2001,), 0.9)
+    alone = render(pts, w, colors[:1], opacity[:1], torch.tensor([1]), 32, 32, BG, profile="spray")
+    after = render(many, widths, colors, opacity, torch.ones(2001, dtype=torch.long), 32, 32, BG, profile="spray")
+    assert torch.allclose(alone, after, atol=1e-6)             # a float32 running sum: 3.6e-3 off
+
+
+@pytest.mark.parametrize("profile", ["brush", "spray"])
+def test_render_strokes_in_chunks_paints_as_at_once(profile):
+    import numpy as np
+
+    from saypaint.compiler.render.strokes import render_strokes
+    from saypaint.job.ir import Canvas, Stroke
+    rng = np.random.default_rng(4)
+    canvas = Canvas(width_m=0.5, height_m=0.4, raster_width=100, raster_height=80)
+    strokes = [Stroke(points=rng.uniform([0, 0], [0.5, 0.4], (4, 2)), widths=np.full(4, rng.uniform(0.01, 0.03)),
+                      color=tuple(rng.uniform(0, 1, 3)), kind="bezier", opacity=float(rng.uniform(0.3, 0.95)))
+               for _ in range(90)]
+    order = rng.permutation(90)
+    whole = render_strokes(strokes, canvas, order=order, profile=profile)
+    chunked = render_strokes(strokes, canvas, order=order, profile=profile, chunk=16)
+    assert np.abs(whole - chunked).max() < 1e-5
+    assert np.abs(whole - 1.0).max() > 0.3                    # the strokes paint something

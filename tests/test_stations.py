@@ -334,3 +334,31 @@ def test_compile_paints_a_wide_svg_from_stations_and_inspect_counts_them(cli, tm
     r = cli("compile", svg, "-o", tmp_path / "bad.mcap", "--set", "stations.poses=left")
     assert r.exit_code == 2 and "option 'poses'" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "bad.mcap").exists()
+
+
+def test_a_base_move_is_thinned_to_what_a_straight_line_follows(painted, monkeypatch):
+    """The arm stands still while its base moves: the job keeps the samples a straight line
+    between them follows within the reach tolerance, the ends of each move, and the same programs."""
+    from saypaint.backends import held_samples
+    job, thinned, files = painted
+    monkeypatch.setattr(held_samples, "base_move_inner", lambda traj, jt=None: np.zeros(len(traj.t), dtype=bool))
+    full = run_step(registry()["arm"], job, {}, seed=0, device="cpu")
+    a, b = thinned.trajectory, full.job.trajectory
+    moving = np.any(np.diff(b.base_offset, axis=0) != 0, axis=1)
+    assert moving.sum() > 500 and len(a.t) < len(b.t) - 0.8 * moving.sum()     # most of the moves' samples go
+    at = np.searchsorted(b.t, a.t)
+    assert np.array_equal(b.t[at], a.t) and a.duration_s == b.duration_s
+    for name in ("position", "base_offset"):                                   # a line through the kept ones
+        kept, every = getattr(a, name), getattr(b, name)
+        line = np.column_stack([np.interp(b.t, a.t, kept[:, i]) for i in range(kept.shape[1])])
+        assert np.abs(line - every).max() <= held_samples.BASE_MOVE_TOLERANCE_M + 1e-12, name
+    from saypaint.backends.station_programs import visit_spans
+    assert len(visit_spans(a)) == len(visit_spans(b)) == len(job.plan.visits)
+    strip = lambda text: [x for x in text.decode().splitlines()  # noqa: E731
+                          if "integer_register" not in x and "poses at" not in x]
+    assert set(files) == set(full.files)
+    for name in files:
+        if name.endswith(".script"):
+            assert strip(files[name]) == strip(full.files[name]), name
+        else:
+            assert files[name] == full.files[name], name

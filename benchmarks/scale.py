@@ -94,14 +94,14 @@ def astronaut_compile_s(folder: Path) -> float:
 
 
 def run_mural(folder: Path, width: int, strokes: int, tile_px: int, robot: tuple[str, ...] = MURAL_ROBOT,
-              fit: tuple[str, ...] = MURAL_FIT) -> dict:
+              fit_sets: tuple[str, ...] = MURAL_FIT) -> dict:
     """The mural end to end, each step a child process: compile, export the arm's programs, verify
     them against the job, and inspect it; each step's wall time and peak memory."""
     picture = folder / "mural.png"
     mural_picture(width, width // 2, picture)
     out = folder / "mural.mcap"
     sets = ["image.width_m=3", f"image.raster={width}", f"vectorize.strokes={strokes}", f"vectorize.tile_px={tile_px}",
-            "stations.poses=auto", *robot, *fit]
+            "stations.poses=auto", *robot, *fit_sets]
     compiled, compile_s, compile_gib = saypaint_cli(
         "compile", str(picture), "-o", str(out), "-q", "--backend", "arm,cable,sim", "--executor", "local",
         "--workers", "2", *[a for kv in sets for a in ("--set", kv)])
@@ -122,7 +122,7 @@ def run_mural(folder: Path, width: int, strokes: int, tile_px: int, robot: tuple
     job_s = float(job.trajectory.duration_s)
     return {"strokes": len(job.strokes), "stations": len(job.stations.offsets), "visits": len(job.plan.visits),
             "robot": MURAL_ROBOT_NAME if robot == MURAL_ROBOT else " ".join(robot) or "UR5 from stations",
-            "fit_schedule": " ".join(fit) or "the default",
+            "fit_schedule": " ".join(fit_sets) or "the default",
             "verified": verified.returncode == 0, "verify_ok": verified.returncode == 0, **said,
             "visit_programs": len(visits), "total_s": compile_s, "compile_peak_rss_gib": compile_gib,
             "export_s": export_s, "export_peak_rss_gib": export_gib, "verify_s": verify_s,

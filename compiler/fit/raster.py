@@ -28,7 +28,7 @@ import torch.nn.functional as F
 from saypaint.compiler.fit import bounds, can_runs
 from saypaint.compiler.fit.config import REPORT_LR_COLORS, REPORT_LR_POINTS, REPORT_LR_WIDTHS, VectorizeConfig
 from saypaint.compiler.fit.params import StrokeParams
-from saypaint.compiler.render.strokes import render
+from saypaint.compiler.render.strokes import RENDER_CHUNK, render
 from saypaint.physics import curvature
 
 RenderFn = Callable[..., torch.Tensor]
@@ -164,6 +164,20 @@ def render_params(params: StrokeParams, height: int, width: int, background: tor
                     height, width, background, profile=s.profile, samples=s.samples)
 
 
+@torch.no_grad()
+def picture_of(params: StrokeParams, height: int, width: int, background: torch.Tensor, s: FitSettings,
+               renderer: RenderFn = render, chunk: int = RENDER_CHUNK) -> torch.Tensor:
+    """The strokes rendered without gradients ``chunk`` at a time, each over the picture of those
+    before (as ``render_strokes``): a wall's strokes never need every footprint at once."""
+    img = background
+    for lo in range(0, max(params.count, 1), chunk):
+        part = slice(lo, lo + chunk)
+        img = render_params(StrokeParams(params.points[part], params.widths[part], params.colors[part],
+                                         params.opacity[part], params.n_segments[part]),
+                            height, width, img, s, renderer)
+    return img
+
+
 def fit_strokes(params: StrokeParams, target: torch.Tensor, background: torch.Tensor, s: FitSettings,
                 renderer: RenderFn = render, progress: Callable[[Iterable], Iterable] = lambda it: it,
                 on_step: Callable[[int, float], None] | None = None) -> tuple[StrokeParams, list[float]]:
@@ -284,5 +298,5 @@ def palette_colors(logits: torch.Tensor, cans: torch.Tensor, s: FitSettings, it:
 @torch.no_grad()
 def final_mse(params: StrokeParams, target: torch.Tensor, background: torch.Tensor, s: FitSettings,
               renderer: RenderFn = render) -> float:
-    img = render_params(params, target.shape[0], target.shape[1], background, s, renderer)
+    img = picture_of(params, target.shape[0], target.shape[1], background, s, renderer)
     return float(F.mse_loss(img, target))

@@ -182,14 +182,14 @@ def stitch(parts: list[dict]) -> StrokeParams:
 
 def picture(params: StrokeParams, height: int, width: int, background, settings, renderer) -> np.ndarray:
     """The strokes rendered over the background colour (single-threaded, as the tiles are)."""
-    from saypaint.compiler.fit.raster import render_params
+    from saypaint.compiler.fit.raster import picture_of
     from saypaint.run.reproducible import deterministic
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        with torch.no_grad(), deterministic("cpu"):
-            img = render_params(params, height, width, torch.tensor(background, dtype=torch.float32), settings,
-                                renderer)
+        with deterministic("cpu"):
+            img = picture_of(params, height, width, torch.tensor(background, dtype=torch.float32), settings,
+                             renderer)
     finally:
         torch.set_num_threads(threads)
     return img.numpy()

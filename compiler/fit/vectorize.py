@@ -19,7 +19,7 @@ from saypaint.compiler.fit.config import VectorizeConfig
 from saypaint.compiler.fit.gaussian import GaussianSettings
 from saypaint.compiler.fit.initial import default_length_px, image_strokes, random_strokes
 from saypaint.compiler.fit.params import StrokeParams, to_ir_strokes
-from saypaint.compiler.fit.raster import FitSettings, final_mse, render_params
+from saypaint.compiler.fit.raster import FitSettings, final_mse, picture_of
 from saypaint.compiler.fit.regions import fit_gaussian_regions, gaussian_strokes
 from saypaint.compiler.render import diffvg as diffvg_adapter
 from saypaint.compiler.render.strokes import render
@@ -182,8 +182,7 @@ def vectorize_tiled(job: Job, cfg: VectorizeConfig, ctx: PassContext, settings: 
                                    opaque_start=not cfg.learn_opacity and cfg.init == "random", device=ctx.device,
                                    executor=executor)
     background = torch.tensor(canvas.background, dtype=torch.float32)
-    with torch.no_grad():
-        img = render_params(params, h, w, background, settings, renderer).numpy()
+    img = picture_of(params, h, w, background, settings, renderer).numpy()
     band, rest = tiles.seam_figures(img, target, grid, SEAM_BAND_PX)
     ctx.log(f"fitted {params.count} strokes as {len(grid)} tiles (halo {halo} px) in {schedule_text(settings)}: "
             f"MSE {float(((img - target) ** 2).mean()):.5f}; within {SEAM_BAND_PX} px of a tile border "

@@ -90,3 +90,16 @@ def test_a_tiled_fit_gives_the_same_bytes_serially_on_local_workers_and_on_ray(a
     dumps = [jobjson.dumps(job, timings=False) for job in jobs]
     assert dumps[0] == dumps[1] == dumps[2]
     assert "executor" not in jobs[2].provenance.passes[-1].config           # where it ran is not recorded
+
+
+def test_a_picture_of_many_strokes_is_painted_a_chunk_at_a_time_alike():
+    from saypaint.compiler.fit.initial import image_strokes
+    from saypaint.compiler.fit.raster import FitSettings, picture_of, render_params
+    target = torch.rand(40, 56, 3, generator=torch.Generator().manual_seed(2))
+    params = image_strokes(target, torch.ones(3), 60, 2, 4.0, 12.0, torch.Generator().manual_seed(5), "spray")
+    params.opacity = torch.linspace(0.2, 0.95, 60)
+    s = FitSettings(iterations=1, profile="spray")
+    with torch.no_grad():
+        whole = render_params(params, 40, 56, torch.ones(3), s)
+    chunked = picture_of(params, 40, 56, torch.ones(3), s, chunk=7)
+    assert torch.allclose(whole, chunked, atol=1e-5) and (whole - 1).abs().max() > 0.3

@@ -1,12 +1,13 @@
 """A fit's first steps at a coarser resolution: the same strokes on a target of 1/``factor`` the
 side, then the rest at full resolution.
 
-The renderer's cost grows with painted area, so a step at half the side costs about a quarter of
-one at full. Strokes find their places and cans (the moves that need many steps) as well on the
-coarse target; the fine steps then sharpen edges and widths. Everything in pixels is scaled with
-the raster: points, widths and their learning rates by 1/factor, the spray model's bounds as ``bounds.fit_bounds`` at
-1/factor the pixels per metre (the hiding a pass lays per pixel of width, and the axes'
-acceleration in pixels), so the coarse strokes obey the same robot as the fine ones.
+The renderer's cost grows with painted area, so a step at half the side (a quarter of the pixels)
+costs about a third of one at full, its fixed costs being the same. Strokes find their places and
+cans (the moves that need many steps) as well on the coarse target; the fine steps then sharpen
+edges and widths. Everything in pixels is scaled with the raster: points, widths and their
+learning rates by 1/factor, the spray model's bounds as ``bounds.fit_bounds`` at 1/factor the
+pixels per metre (the hiding a pass lays per pixel of width, and the axes' acceleration in
+pixels), so the coarse strokes obey the same robot as the fine ones.
 """
 from __future__ import annotations
 

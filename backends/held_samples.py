@@ -104,14 +104,9 @@ def still_inner(traj: Trajectory, jt: JointTrajectory | None = None) -> np.ndarr
     inner = np.zeros(n, dtype=bool)
     if n <= 2:
         return inner
-    same = ~traj.spray[1:] & ~traj.spray[:-1]
-    exact = [traj.position, traj.paint, traj.stroke, traj.slot, traj.can, traj.base_offset]
-    for a in exact + ([jt.q] if jt is not None else []):
-        if a is not None:
-            a = a.reshape(n, -1)
-            same &= np.all(a[1:] == a[:-1], axis=1)
-    for a in ([jt.qd, jt.qdd] if jt is not None else []):
-        same &= np.all(np.abs(a[1:] - a[:-1]) <= RATE_NOISE, axis=1)
+    same = arm_still_steps(traj, jt) & np.all(traj.position[1:] == traj.position[:-1], axis=1)
+    if traj.base_offset is not None:
+        same &= np.all(traj.base_offset[1:] == traj.base_offset[:-1], axis=1)
     inner[1:-1] = same[:-1] & same[1:]
     return inner
 
